@@ -58,6 +58,25 @@ struct Instance {
     _p2: real,
 };
 
+// Bearing-load totals of one instance over the record window (a mirror of
+// engine::gpu::kernel::GpuLoads; CPU twin integrate::loads::LaneLoads): peak |f|² (N²) and
+// peak ball load (N), Σ f_x and Σ f_y (N), Σ loaded balls, and instants with no ball loaded, for
+// the right (_r) and left (_l) bearing, at every step end of the record window.
+struct Loads {
+    peak_f2_r: real,
+    peak_f2_l: real,
+    peak_q_r: real,
+    peak_q_l: real,
+    sum_fx_r: real,
+    sum_fx_l: real,
+    sum_fy_r: real,
+    sum_fy_l: real,
+    loaded_r: u32,
+    loaded_l: u32,
+    unloaded_r: u32,
+    unloaded_l: u32,
+};
+
 @group(0) @binding(0) var<uniform> ctl: Control;
 @group(0) @binding(1) var<storage, read> tables: array<real>;
 @group(0) @binding(2) var<storage, read> instances: array<Instance>;
@@ -65,6 +84,7 @@ struct Instance {
 @group(0) @binding(4) var<storage, read_write> samples: array<real>;
 // 0 while sane; else 1 + the revolution in which the state left |s| < DIVERGED (host checks too).
 @group(0) @binding(5) var<storage, read_write> status: array<u32>;
+@group(0) @binding(6) var<storage, read_write> loads: array<Loads>;
 
 const DIVERGED: f32 = 1.0e3;
 
@@ -118,6 +138,34 @@ fn deriv(s: S12, fc: real, fs: real, cc: real, cs: real, p: Instance) -> S12 {
     return S12(vec4<real>(vxr, vyr, vxp, vyp), vec4<real>(vxl, vyl, axr, ayr), vec4<real>(axp, ayp, axl, ayl));
 }
 
+// The contact of one bearing with its journal at (x, y), cage orientation (cc, cs): deriv's
+// contact law with the load statistics (model::equations::contacts is the CPU twin).
+struct Contact {
+    fx: real,
+    fy: real,
+    q_max: real,
+    loaded: u32,
+};
+
+fn contact(x: real, y: real, cc: real, cs: real, p: Instance) -> Contact {
+    var k = Contact(real(0.0), real(0.0), real(0.0), 0u);
+    for (var i = 0u; i < ctl.n_balls; i++) {
+        let cb = tables[ctl.off_ball_cos + i];
+        let sb = tables[ctl.off_ball_sin + i];
+        let ci = cc * cb - cs * sb;
+        let si = cs * cb + cc * sb;
+        let d = max(x * ci + y * si - p.gamma, real(0.0));
+        let q = p.k_b * (d * sqrt(d));
+        k.fx -= q * ci;
+        k.fy -= q * si;
+        k.q_max = max(k.q_max, q);
+        if (d > real(0.0)) {
+            k.loaded += 1u;
+        }
+    }
+    return k;
+}
+
 // Stage derivative at half step q of the revolution whose cage orientation is (rc, rs).
 fn stage(y: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
     let bc = tables[ctl.off_cage_cos + q];
@@ -162,6 +210,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         vec4<real>(state[base + 8u], state[base + 9u], state[base + 10u], state[base + 11u]),
     );
     var bad = status[idx];
+    var ld = loads[idx];
     let n = ctl.steps_per_rev;
     for (var g = ctl.step_begin; g < ctl.step_end; g++) {
         let rev = g / n;
@@ -186,7 +235,29 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if (j + 1u == n && bad == 0u && !(sane(s.a) && sane(s.b) && sane(s.c))) {
             bad = rev + 1u;
         }
+        if (rev >= ctl.transient_revs) {
+            // Loads at the step's end, cage at half step q + 2 of this revolution.
+            let bc = tables[ctl.off_cage_cos + q + 2u];
+            let bs = tables[ctl.off_cage_sin + q + 2u];
+            let cc = rc * bc - rs * bs;
+            let cs = rs * bc + rc * bs;
+            let r = contact(s.a.x, s.a.y, cc, cs, inst);
+            let l = contact(s.b.x, s.b.y, cc, cs, inst);
+            ld.peak_f2_r = max(ld.peak_f2_r, r.fx * r.fx + r.fy * r.fy);
+            ld.peak_f2_l = max(ld.peak_f2_l, l.fx * l.fx + l.fy * l.fy);
+            ld.peak_q_r = max(ld.peak_q_r, r.q_max);
+            ld.peak_q_l = max(ld.peak_q_l, l.q_max);
+            ld.sum_fx_r += r.fx;
+            ld.sum_fx_l += l.fx;
+            ld.sum_fy_r += r.fy;
+            ld.sum_fy_l += l.fy;
+            ld.loaded_r += r.loaded;
+            ld.loaded_l += l.loaded;
+            ld.unloaded_r += select(0u, 1u, r.loaded == 0u);
+            ld.unloaded_l += select(0u, 1u, l.loaded == 0u);
+        }
     }
+    loads[idx] = ld;
     if (ctl.step_end == ctl.total_revs * n && ctl.total_revs >= ctl.transient_revs) {
         store_sample(idx, ctl.total_revs, s);
     }

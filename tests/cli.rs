@@ -82,7 +82,7 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
         "--out", out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
-    for stem in ["time_history", "phase_portrait", "orbits", "poincare_map", "spectrum"] {
+    for stem in ["time_history", "phase_portrait", "orbits", "poincare_map", "contact_force", "spectrum"] {
         for ext in ["svg", "png"] {
             assert!(out.join(format!("{stem}.{ext}")).is_file(), "{stem}.{ext}");
         }
@@ -93,6 +93,17 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
     assert!(j["motion"].is_string() && j["lyapunov_1_s"].is_number());
     // The strongest line of x_p is the unbalance at 1 × ω.
     assert!((j["spectrum_lines"][0][0].as_f64().unwrap() - 1.0).abs() < 0.02);
+    // The contact trace: one row per step end; over whole revolutions of this bounded motion the
+    // two bearings carry the rotor's weight (4 + 32.1 + 4 kg at 9.8 m/s²); its peak resultant is
+    // the record window's (orbit.json) within the torus's slow modulation.
+    let trace = std::fs::read_to_string(out.join("contact_force.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = trace.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 8 * 256);
+    let mean_fy = rows.iter().map(|r| r[2] + r[4]).sum::<f64>() / rows.len() as f64;
+    assert!((mean_fy - 40.1 * 9.8).abs() < 1e-3 * 40.1 * 9.8, "mean f_y {mean_fy} N");
+    let peak = rows.iter().map(|r| (r[1] * r[1] + r[2] * r[2]).sqrt()).fold(0.0, f64::max);
+    let record_peak = j["loads"]["bearings"][0]["peak_force_n"].as_f64().unwrap();
+    assert!((peak - record_peak).abs() < 0.02 * record_peak, "trace peak {peak} N, record {record_peak} N");
     let (ok, err) = gpusweep(&["orbit", "--speed", "-5", "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("--speed"), "{err}");
 }
@@ -237,21 +248,29 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     names.sort();
     assert_eq!(
         names,
-        ["index.html", "map.csv", "map_amplitude.png", "map_amplitude.svg", "map_lyapunov.png", "map_lyapunov.svg", "map_motion.png", "map_motion.svg", "run.json"]
+        [
+            "index.html", "map.csv", "map_amplitude.png", "map_amplitude.svg", "map_contact_loss.png", "map_contact_loss.svg", "map_load.png", "map_load.svg",
+            "map_lyapunov.png", "map_lyapunov.svg", "map_motion.png", "map_motion.svg", "run.json"
+        ]
     );
     let csv = std::fs::read_to_string(speed_map.join("map.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "omega_rad_s,gamma_m,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,attractors");
+    assert_eq!(lines.next().unwrap(), "omega_rad_s,gamma_m,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,peak_ball_load_N,contact_loss,attractors");
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 3 * 2, "{csv}");
     // Speed varies fastest along a row of the map, γ from row to row.
     assert!(rows[0].starts_with("2000,5e-6,") && rows[1].starts_with("2010,5e-6,") && rows[3].starts_with("2000,1e-5,"), "{csv}");
     for r in &rows {
-        let n: usize = r.rsplit(',').next().unwrap().parse().unwrap();
+        let f: Vec<&str> = r.split(',').collect();
+        let n: usize = f[11].parse().unwrap();
         assert!((1..=2).contains(&n), "attractors of {r}");
+        // Unbalance loads every bearing: a positive peak ball load, below the peak resultant
+        // (the resultant sums every loaded ball's share) and a loss fraction in [0, 1].
+        let (force, ball, loss): (f64, f64, f64) = (f[8].parse().unwrap(), f[9].parse().unwrap(), f[10].parse().unwrap());
+        assert!(ball > 0.0 && ball <= force && (0.0..=1.0).contains(&loss), "loads of {r}");
     }
     let html = std::fs::read_to_string(speed_map.join("index.html")).unwrap();
-    for f in ["map_motion.png", "map_lyapunov.png", "map_amplitude.png", "map.csv"] {
+    for f in ["map_motion.png", "map_lyapunov.png", "map_amplitude.png", "map_load.png", "map_contact_loss.png", "map.csv"] {
         assert!(html.contains(f), "index.html lacks {f}");
     }
     // Parameter × parameter at one speed.

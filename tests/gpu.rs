@@ -67,6 +67,23 @@ fn f32_kernel_matches_its_cpu_twin() {
             worst = worst.max(ulps);
         }
         assert!(worst < 64.0, "ω {}: {worst} ulps", i.omega);
+        assert_loads_match(r, &twin, 1e-5, 2e-3);
+    }
+}
+
+/// The kernel's bearing loads against the CPU twin's: peaks and mean forces within `rel` of the
+/// peak force, loaded-ball means and contact-loss fractions within `count` (a ball whose
+/// penetration is a rounding error from zero may count on one side only).
+fn assert_loads_match(gpu: &InstanceResult, twin: &InstanceResult, rel: f64, count: f64) {
+    let (a, b) = (gpu.loads.expect("gpu loads"), twin.loads.expect("twin loads"));
+    assert_eq!(a.instants, b.instants);
+    for (p, q) in a.bearings.iter().zip(&b.bearings) {
+        let scale = q.peak_force_n;
+        let d = [p.peak_force_n - q.peak_force_n, p.peak_ball_n - q.peak_ball_n, p.mean_force_n.0 - q.mean_force_n.0, p.mean_force_n.1 - q.mean_force_n.1]
+            .map(|v| v.abs() / scale);
+        let (dn, dl) = ((p.mean_loaded - q.mean_loaded).abs(), (p.contact_loss - q.contact_loss).abs());
+        println!("  loads: peak {:.3} N, ball {:.3} N, loaded {:.4}, loss {:.4}; rel diffs {}, counts {dn:.1e} {dl:.1e}", q.peak_force_n, q.peak_ball_n, q.mean_loaded, q.contact_loss, d.map(|v| format!("{v:.1e}")).join(" "));
+        assert!(d.iter().all(|v| *v <= rel) && dn <= count && dl <= count, "{p:?} vs {q:?}");
     }
 }
 
@@ -103,6 +120,7 @@ fn f64_kernel_matches_twin_and_reference() {
         // The f64 kernel's phases come from host tables; garbage trig would show here at once.
         assert!(dt < 1e-15, "{dt:e}");
         assert!(d < 1e-9, "{d:e}");
+        assert_loads_match(r, &twin, 1e-12, 0.0);
     }
 }
 

@@ -178,13 +178,25 @@ fn simd_ensemble_equals_scalar_path_bitwise() {
     let cfg = Config::preset();
     let p = AtomicU64::new(0);
     let sched = Schedule { steps_per_rev: 64, transient_revs: 20, record_revs: 5 };
-    let insts: Vec<Instance> = (0..19).map(|i| instance(&cfg, 1700.0 + 40.0 * i as f64)).collect();
+    // Every other instance with a 20 μm clearance: lanes of one block carry different constants,
+    // and their bearings lose contact part of the time (the load counters see both cases).
+    let insts: Vec<Instance> = (0..19)
+        .map(|i| {
+            let mut inst = instance(&cfg, 1700.0 + 40.0 * i as f64);
+            if i % 2 == 1 {
+                inst.params.gamma = 20e-6;
+            }
+            inst
+        })
+        .collect();
     let ens64 = fixed::run::<f64>(&insts, sched, &p);
     let ens32 = fixed::run::<f32>(&insts, sched, &p);
     for (i, inst) in insts.iter().enumerate() {
         assert_eq!(ens64[i], fixed::run_scalar::<f64>(inst, sched), "f64 instance {i}");
         assert_eq!(ens32[i], fixed::run_scalar::<f32>(inst, sched), "f32 instance {i}");
     }
+    let loss = |i: usize| ens64[i].loads.unwrap().bearings[0].contact_loss;
+    assert!(loss(1) > 0.0 && loss(0) < loss(1), "γ = 20 μm must lose contact more: {} {}", loss(0), loss(1));
 }
 
 #[test]
@@ -198,4 +210,78 @@ fn dense_window_passes_through_the_stroboscopic_samples() {
     for n in 0..4 {
         assert_eq!(dense[n * 64], strobe.samples[n], "revolution {n}");
     }
+}
+
+/// The weight (N) of the whole rotor.
+fn weight(cfg: &Config) -> f64 {
+    let r = &cfg.rotor;
+    (r.m_r + r.m_p + r.m_l) * cfg.environment.g
+}
+
+/// What the bearings' mean vertical force over the record window of `r` must be (N): integrating
+/// the vertical equations of all three masses over the window T, the shaft springs cancel and the
+/// unbalance averages out over whole revolutions, leaving
+/// mean(f_yR + f_yL) = W + [Σ m Δv_y + c_b Δ(y_R + y_L) + c_p Δy_p] / T.
+fn vertical_balance(cfg: &Config, r: &InstanceResult, window_s: f64) -> f64 {
+    let (s0, s1) = (r.samples[0], *r.samples.last().unwrap());
+    let d = |i: usize| s1[i] - s0[i];
+    let ro = &cfg.rotor;
+    let momentum = ro.m_r * d(7) + ro.m_p * d(9) + ro.m_l * d(11);
+    weight(cfg) + (momentum + ro.c_b * (d(1) + d(5)) + ro.c_p * d(3)) / window_s
+}
+
+#[test]
+fn bearing_loads_agree_between_rk4_and_dop853_and_balance_the_weight() {
+    // The balance law of `vertical_balance`, and the same law horizontally without the weight;
+    // the mean over equally spaced step ends stands for the time mean. The preset at 2060 rad/s
+    // keeps every bearing loaded; γ = 20 μm at 2060 rad/s loses contact a fifth of the time (both
+    // cases follow the reference within 2 nm, so the instants see the same motion).
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 101 };
+    let wide = Config::from_overrides("test", "[bearing]\ngamma = 20e-6").unwrap();
+    for (cfg, omega) in [(Config::preset(), 2060.0), (wide, 2060.0)] {
+        let inst = instance(&cfg, omega);
+        let window = 100.0 * TAU / omega;
+        let rk4 = fixed::run::<f64>(std::slice::from_ref(&inst), sched, &AtomicU64::new(0)).remove(0);
+        let dop = reference::integrate_instance(&inst, sched, REF, &AtomicU64::new(0));
+        let (a, b) = (rk4.loads.expect("rk4 loads"), dop.loads.expect("dop853 loads"));
+        assert_eq!((a.instants, b.instants), (100 * 256, 100 * 256));
+        for (path, l, r) in [("rk4", &a, &rk4), ("dop853", &b, &dop)] {
+            let fy = l.bearings[0].mean_force_n.1 + l.bearings[1].mean_force_n.1;
+            let want = vertical_balance(&cfg, r, window);
+            let rel = (fy - want) / weight(&cfg);
+            println!("γ {} μm, ω {omega}: {path} mean f_y {fy:.6} N, balance {want:.6} N (weight {:.3} N): off by {rel:.2e} of the weight", cfg.bearing.gamma * 1e6, weight(&cfg));
+            assert!(rel.abs() < 5e-5, "{path}: f_y {fy}, want {want}");
+        }
+        for k in 0..2 {
+            let (p, q) = (&a.bearings[k], &b.bearings[k]);
+            let d_peak = (p.peak_force_n - q.peak_force_n).abs() / q.peak_force_n;
+            let d_ball = (p.peak_ball_n - q.peak_ball_n).abs() / q.peak_ball_n;
+            let (d_n, d_loss) = ((p.mean_loaded - q.mean_loaded).abs(), (p.contact_loss - q.contact_loss).abs());
+            println!(
+                "  bearing {k}: peak {:.3} N (rel diff {d_peak:.1e}), ball {:.3} N ({d_ball:.1e}), loaded {:.5} ({d_n:.1e}), loss {:.5} ({d_loss:.1e})",
+                q.peak_force_n, q.peak_ball_n, q.mean_loaded, q.contact_loss
+            );
+            assert!(d_peak < 1e-4 && d_ball < 1e-4 && d_n < 1e-3 && d_loss < 1e-3);
+        }
+    }
+}
+
+#[test]
+fn journals_that_never_touch_report_total_contact_loss() {
+    // Without gravity and unbalance a centred rotor at rest stays there: no ball is ever loaded.
+    let cfg = Config::from_overrides("test", "[rotor]\ne = 0.0\n[environment]\ng = 0.0").unwrap();
+    let sched = Schedule { steps_per_rev: 64, transient_revs: 2, record_revs: 5 };
+    let inst = instance(&cfg, 2000.0);
+    let p = AtomicU64::new(0);
+    let one = std::slice::from_ref(&inst);
+    for r in [fixed::run::<f64>(one, sched, &p).remove(0), fixed::run::<f32>(one, sched, &p).remove(0), reference::integrate_instance(&inst, sched, REF, &p)] {
+        let l = r.loads.expect("loads");
+        assert_eq!(l.instants, 4 * 64);
+        for b in l.bearings {
+            assert_eq!((b.peak_force_n, b.peak_ball_n, b.mean_loaded, b.contact_loss), (0.0, 0.0, 0.0, 1.0));
+        }
+    }
+    // One sample has no record window, hence no loads.
+    let short = Schedule { record_revs: 1, ..sched };
+    assert_eq!(fixed::run_scalar::<f64>(&inst, short).loads, None);
 }

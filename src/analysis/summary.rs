@@ -9,6 +9,7 @@ use crate::engine::backend::Engine;
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision};
 use crate::integrate::fixed;
+use crate::integrate::loads::Loads;
 use crate::model::equations::{DIM, State, XP, YP};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -86,6 +87,8 @@ pub struct Summary {
     pub attractor: usize,
     /// Peak-to-peak x_p over the dense window, m (NaN when not computed).
     pub xp_pp_dense: f64,
+    /// Bearing loads over the record window (None for a failed instance or a one-sample record).
+    pub loads: Option<Loads>,
 }
 
 impl Summary {
@@ -158,6 +161,7 @@ fn summarize(inst: &Instance, r: &InstanceResult, lyap: Option<LyapunovEstimate>
         lines_hz: [(f64::NAN, f64::NAN); 2],
         attractor: 0,
         xp_pp_dense: f64::NAN,
+        loads: r.loads,
     }
 }
 

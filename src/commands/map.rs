@@ -1,11 +1,12 @@
 //! `gpusweep map`: a regime map over speed × one parameter, or parameter × parameter at one
 //! speed: one pass over the whole ensemble (no samples written), then map.csv, the motion,
-//! Lyapunov and amplitude maps and an index.html.
+//! Lyapunov, amplitude, bearing-load and contact-loss maps and an index.html.
 
 use super::pass::{SweepOutcome, run_pass};
 use super::spec::SweepSpec;
 use crate::engine::select::select_engine;
 use crate::error::{Error, Result};
+use crate::integrate::loads::BearingLoad;
 use crate::model::config::Config;
 use crate::report::maps::{MapAxis, MapCell, RegimeMap, write_map_csv, write_map_plots};
 use crate::report::pages::write_map_report;
@@ -42,6 +43,7 @@ fn cells(spec: &SweepSpec, out: &SweepOutcome, nx: usize, ny: usize) -> Vec<MapC
     }
     let at = |speed: usize, cell: usize| {
         let r = &out.summaries[(speed * n_cells + cell) * n_ic];
+        let larger = |f: fn(&BearingLoad) -> f64| r.loads.map_or(f64::NAN, |l| f(&l.bearings[0]).max(f(&l.bearings[1])));
         MapCell {
             omega: r.omega,
             params: spec.cells_values(cell),
@@ -50,6 +52,9 @@ fn cells(spec: &SweepSpec, out: &SweepOutcome, nx: usize, ny: usize) -> Vec<MapC
             lyapunov: r.lyapunov_per_second(),
             xp_extent: r.x_p().size(),
             attractors: (n_ic > 1).then(|| attractors.get(&(r.omega.to_bits(), r.cell)).copied().unwrap_or(0)),
+            peak_force_n: larger(|b| b.peak_force_n),
+            peak_ball_n: larger(|b| b.peak_ball_n),
+            contact_loss: larger(|b| b.contact_loss),
         }
     };
     let speed_map = spec.speeds.count > 1;

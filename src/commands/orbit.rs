@@ -1,6 +1,6 @@
 //! `gpusweep orbit`: one instance in detail — its Poincaré map, a densely sampled window of the
-//! steady state, time history, phase portrait, journal and disk orbits, amplitude spectrum, and
-//! its motion class with the largest Lyapunov exponent (CPU, f64 RK4).
+//! steady state, time history, phase portrait, journal and disk orbits, bearing contact forces,
+//! amplitude spectrum, and its motion class with the largest Lyapunov exponent (CPU, f64 RK4).
 
 use crate::analysis::spectrum::{amplitude_spectrum, dominant_lines};
 use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk};
@@ -8,6 +8,7 @@ use crate::engine::cpu::CpuEngine;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
 use crate::integrate::fixed;
+use crate::integrate::loads::Loads;
 use crate::model::config::Config;
 use crate::model::equations::{State, XP};
 use crate::report::figures::{OrbitPlots, write_orbit_plots};
@@ -59,6 +60,8 @@ pub struct OrbitRecord {
     /// Strongest lines of the dense x_p spectrum: (frequency / (ω/2π), amplitude m).
     pub spectrum_lines: Vec<(f64, f64)>,
     pub ball_pass_per_rev: f64,
+    /// Bearing loads over the record window (the Poincaré samples' revolutions).
+    pub loads: Option<Loads>,
     pub schedule: Schedule,
     pub dense_revs: u64,
     pub config: Config,
@@ -88,11 +91,12 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     let (n, total) = (sched.steps_per_rev as u64, sched.total_revs());
     let period = std::f64::consts::TAU / spec.omega;
     let dense = fixed::dense(&inst, *res.samples.last().expect("samples"), total, spec.dense_revs, sched.steps_per_rev);
+    let contacts = fixed::dense_contacts(&inst, *res.samples.last().expect("samples"), total, spec.dense_revs, sched.steps_per_rev);
     let t_of = |k: usize| (total * n + k as u64) as f64 * period / n as f64;
 
     let mut pw = PoincareWriter::create(&spec.out, Precision::F64, Default::default())?;
     pw.write_chunk(std::slice::from_ref(&inst), std::slice::from_ref(&res), &sched)?;
-    let mut files = vec![pw.commit()?, csv::write_dense_window(&spec.out, &dense, t_of)?];
+    let mut files = vec![pw.commit()?, csv::write_dense_window(&spec.out, &dense, t_of)?, csv::write_contact_trace(&spec.out, &contacts, t_of)?];
 
     // Spectrum of x_p over the dense window, frequency in Hz and in multiples of ω/2π.
     let xp: Vec<f64> = dense.iter().map(|s| s[XP]).collect();
@@ -110,6 +114,7 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         samples: &res.samples,
         spectrum: fr.iter().zip(&amp).map(|(a, b)| (a / f_rev, *b)).collect(),
         ball_pass: vc,
+        contacts: &contacts,
     };
     files.extend(write_orbit_plots(&spec.out, &plots)?);
     let (l, le) = summary.lyapunov_per_second();
@@ -121,6 +126,7 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         lyapunov_std_err_1_s: summary.lyapunov.map(|_| le),
         spectrum_lines: lines,
         ball_pass_per_rev: vc,
+        loads: res.loads,
         schedule: sched,
         dense_revs: spec.dense_revs,
         config: cfg.clone(),

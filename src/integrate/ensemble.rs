@@ -2,6 +2,7 @@
 //! independent of the backend that does the work.
 
 use super::dop853::StepStats;
+use super::loads::Loads;
 use crate::model::config::{Config, ModelParams};
 use crate::model::equations::State;
 use serde::Serialize;
@@ -62,7 +63,8 @@ impl Axis {
 /// When to sample: integer steps per revolution, revolutions of transient, then record.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Schedule {
-    /// Fixed-step RK4 steps per shaft revolution (ignored by the adaptive integrator).
+    /// Fixed-step RK4 steps per shaft revolution; the adaptive integrator evaluates the bearing
+    /// loads at as many instants per revolution (from its dense output).
     pub steps_per_rev: u32,
     /// Revolutions integrated before the first sample.
     pub transient_revs: u64,
@@ -113,18 +115,26 @@ impl Status {
     }
 }
 
-/// Stroboscopic samples of one instance: `samples[n]` is the state at t_n (SI). Empty unless the
-/// status is Ok: a failed instance reports no numbers.
+/// Stroboscopic samples of one instance: `samples[n]` is the state at t_n (SI), and its bearing
+/// loads over the record window. Empty unless the status is Ok: a failed instance reports no
+/// numbers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InstanceResult {
     pub status: Status,
     pub samples: Vec<State<f64>>,
     pub stats: StepStats,
+    /// None when the record window has no instants (one sample) or the instance failed.
+    pub loads: Option<Loads>,
 }
 
 impl InstanceResult {
     pub fn failed(status: Status, stats: StepStats) -> Self {
-        InstanceResult { status, samples: Vec::new(), stats }
+        InstanceResult { status, samples: Vec::new(), stats, loads: None }
+    }
+
+    /// An ok result with room for `record` samples, to be filled.
+    pub fn recording(record: u32) -> Self {
+        InstanceResult { status: Status::Ok, samples: Vec::with_capacity(record as usize), stats: StepStats::default(), loads: None }
     }
 }
 

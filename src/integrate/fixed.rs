@@ -7,6 +7,7 @@
 
 use super::dop853::StepStats;
 use super::ensemble::{Instance, InstanceResult, Schedule, Status, is_sane, table_groups};
+use super::loads::{LaneLoads, LoadTotals};
 use super::rk4::{RK4_C_HALF_STEPS, rk4_step};
 use crate::model::config::ModelParams;
 use crate::model::equations::{self as eq, Balls, Consts, DIM, Phase, State};
@@ -85,7 +86,8 @@ impl<E: Scalar> KernelInputs<E> {
     }
 }
 
-/// One revolution of `steps_per_rev` RK4 steps from the cage orientation (rc, rs) at its start.
+/// One revolution of `steps_per_rev` RK4 steps from the cage orientation (rc, rs) at its start;
+/// `on_step` sees the state at the end of each step with the cage orientation (cos, sin) then.
 #[inline(always)]
 pub fn integrate_rev<T: Real>(
     c: &Consts<T>,
@@ -95,16 +97,17 @@ pub fn integrate_rev<T: Real>(
     rc: T,
     rs: T,
     s: &mut State<T>,
-    mut on_step: impl FnMut(&State<T>),
+    mut on_step: impl FnMut(&State<T>, (T, T)),
 ) {
+    let cage = |q: usize| rotate(rc, rs, T::splat(table.cage_cos[q]), T::splat(table.cage_sin[q]));
     for j in 0..table.steps_per_rev as usize {
         *s = rk4_step(h, s, |stage, y| {
             let q = 2 * j + RK4_C_HALF_STEPS[stage];
-            let (cc, cs) = rotate(rc, rs, T::splat(table.cage_cos[q]), T::splat(table.cage_sin[q]));
+            let (cc, cs) = cage(q);
             let ph = Phase { fc: T::splat(table.force_cos[q]), fs: T::splat(table.force_sin[q]), cc, cs };
             eq::deriv(c, balls, &ph, y)
         });
-        on_step(s);
+        on_step(s, cage(2 * j + 2));
     }
 }
 
@@ -145,12 +148,19 @@ fn load_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instanc
 }
 
 impl<E: Scalar, const L: usize> LaneBlock<E, L> {
-    /// Integrates revolution `rev` (cage phase from the revolution count).
+    /// Integrates revolution `rev` (cage phase from the revolution count), adding the bearing
+    /// loads at every step end to `loads` when given.
     #[inline(always)]
-    fn rev(&mut self, sh: &EnsembleSetup<E>, rev: u64) {
+    fn rev(&mut self, sh: &EnsembleSetup<E>, rev: u64, loads: Option<&mut LaneLoads<Lanes<E, L>>>) {
         let (pc, ps) = rev_cage::<E>(sh.cage_ratio, rev);
         let (rc, rs) = rotate(self.c0, self.s0, Lanes::splat(pc), Lanes::splat(ps));
-        integrate_rev(&self.c, &sh.balls, sh.table, self.h, rc, rs, &mut self.s, |_| {});
+        let (c, balls) = (&self.c, &sh.balls);
+        match loads {
+            None => integrate_rev(c, balls, sh.table, self.h, rc, rs, &mut self.s, |_, _| {}),
+            Some(acc) => integrate_rev(c, balls, sh.table, self.h, rc, rs, &mut self.s, |s, (cc, cs)| {
+                acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
+            }),
+        }
     }
 }
 
@@ -160,8 +170,10 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
     let start: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
     let mut b = load_block::<E, L>(sh, insts, &start);
     for o in out.iter_mut() {
-        *o = InstanceResult { status: Status::Ok, samples: Vec::with_capacity(sh.sched.record_revs as usize), stats: StepStats::default() };
+        *o = InstanceResult::recording(sh.sched.record_revs);
     }
+    let mut acc = LaneLoads::<Lanes<E, L>>::new();
+    let mut totals = vec![LoadTotals::default(); n];
     let total = sh.sched.total_revs();
     for rev in 0..=total {
         if rev >= sh.sched.transient_revs {
@@ -174,7 +186,12 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
         if rev == total {
             break;
         }
-        b.rev(sh, rev);
+        if rev >= sh.sched.transient_revs {
+            b.rev(sh, rev, Some(&mut acc));
+            acc.flush(&mut totals);
+        } else {
+            b.rev(sh, rev, None);
+        }
         for (l, o) in out.iter_mut().enumerate() {
             if o.status.is_ok() && !is_sane((0..DIM).map(|i| b.s[i].0[l].to_f64())) {
                 *o = InstanceResult::failed(Status::Diverged { rev }, StepStats::default());
@@ -183,8 +200,11 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
         sh.progress.fetch_add(n as u64, Ordering::Relaxed);
     }
     let steps = total * sh.sched.steps_per_rev as u64;
-    for o in out.iter_mut() {
+    for (o, t) in out.iter_mut().zip(&totals) {
         o.stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
+        if o.status.is_ok() {
+            o.loads = t.finish();
+        }
     }
 }
 
@@ -247,7 +267,7 @@ pub fn simd_level() -> &'static str {
 #[inline(always)]
 fn advance_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], states: &mut [State<f64>], rev: u64) {
     let mut b = load_block::<E, L>(sh, insts, states);
-    b.rev(sh, rev);
+    b.rev(sh, rev, None);
     for (l, st) in states.iter_mut().enumerate() {
         *st = std::array::from_fn(|i| b.s[i].0[l].to_f64());
     }
@@ -313,19 +333,34 @@ pub fn run<E: Scalar>(instances: &[Instance], sched: Schedule, progress: &Atomic
 /// Every step's state (f64) over `revs` revolutions from `start` at the beginning of revolution
 /// `rev0`, the start included: a densely sampled window for orbits, time histories and spectra.
 pub fn dense(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32) -> Vec<State<f64>> {
+    let mut out = Vec::with_capacity((revs * steps_per_rev as u64 + 1) as usize);
+    out.push(start);
+    dense_with(inst, start, rev0, revs, steps_per_rev, |s, _| out.push(*s));
+    out
+}
+
+/// Bearing contacts (R, L) at every step end of the same window as `dense` (its start excluded).
+pub fn dense_contacts(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32) -> Vec<[eq::Contact<f64>; 2]> {
+    let c = Consts::<f64>::new(&inst.params, inst.omega);
+    let balls = Balls::<f64>::new(inst.params.n_b);
+    let mut out = Vec::with_capacity((revs * steps_per_rev as u64) as usize);
+    dense_with(inst, start, rev0, revs, steps_per_rev, |s, (cc, cs)| out.push(eq::contacts(&c, &balls, cc, cs, eq::journals(s))));
+    out
+}
+
+/// f64 RK4 from `start` at revolution `rev0` for `revs` revolutions; `on_step` sees every step
+/// end's state and cage orientation (cos, sin).
+fn dense_with(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32, mut on_step: impl FnMut(&State<f64>, (f64, f64))) {
     let cage_ratio = inst.params.cage_ratio;
     let table = PhaseTable::<f64>::new(steps_per_rev, cage_ratio);
     let balls = Balls::<f64>::new(inst.params.n_b);
     let p = KernelInputs::<f64>::new(inst, steps_per_rev);
     let mut s = start;
-    let mut out = Vec::with_capacity((revs * steps_per_rev as u64 + 1) as usize);
-    out.push(s);
     for rev in rev0..rev0 + revs {
         let (pc, ps) = rev_cage::<f64>(cage_ratio, rev);
         let (rc, rs) = rotate(p.cage0.0, p.cage0.1, pc, ps);
-        integrate_rev(&p.consts, &balls, &table, p.h, rc, rs, &mut s, |st| out.push(*st));
+        integrate_rev(&p.consts, &balls, &table, p.h, rc, rs, &mut s, &mut on_step);
     }
-    out
 }
 
 /// The scalar reference of the same arithmetic, one instance at a time (tests, GPU twin).

@@ -1,8 +1,9 @@
 //! The adaptive CPU reference: DOP853 on each instance, one revolution at a time in local time
 //! τ ∈ [0, 2π/ω] so every stroboscopic sample is a step landing, never an interpolation.
 
-use super::dop853::{AdaptiveFailure, Dop853, StepStats};
+use super::dop853::{AdaptiveFailure, DenseStep, Dop853, StepStats};
 use super::ensemble::{Instance, InstanceResult, Schedule, Status, is_sane};
+use super::loads::LoadTotals;
 use crate::model::equations::{self as eq, Balls, Consts, DIM, State};
 use rayon::prelude::*;
 use std::f64::consts::TAU;
@@ -49,12 +50,33 @@ impl<'a> RevolutionMap<'a> {
     }
 
     /// Integrates revolution `rev` from `y`; `h` is the first trial step (0: automatic). Returns
-    /// the state at the revolution's end and the step to try next.
-    fn step(&self, rev: u64, y: State<f64>, h: f64, stats: &mut StepStats) -> Result<(State<f64>, f64), AdaptiveFailure> {
+    /// the state at the revolution's end and the step to try next. With `loads`, the bearing
+    /// loads at the `n` instants j·T/n, j = 1 … n, of the revolution (period T) are added from
+    /// the dense output: the same instants as the fixed-step paths with n steps per revolution.
+    fn step(&self, rev: u64, y: State<f64>, h: f64, stats: &mut StepStats, loads: Option<(&mut LoadTotals, u32)>) -> Result<(State<f64>, f64), AdaptiveFailure> {
         let (omega, ratio) = (self.inst.omega, self.cage_ratio);
         let cage0 = self.inst.cage_phase0 + eq::cage_phase_at_rev(ratio, rev);
         let f = |tau: f64, s: &State<f64>| eq::deriv(&self.consts, &self.balls, &eq::phase_at(omega, ratio, cage0, tau), s);
-        self.dop.integrate(f, 0.0, y, TAU / omega, h, stats, None)
+        let period = TAU / omega;
+        let Some((totals, n)) = loads else {
+            return self.dop.integrate(f, 0.0, y, period, h, stats, None);
+        };
+        let mut add = |tau: f64, s: &State<f64>| {
+            let ph = eq::phase_at(omega, ratio, cage0, tau);
+            totals.add(&eq::contacts(&self.consts, &self.balls, ph.cc, ph.cs, eq::journals(s)));
+        };
+        let at = |j: u32| j as f64 * period / n as f64;
+        let mut next = 1;
+        // The last instant is the revolution's end, which the integration lands on exactly.
+        let mut on_step = |d: &DenseStep<DIM>| {
+            while next < n && at(next) <= d.t0 + d.h {
+                add(at(next), &d.eval(at(next)));
+                next += 1;
+            }
+        };
+        let out = self.dop.integrate(f, 0.0, y, period, h, stats, Some(&mut on_step))?;
+        add(period, &out.0);
+        Ok(out)
     }
 }
 
@@ -66,15 +88,18 @@ pub fn integrate_instance(inst: &Instance, sched: Schedule, tol: Tolerances, pro
     let mut y = inst.state0;
     let mut h = 0.0;
     let mut samples = Vec::with_capacity(sched.record_revs as usize);
+    let mut totals = LoadTotals::default();
     let total = sched.total_revs();
     for rev in 0..=total {
-        if rev >= sched.transient_revs {
+        let recording = rev >= sched.transient_revs;
+        if recording {
             samples.push(y);
         }
         if rev == total {
             break;
         }
-        let status = match map.step(rev, y, h, &mut stats) {
+        let loads = recording.then_some((&mut totals, sched.steps_per_rev));
+        let status = match map.step(rev, y, h, &mut stats, loads) {
             Ok((y1, _)) if !is_sane(y1) => Status::Diverged { rev },
             Ok((y1, hn)) => {
                 y = y1;
@@ -89,7 +114,7 @@ pub fn integrate_instance(inst: &Instance, sched: Schedule, tol: Tolerances, pro
         progress.fetch_add(total - rev, Ordering::Relaxed);
         return InstanceResult::failed(status, stats);
     }
-    InstanceResult { status: Status::Ok, samples, stats }
+    InstanceResult { status: Status::Ok, samples, stats, loads: totals.finish() }
 }
 
 /// Advances `states` (at the start of revolution `rev`) by one revolution with DOP853; a state
@@ -97,7 +122,7 @@ pub fn integrate_instance(inst: &Instance, sched: Schedule, tol: Tolerances, pro
 pub fn advance(instances: &[Instance], states: &mut [State<f64>], rev: u64, tol: Tolerances) {
     states.par_iter_mut().zip(instances.par_iter()).for_each(|(y, inst)| {
         let map = RevolutionMap::new(inst, tol);
-        *y = match map.step(rev, *y, 0.0, &mut StepStats::default()) {
+        *y = match map.step(rev, *y, 0.0, &mut StepStats::default(), None) {
             Ok((y1, _)) => y1,
             Err(_) => [f64::NAN; DIM],
         };

@@ -160,31 +160,60 @@ pub fn penetration<T: Real>(gamma: T, (x, y): (T, T), ci: T, si: T) -> T {
     (x * ci + y * si - gamma).pos()
 }
 
-/// Hertz contact forces (f_x, f_y) of the bearings whose journals are at `xy` (paper eq. 12):
-/// f = −Σ_i k_b [δ_i]₊^1.5 (cos θ_i, sin θ_i). The one CPU copy of the contact force, for every
-/// scalar and lane type (shaders/rk4.wgsl is the only other copy, held to this one by the twin
-/// tests). Journals sit in the inner loop so each ball's direction is computed once for all.
+/// The contact state of one bearing at one instant: the resultant force on its journal and how
+/// its balls share it.
+#[derive(Clone, Copy, Debug)]
+pub struct Contact<T> {
+    /// Resultant contact force on the journal (f_x, f_y), N.
+    pub fx: T,
+    pub fy: T,
+    /// Largest single-ball load k_b [δ_i]₊^1.5, N.
+    pub q_max: T,
+    /// Balls with δ_i > 0.
+    pub loaded: T,
+}
+
+/// Hertz contact of the bearings whose journals are at `xy` (paper eq. 12):
+/// f = −Σ_i k_b [δ_i]₊^1.5 (cos θ_i, sin θ_i), with the largest ball load and the loaded balls.
+/// The one CPU copy of the contact law, for every scalar and lane type (shaders/rk4.wgsl is the
+/// only other copy, held to this one by the twin tests). Journals sit in the inner loop so each
+/// ball's direction is computed once for all.
 #[inline(always)]
-pub fn bearing_forces<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, cc: T, cs: T, xy: [(T, T); J]) -> [(T, T); J] {
+pub fn contacts<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, cc: T, cs: T, xy: [(T, T); J]) -> [Contact<T>; J] {
     let zero = T::splat(<T::Elem as Scalar>::zero());
-    let mut f = [(zero, zero); J];
+    let mut f = [Contact { fx: zero, fy: zero, q_max: zero, loaded: zero }; J];
     for i in 0..balls.n {
         let (ci, si) = ball_direction(balls, i, cc, cs);
         for j in 0..J {
             let d = penetration(c.gamma, xy[j], ci, si);
             let q = c.k_b * (d * d.sqrt());
-            f[j].0 -= q * ci;
-            f[j].1 -= q * si;
+            f[j].fx -= q * ci;
+            f[j].fy -= q * si;
+            f[j].q_max = f[j].q_max.max(q);
+            f[j].loaded += d.indicator();
         }
     }
     f
+}
+
+/// The contact forces (f_x, f_y) of `contacts`, N: what the equations of motion need (the unused
+/// load statistics are dead code there and compile away).
+#[inline(always)]
+pub fn bearing_forces<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, cc: T, cs: T, xy: [(T, T); J]) -> [(T, T); J] {
+    contacts(c, balls, cc, cs, xy).map(|k| (k.fx, k.fy))
+}
+
+/// The journal positions of a state, right bearing (x_R, y_R) then left (x_L, y_L), m.
+#[inline(always)]
+pub fn journals<T: Copy>(s: &State<T>) -> [(T, T); 2] {
+    [(s[0], s[1]), (s[4], s[5])]
 }
 
 /// ds/dt for the 12-state model (eq. 13).
 #[inline(always)]
 pub fn deriv<T: Real>(c: &Consts<T>, balls: &Balls<T::Elem>, ph: &Phase<T>, s: &State<T>) -> State<T> {
     let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *s;
-    let [(fxr, fyr), (fxl, fyl)] = bearing_forces(c, balls, ph.cc, ph.cs, [(xr, yr), (xl, yl)]);
+    let [(fxr, fyr), (fxl, fyl)] = bearing_forces(c, balls, ph.cc, ph.cs, journals(s));
     let axr = (fxr - c.c_b * vxr - c.k * (xr - xp)) * c.inv_m_r;
     let ayr = (fyr - c.c_b * vyr - c.k * (yr - yp)) * c.inv_m_r - c.g;
     let axp = c.a_unb * ph.fc - (c.c_p * vxp + c.k * ((xp - xr) + (xp - xl))) * c.inv_m_p;

@@ -25,6 +25,10 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// max(self, 0): the `[δ]₊` of the contact law.
     fn pos(self) -> Self;
+    /// The larger of the two (`self` when `o` is not larger, so NaN in `o` is ignored).
+    fn max(self, o: Self) -> Self;
+    /// 1 where self > 0, else 0: counts loaded balls without a branch.
+    fn indicator(self) -> Self;
 }
 
 /// A scalar floating-point type usable as a lane element.
@@ -52,6 +56,14 @@ macro_rules! impl_scalar {
             #[inline(always)]
             fn pos(self) -> $t {
                 if self > 0.0 { self } else { 0.0 }
+            }
+            #[inline(always)]
+            fn max(self, o: $t) -> $t {
+                if o > self { o } else { self }
+            }
+            #[inline(always)]
+            fn indicator(self) -> $t {
+                if self > 0.0 { 1.0 } else { 0.0 }
             }
         }
         impl Scalar for $t {
@@ -144,6 +156,22 @@ impl<T: Scalar, const L: usize> Real for Lanes<T, L> {
         }
         r
     }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        let mut r = self;
+        for i in 0..L {
+            r.0[i] = self.0[i].max(o.0[i]);
+        }
+        r
+    }
+    #[inline(always)]
+    fn indicator(self) -> Self {
+        let mut r = self;
+        for i in 0..L {
+            r.0[i] = self.0[i].indicator();
+        }
+        r
+    }
 }
 
 #[cfg(test)]
@@ -161,5 +189,8 @@ mod tests {
         }
         assert_eq!((-2.0f32).pos(), 0.0);
         assert_eq!(3.0f32.pos(), 3.0);
+        assert_eq!(a.max(b).0, [1.5, 0.7, 3.25, 1e-7]);
+        assert_eq!((a - b).indicator().0, [1.0, 0.0, 1.0, 1.0]);
+        assert_eq!(0.0f64.indicator(), 0.0);
     }
 }

@@ -8,10 +8,11 @@ use crate::analysis::continuation::ChainJump;
 use crate::analysis::regimes::Regime;
 use crate::analysis::summary::{Line, Summary};
 use crate::error::Result;
-use crate::model::equations::{STATE_COLUMNS, State};
+use crate::integrate::loads::Loads;
+use crate::model::equations::{Contact, STATE_COLUMNS, State};
 use std::path::{Path, PathBuf};
 
-pub const SUMMARY_HEADER: &str = "omega_rad_s,ic,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,lyapunov_revs,zero_one_k,indicators_agree,x_p_min_m,x_p_max_m,x_p_mean_m,y_p_min_m,y_p_max_m,y_p_mean_m,x_R_min_m,x_R_max_m,x_R_mean_m,y_R_min_m,y_R_max_m,y_R_mean_m,f1_hz,a1_m,f2_hz,a2_m,strobe_f1_per_rev,strobe_a1_m,strobe_f2_per_rev,strobe_a2_m,attractor";
+pub const SUMMARY_HEADER: &str = "omega_rad_s,ic,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,lyapunov_revs,zero_one_k,indicators_agree,x_p_min_m,x_p_max_m,x_p_mean_m,y_p_min_m,y_p_max_m,y_p_mean_m,x_R_min_m,x_R_max_m,x_R_mean_m,y_R_min_m,y_R_max_m,y_R_mean_m,f1_hz,a1_m,f2_hz,a2_m,strobe_f1_per_rev,strobe_a1_m,strobe_f2_per_rev,strobe_a2_m,attractor,peak_force_R_N,peak_force_L_N,peak_ball_load_R_N,peak_ball_load_L_N,mean_loaded_balls_R,mean_loaded_balls_L,contact_loss_R,contact_loss_L";
 
 /// The varied model parameters' columns, placed after `ic` (after ω in attractors.csv): their
 /// names with SI units and each parameter cell's values. Empty without --param, so the files
@@ -72,7 +73,19 @@ fn summary_line(r: &Summary, cols: &ParamColumns) -> String {
     for (fr, a) in r.lines_hz.iter().chain(&r.lines) {
         line += &format!(",{},{}", num(*fr), num(*a));
     }
-    line + &format!(",{}", r.attractor)
+    line += &format!(",{}", r.attractor);
+    line + &load_fields(r.loads.as_ref())
+}
+
+/// The bearing-load columns of summary.csv (empty fields without loads): peak resultant force
+/// (N), peak ball load (N), mean loaded balls and contact-loss fraction, each R then L.
+fn load_fields(loads: Option<&Loads>) -> String {
+    let Some(l) = loads else {
+        return ",".repeat(8);
+    };
+    let [r, b] = &l.bearings;
+    let pairs = [(r.peak_force_n, b.peak_force_n), (r.peak_ball_n, b.peak_ball_n), (r.mean_loaded, b.mean_loaded), (r.contact_loss, b.contact_loss)];
+    pairs.iter().map(|(x, y)| format!(",{},{}", num(*x), num(*y))).collect()
 }
 
 pub fn write_summary(dir: &Path, rows: &[Summary], cols: &ParamColumns) -> Result<PathBuf> {
@@ -145,6 +158,16 @@ pub fn write_dense_window(dir: &Path, dense: &[State<f64>], t_of: impl Fn(usize)
         format!("{},{}", t_of(k), vals.join(","))
     });
     write_csv(dir, "orbit.csv", &format!("t_s,{}", STATE_COLUMNS.join(",")), rows)
+}
+
+/// contact_force.csv: the bearing contacts at every step end of the dense window (`contacts[k]`
+/// at time `t_of(k + 1)`, s): resultant force components, largest ball load (N) and loaded balls.
+pub fn write_contact_trace(dir: &Path, contacts: &[[Contact<f64>; 2]], t_of: impl Fn(usize) -> f64) -> Result<PathBuf> {
+    let header = "t_s,f_x_R_N,f_y_R_N,f_x_L_N,f_y_L_N,peak_ball_load_R_N,peak_ball_load_L_N,loaded_balls_R,loaded_balls_L";
+    let rows = contacts.iter().enumerate().map(|(k, [r, l])| {
+        format!("{},{:e},{:e},{:e},{:e},{:e},{:e},{},{}", t_of(k + 1), r.fx, r.fy, l.fx, l.fy, r.q_max, l.q_max, r.loaded, l.loaded)
+    });
+    write_csv(dir, "contact_force.csv", header, rows)
 }
 
 /// spectrum.csv: frequency in Hz and in multiples of the shaft frequency `f_rev` (Hz).

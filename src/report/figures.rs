@@ -6,7 +6,7 @@ use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::summary::Line;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::Axis;
-use crate::model::equations::{STATE_COLUMNS, State, XP, YP};
+use crate::model::equations::{Contact, STATE_COLUMNS, State, XP, YP};
 use plotters::prelude::*;
 use plotters::style::RGBColor;
 use std::collections::HashSet;
@@ -167,9 +167,12 @@ pub struct OrbitPlots<'a> {
     /// (frequency / (ω/2π), amplitude m).
     pub spectrum: Vec<Line>,
     pub ball_pass: f64,
+    /// Bearing contacts (right, left) at every step end of the dense window: `contacts[k]` at
+    /// `times[k + 1]`.
+    pub contacts: &'a [[Contact<f64>; 2]],
 }
 
-/// time_history, phase_portrait, orbits, poincare_map and spectrum, as SVG and PNG.
+/// time_history, phase_portrait, orbits, poincare_map, contact_force and spectrum, as SVG and PNG.
 pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     let um = 1e6;
     let title = |what: &str| format!("{what} at ω = {} rad/s ({})", p.omega, p.motion);
@@ -192,8 +195,23 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
             p.samples.iter().map(|s| (s[XP] * um, s[8] * 1e3)).collect(),
         )]),
     ];
+    let force = |k: &Contact<f64>| (k.fx * k.fx + k.fy * k.fy).sqrt();
+    let over_time = |f: &dyn Fn(&[Contact<f64>; 2]) -> f64| p.contacts.iter().enumerate().map(|(k, c)| (t_ms(k + 1), f(c))).collect::<Vec<_>>();
+    let contact = (
+        "contact_force",
+        title("Bearing contact forces"),
+        "t (ms)",
+        "force (N)",
+        (1100, 500),
+        Style::Lines,
+        vec![
+            one("right bearing |f|", BLUE, over_time(&|c| force(&c[0]))),
+            one("left bearing |f|", ORANGE, over_time(&|c| force(&c[1]))),
+            one("right bearing, largest ball load", RGBColor(44, 160, 44), over_time(&|c| c[0].q_max)),
+        ],
+    );
     let mut files = Vec::new();
-    for (stem, t, xl, yl, size, style, series) in plots {
+    for (stem, t, xl, yl, size, style, series) in plots.into_iter().chain([contact]) {
         files.extend(write_svg_png(dir, stem, &chart_svg(&t, xl, yl, &series, size, style, &[])?)?);
     }
     let spec = vec![one("", BLUE, p.spectrum.iter().filter(|(f, _)| *f <= 8.0).map(|(f, a)| (*f, a * um)).collect())];

@@ -1,5 +1,5 @@
-//! Regime maps: map.csv (one row per cell) and the motion, Lyapunov and amplitude maps as SVG
-//! and PNG, over speed × parameter or parameter × parameter.
+//! Regime maps: map.csv (one row per cell) and the motion, Lyapunov, amplitude, peak ball load and
+//! contact-loss maps as SVG and PNG, over speed × parameter or parameter × parameter.
 
 use super::atomic::write_bytes;
 use super::csv::{num, write_csv};
@@ -32,6 +32,11 @@ pub struct MapCell {
     pub xp_extent: f64,
     /// Distinct attractors among the cell's initial conditions (None with a single IC).
     pub attractors: Option<usize>,
+    /// Over the record window, the larger of the two bearings': peak resultant force (N), peak
+    /// ball load (N) and contact-loss fraction (NaN when not measured).
+    pub peak_force_n: f64,
+    pub peak_ball_n: f64,
+    pub contact_loss: f64,
 }
 
 /// A map: cells row-major (y slowest), `cells[j * nx + i]` at (x.values[i], y.values[j]).
@@ -111,13 +116,14 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap) -> Result<PathBuf> {
     for c in &m.param_columns {
         header += &format!(",{c}");
     }
-    header += ",motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m";
+    header += ",motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,peak_ball_load_N,contact_loss";
     if with_ics {
         header += ",attractors";
     }
     let rows = m.cells.iter().map(|c| {
         let params: String = c.params.iter().map(|v| format!(",{v:e}")).collect();
         let mut line = format!("{}{params},{},{},{},{},{},{:e}", c.omega, c.motion.label(), c.motion.period(), c.pieces, num(c.lyapunov.0), num(c.lyapunov.1), c.xp_extent);
+        line += &format!(",{},{},{}", num(c.peak_force_n), num(c.peak_ball_n), num(c.contact_loss));
         if let Some(a) = c.attractors {
             line += &format!(",{a}");
         }
@@ -126,7 +132,7 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap) -> Result<PathBuf> {
     write_csv(dir, "map.csv", &header, rows)
 }
 
-/// The three maps, each as SVG and PNG.
+/// The five maps, each as SVG and PNG.
 pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     // Motion classes, with a legend of the ones present.
@@ -151,6 +157,14 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
     let amp = |c: &MapCell| if c.xp_extent.is_finite() { sequential(c.xp_extent / amax) } else { GREY };
     let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.3} μm", t * amax * 1e6), sequential(*t))).collect();
     files.extend(write_heatmap(dir, "map_amplitude", "Extent of the x_p Poincaré set", m, &amp, &scale)?);
+    // Bearing loads: the peak ball load (fatigue) and the time without contact (rattle).
+    let qmax = m.cells.iter().map(|c| c.peak_ball_n).filter(|v| v.is_finite()).fold(0.0, f64::max).max(1e-300);
+    let load = |c: &MapCell| if c.peak_ball_n.is_finite() { sequential(c.peak_ball_n / qmax) } else { GREY };
+    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.0} N", t * qmax), sequential(*t))).collect();
+    files.extend(write_heatmap(dir, "map_load", "Peak ball load (larger bearing)", m, &load, &scale)?);
+    let loss = |c: &MapCell| if c.contact_loss.is_finite() { sequential(c.contact_loss) } else { GREY };
+    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.0} % of the time", t * 100.0), sequential(*t))).collect();
+    files.extend(write_heatmap(dir, "map_contact_loss", "Time with no ball loaded (larger bearing)", m, &loss, &scale)?);
     Ok(files)
 }
 

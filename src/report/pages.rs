@@ -84,12 +84,18 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
     write_bytes(dir, "index.html", h.as_bytes())
 }
 
-/// index.html of a regime map: the three maps and the data files.
+/// index.html of a regime map: the maps and the data files.
 pub fn write_map_report(dir: &Path, context: &str, files: &[PathBuf]) -> Result<PathBuf> {
     let names: Vec<String> = files.iter().map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).collect();
     let mut h = String::from(HEAD).replace("gpusweep report</h1>", "gpusweep regime map</h1>");
     h += &format!("<p>{}</p>\n", html_escape(context));
-    for (stem, title) in [("map_motion", "Motion"), ("map_lyapunov", "Largest Lyapunov exponent"), ("map_amplitude", "Amplitude (x_p set extent)")] {
+    for (stem, title) in [
+        ("map_motion", "Motion"),
+        ("map_lyapunov", "Largest Lyapunov exponent"),
+        ("map_amplitude", "Amplitude (x_p set extent)"),
+        ("map_load", "Peak ball load"),
+        ("map_contact_loss", "Contact loss"),
+    ] {
         if names.iter().any(|n| n == &format!("{stem}.png")) {
             h += &format!("<h2>{title}</h2>\n<p><a href=\"{stem}.svg\"><img src=\"{stem}.png\" alt=\"{title}\"></a></p>\n");
         }

@@ -3,12 +3,13 @@
 //! read back dispatch by dispatch.
 
 use super::device::Gpu;
-use super::kernel::{Control, GpuInstance, GpuReal, shader_source};
+use super::kernel::{Control, GpuInstance, GpuLoads, GpuReal, shader_source};
 use crate::engine::backend::{BackendInfo, Engine};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status, is_sane, table_groups};
 use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
+use crate::integrate::loads::LoadTotals;
 use crate::model::config::ModelParams;
 use crate::model::equations::{Balls, DIM, State};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -67,6 +68,7 @@ struct Buffers {
     state: wgpu::Buffer,
     samples: wgpu::Buffer,
     status: wgpu::Buffer,
+    loads: wgpu::Buffer,
     control: wgpu::Buffer,
     bind: wgpu::BindGroup,
     /// Sample slots per instance, and the sample buffer's size in bytes.
@@ -85,18 +87,19 @@ impl Buffers {
         let b_inst = gpu.storage("instances", E::instance_bytes(&ginst), none);
         let state = gpu.storage("state", bytemuck::cast_slice(&state0), copy);
         let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; insts.len()]), copy);
+        let loads = gpu.storage("loads", &vec![0u8; insts.len() * std::mem::size_of::<GpuLoads<E>>()], copy);
         let sample_bytes = insts.len() as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
         let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
         let samples = buffer("samples", sample_bytes, wgpu::BufferUsages::STORAGE | copy);
         let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         let layout = engine.pipeline.get_bind_group_layout(0);
-        let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status]
+        let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads]
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
             .collect();
         let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("rk4"), layout: &layout, entries: &entries });
-        Buffers { state, samples, status, control, bind, slots, sample_bytes }
+        Buffers { state, samples, status, loads, control, bind, slots, sample_bytes }
     }
 }
 
@@ -160,14 +163,16 @@ impl GpuEngine {
         let n = insts.len();
         let n_steps = sched.steps_per_rev as u64;
         let tables = Tables::<E>::new(&insts[0].params, sched.steps_per_rev, total);
+        let instants = total.saturating_sub(sched.transient_revs) * n_steps;
+        if instants * tables.n_balls as u64 >= u32::MAX as u64 {
+            return Err(Error::arg("--record-revs", "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per revolution x balls) must stay below 2^32"));
+        }
         // Steps per invocation per dispatch: bounded so each submission is short (lavapipe
         // silently returned nothing from invocations of ~1500 steps or more in one dispatch).
         let window = (self.steps_per_dispatch / n as u64).clamp(1, MAX_STEPS_PER_INVOCATION);
         let slots = (window / n_steps + 2).min(sched.record_revs.max(1) as u64);
         let bufs = Buffers::new::<E>(self, &tables, insts, start, slots);
-        let mut results: Vec<InstanceResult> = (0..n)
-            .map(|_| InstanceResult { status: Status::Ok, samples: Vec::with_capacity(sched.record_revs as usize), stats: StepStats::default() })
-            .collect();
+        let mut results: Vec<InstanceResult> = (0..n).map(|_| InstanceResult::recording(sched.record_revs)).collect();
         let mut g0 = rev_begin * n_steps;
         loop {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
@@ -186,7 +191,7 @@ impl GpuEngine {
             }
             g0 = w.g1;
         }
-        let finals = self.finish::<E>(&bufs, &mut results, (total - rev_begin) * n_steps, &sched)?;
+        let finals = self.finish::<E>(&bufs, &mut results, (total - rev_begin) * n_steps, instants, &sched)?;
         Ok((results, finals))
     }
 
@@ -235,18 +240,22 @@ impl GpuEngine {
         self.gpu.check_errors()
     }
 
-    /// Reads the final states and statuses back and marks diverged instances; `steps` is the
-    /// number of steps each instance took.
-    fn finish<E: GpuReal>(&self, bufs: &Buffers, results: &mut [InstanceResult], steps: u64, sched: &Schedule) -> Result<Vec<State<f64>>> {
+    /// Reads the final states, statuses and load totals back and marks diverged instances;
+    /// `steps` is the number of steps each instance took, `instants` the step ends of its record
+    /// window.
+    fn finish<E: GpuReal>(&self, bufs: &Buffers, results: &mut [InstanceResult], steps: u64, instants: u64, sched: &Schedule) -> Result<Vec<State<f64>>> {
         let n = results.len();
         let state_bytes = self.gpu.read_back(&bufs.state, n as u64 * DIM as u64 * std::mem::size_of::<E>() as u64)?;
         let fin: &[E] = bytemuck::cast_slice(&state_bytes);
         let finals: Vec<State<f64>> = (0..n).map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64())).collect();
         let status_bytes = self.gpu.read_back(&bufs.status, n as u64 * 4)?;
         let status: &[u32] = bytemuck::cast_slice(&status_bytes);
+        let load_bytes = self.gpu.read_back(&bufs.loads, n as u64 * std::mem::size_of::<GpuLoads<E>>() as u64)?;
+        let loads = E::loads_from_bytes(&load_bytes);
         let stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
         for (i, r) in results.iter_mut().enumerate() {
             r.stats = stats;
+            r.loads = load_totals(&loads[i], instants).finish();
             // The kernel flags divergence; the host re-checks every sample (a driver may assume
             // no NaN and fold the kernel's test away).
             let bad_sample = r.samples.iter().position(|s| !is_sane(s.iter().copied()));
@@ -283,6 +292,20 @@ fn gpu_instance<E: GpuReal>(p: &KernelInputs<E>) -> GpuInstance<E> {
         k_b: c.k_b,
         g: c.g,
         _pad: [E::zero(); 3],
+    }
+}
+
+/// The kernel's load totals as the CPU paths keep them.
+fn load_totals<E: GpuReal>(l: &GpuLoads<E>, instants: u64) -> LoadTotals {
+    let f = |v: E| v.to_f64();
+    LoadTotals {
+        peak_f2: [f(l.peak_f2_r), f(l.peak_f2_l)],
+        peak_q: [f(l.peak_q_r), f(l.peak_q_l)],
+        sum_fx: [f(l.sum_fx_r), f(l.sum_fx_l)],
+        sum_fy: [f(l.sum_fy_r), f(l.sum_fy_l)],
+        loaded: [l.loaded_r as f64, l.loaded_l as f64],
+        unloaded: [l.unloaded_r as u64, l.unloaded_l as u64],
+        instants,
     }
 }
 

@@ -68,12 +68,41 @@ unsafe impl Pod for GpuInstance<f32> {}
 unsafe impl Zeroable for GpuInstance<f64> {}
 unsafe impl Pod for GpuInstance<f64> {}
 
+/// Bearing-load totals of one instance over the record window (WGSL `Loads`), right (`_r`) and
+/// left (`_l`) bearing: peak |f|² in N², peak single-ball load in N, Σ f_x and Σ f_y in N over
+/// the step ends of the record window, Σ loaded balls and the count of step ends with no ball
+/// loaded (dimensionless counts). Zero-initialised; the kernel accumulates dispatch by dispatch.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GpuLoads<E> {
+    pub peak_f2_r: E,
+    pub peak_f2_l: E,
+    pub peak_q_r: E,
+    pub peak_q_l: E,
+    pub sum_fx_r: E,
+    pub sum_fx_l: E,
+    pub sum_fy_r: E,
+    pub sum_fy_l: E,
+    pub loaded_r: u32,
+    pub loaded_l: u32,
+    pub unloaded_r: u32,
+    pub unloaded_l: u32,
+}
+
+// SAFETY: repr(C); eight reals then four u32, so there is no padding for f32 (48 bytes) or f64
+// (80 bytes, a multiple of its 8-byte alignment). The layout test pins both.
+unsafe impl Zeroable for GpuLoads<f32> {}
+unsafe impl Pod for GpuLoads<f32> {}
+unsafe impl Zeroable for GpuLoads<f64> {}
+unsafe impl Pod for GpuLoads<f64> {}
+
 /// Kernel precision types that have GPU mirrors.
 pub trait GpuReal: Scalar + Pod {
     const WGSL: &'static str;
     /// A WGSL literal that converts to exactly this value.
     fn literal(v: f64) -> String;
     fn instance_bytes(v: &[GpuInstance<Self>]) -> &[u8];
+    fn loads_from_bytes(b: &[u8]) -> &[GpuLoads<Self>];
 }
 impl GpuReal for f32 {
     const WGSL: &'static str = "f32";
@@ -83,6 +112,9 @@ impl GpuReal for f32 {
     fn literal(v: f64) -> String {
         format!("{:e}", v as f32)
     }
+    fn loads_from_bytes(b: &[u8]) -> &[GpuLoads<Self>] {
+        bytemuck::cast_slice(b)
+    }
 }
 impl GpuReal for f64 {
     const WGSL: &'static str = "f64";
@@ -91,6 +123,9 @@ impl GpuReal for f64 {
     }
     fn literal(v: f64) -> String {
         format!("{v:e}")
+    }
+    fn loads_from_bytes(b: &[u8]) -> &[GpuLoads<Self>] {
+        bytemuck::cast_slice(b)
     }
 }
 
@@ -172,6 +207,23 @@ mod tests {
             let names: Vec<&str> = m.iter().take(13).map(|x| x.0.as_str()).collect();
             assert_eq!(names, ["h", "a_unb", "gamma", "cage_cos0", "cage_sin0", "inv_m_r", "inv_m_l", "inv_m_p", "k", "c_p", "c_b", "k_b", "g"]);
             assert_eq!(m.iter().take(13).map(|x| x.1 as usize).collect::<Vec<_>>(), rust.map(|o| o / 4 * e));
+        }
+    }
+
+    #[test]
+    fn loads_layout_is_pinned_and_matches_wgsl() {
+        assert_eq!(size_of::<GpuLoads<f32>>(), 48);
+        assert_eq!(size_of::<GpuLoads<f64>>(), 80);
+        assert_eq!(offset_of!(GpuLoads<f64>, sum_fy_l), 56);
+        assert_eq!(offset_of!(GpuLoads<f64>, loaded_r), 64);
+        assert_eq!(offset_of!(GpuLoads<f32>, unloaded_l), 44);
+        let names = ["peak_f2_r", "peak_f2_l", "peak_q_r", "peak_q_l", "sum_fx_r", "sum_fx_l", "sum_fy_r", "sum_fy_l", "loaded_r", "loaded_l", "unloaded_r", "unloaded_l"];
+        for (src, e) in [(shader_source::<f32>(), 4u32), (shader_source::<f64>(), 8)] {
+            let (m, span) = wgsl_layout(&src, "Loads");
+            assert_eq!(span, 8 * e + 16);
+            assert_eq!(m.iter().map(|x| x.0.as_str()).collect::<Vec<_>>(), names);
+            let want: Vec<u32> = (0..12).map(|i| if i < 8 { i * e } else { 8 * e + 4 * (i - 8) }).collect();
+            assert_eq!(m.iter().map(|x| x.1).collect::<Vec<_>>(), want);
         }
     }
 
