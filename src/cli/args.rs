@@ -38,7 +38,7 @@ enum Command {
     /// labelled by the attractor it reaches; map, label grid, uncertainty exponent.
     Basin(BasinArgs),
     /// A regime map over speed × one parameter (or parameter × parameter at one speed): motion
-    /// class, pieces, λ1 and amplitude per cell in map.csv and three maps.
+    /// class, pieces, λ1, amplitude and bearing loads per cell in map.csv, and five maps.
     Map(MapArgs),
 }
 

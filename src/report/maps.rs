@@ -3,7 +3,7 @@
 
 use super::atomic::write_bytes;
 use super::csv::{num, write_csv};
-use super::plot::{draw_legend, svg_to_png};
+use super::plot::svg_to_png;
 use crate::analysis::classify::Motion;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
@@ -187,20 +187,28 @@ fn runs(m: &RegimeMap, color: &dyn Fn(&MapCell) -> RGBColor) -> Vec<Rectangle<(f
 }
 
 /// Tick text of grid coordinate `v` on `axis`: the value of the nearest cell (cell i spans
-/// [i − ½, i + ½], so integer ticks sit on cell centres).
+/// [i − ½, i + ½], so integer ticks sit on cell centres; others are blank).
 fn tick(axis: &MapAxis, v: f64) -> String {
+    // Ticks between cell centres would repeat a neighbour's value: leave them blank.
+    if (v - v.round()).abs() > 1e-6 {
+        return String::new();
+    }
     let i = (v.round().max(0.0) as usize).min(axis.values.len() - 1);
     let x = axis.values[i];
     if x != 0.0 && (x.abs() < 1e-2 || x.abs() >= 1e5) { format!("{x:.2e}") } else { format!("{}", (x * 1e4).round() / 1e4) }
 }
 
+/// Width of the key beside a map, pixels: the key never covers a cell.
+const KEY_WIDTH: u32 = 300;
+
 fn write_heatmap(dir: &Path, stem: &str, what: &str, m: &RegimeMap, color: &dyn Fn(&MapCell) -> RGBColor, legend: &[(String, RGBColor)]) -> Result<Vec<PathBuf>> {
     let err = |e: &dyn std::fmt::Debug| Error::Plot(format!("{e:?}"));
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (1100, 800)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (1100 + KEY_WIDTH, 800)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let mut chart = ChartBuilder::on(&root)
+        let (plot, key) = root.split_horizontally(1100);
+        let mut chart = ChartBuilder::on(&plot)
             .caption(format!("{what} over {} × {}", m.x.title, m.y.title), ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(45)
@@ -210,15 +218,11 @@ fn write_heatmap(dir: &Path, stem: &str, what: &str, m: &RegimeMap, color: &dyn 
         let (fx, fy) = (|v: &f64| tick(&m.x, *v), |v: &f64| tick(&m.y, *v));
         chart.configure_mesh().disable_mesh().x_desc(m.x.title.as_str()).y_desc(m.y.title.as_str()).x_label_formatter(&fx).y_label_formatter(&fy).draw().map_err(|e| err(&e))?;
         chart.draw_series(runs(m, color)).map_err(|e| err(&e))?;
-        for (label, c) in legend {
-            let c = *c;
-            chart
-                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
-                .map_err(|e| err(&e))?
-                .label(label.clone())
-                .legend(move |(x, y)| Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], c.filled()));
+        for (k, (label, c)) in legend.iter().enumerate() {
+            let y = 50 + 24 * k as i32;
+            key.draw(&Rectangle::new([(8, y - 7), (22, y + 7)], c.filled())).map_err(|e| err(&e))?;
+            key.draw(&Text::new(label.clone(), (30, y - 7), ("sans-serif", 14))).map_err(|e| err(&e))?;
         }
-        draw_legend(&mut chart, 0.9)?;
         root.present().map_err(|e| err(&e))?;
     }
     let png = svg_to_png(&svg)?;
