@@ -4,6 +4,8 @@ paper's five claims about its speed sweep, and prints one Markdown table per map
 
     python3 docs/paper-study/score.py docs/paper-study/gamma/map.csv [more map.csv ...]
 
+A sweep's summary.csv is scored too, as one row.
+
 Each claim is scored twice. "strict" reads gpusweep's classes as they are. "as plotted" reads
 them as a Poincare map drawn over ~100 um shows them, the way the paper's figures were read: a
 single closed curve smaller than POINT_UM looks like a point (period-1), and a torus of k
@@ -35,8 +37,15 @@ import sys
 
 
 def load(path):
+    """Rows and parameter columns of a map.csv, or of a sweep's summary.csv (one row of cells,
+    the initial condition 0; its extent from x_p_min_m and x_p_max_m)."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
+    if "x_p_min_m" in rows[0]:
+        rows = [r for r in rows if r["ic"] == "0"]
+        for r in rows:
+            r["x_p_extent_m"] = str(float(r["x_p_max_m"] or "nan") - float(r["x_p_min_m"] or "nan"))
+        return rows, []
     param_cols = [c for c in rows[0].keys() if c not in ("omega_rad_s",) and c not in MAP_COLS]
     return rows, param_cols
 
@@ -127,7 +136,7 @@ def main(paths):
             for plotted in (False, True):
                 s = score(cells, plotted)
                 marks += ["".join("✓" if x else "·" for x in s), f"{sum(s)}/5"]
-            print(f"| {', '.join(f'{float(v):.4g}' for v in key)} | {' | '.join(marks)} | {summary(cells)} |")
+            print(f"| {', '.join(f'{float(v):.4g}' for v in key) or 'sweep'} | {' | '.join(marks)} | {summary(cells)} |")
 
 
 if __name__ == "__main__":
