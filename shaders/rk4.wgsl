@@ -97,49 +97,8 @@ struct S12 {
     c: vec4<real>,
 };
 
-fn deriv(s: S12, fc: real, fs: real, cc: real, cs: real, p: Instance) -> S12 {
-    let xr = s.a.x;
-    let yr = s.a.y;
-    let xp = s.a.z;
-    let yp = s.a.w;
-    let xl = s.b.x;
-    let yl = s.b.y;
-    var fxr = real(0.0);
-    var fyr = real(0.0);
-    var fxl = real(0.0);
-    var fyl = real(0.0);
-    for (var i = 0u; i < ctl.n_balls; i++) {
-        let cb = tables[ctl.off_ball_cos + i];
-        let sb = tables[ctl.off_ball_sin + i];
-        let ci = cc * cb - cs * sb;
-        let si = cs * cb + cc * sb;
-        let dr = max(xr * ci + yr * si - p.gamma, real(0.0));
-        let qr = p.k_b * (dr * sqrt(dr));
-        fxr -= qr * ci;
-        fyr -= qr * si;
-        let dl = max(xl * ci + yl * si - p.gamma, real(0.0));
-        let ql = p.k_b * (dl * sqrt(dl));
-        fxl -= ql * ci;
-        fyl -= ql * si;
-    }
-    let k = p.k;
-    let vxr = s.b.z;
-    let vyr = s.b.w;
-    let vxp = s.c.x;
-    let vyp = s.c.y;
-    let vxl = s.c.z;
-    let vyl = s.c.w;
-    let axr = (fxr - p.c_b * vxr - k * (xr - xp)) * p.inv_m_r;
-    let ayr = (fyr - p.c_b * vyr - k * (yr - yp)) * p.inv_m_r - p.g;
-    let axp = p.a_unb * fc - (p.c_p * vxp + k * ((xp - xr) + (xp - xl))) * p.inv_m_p;
-    let ayp = p.a_unb * fs - (p.c_p * vyp + k * ((yp - yr) + (yp - yl))) * p.inv_m_p - p.g;
-    let axl = (fxl - p.c_b * vxl - k * (xl - xp)) * p.inv_m_l;
-    let ayl = (fyl - p.c_b * vyl - k * (yl - yp)) * p.inv_m_l - p.g;
-    return S12(vec4<real>(vxr, vyr, vxp, vyp), vec4<real>(vxl, vyl, axr, ayr), vec4<real>(axp, ayp, axl, ayl));
-}
-
-// The contact of one bearing with its journal at (x, y), cage orientation (cc, cs): deriv's
-// contact law with the load statistics (model::equations::contacts is the CPU twin).
+// The contact of one bearing with its journal, cage orientation (cc, cs): resultant force (N),
+// largest ball load (N) and loaded balls.
 struct Contact {
     fx: real,
     fy: real,
@@ -147,23 +106,60 @@ struct Contact {
     loaded: u32,
 };
 
-fn contact(x: real, y: real, cc: real, cs: real, p: Instance) -> Contact {
-    var k = Contact(real(0.0), real(0.0), real(0.0), 0u);
+// Both bearings, right (r) and left (l).
+struct Bearings {
+    r: Contact,
+    l: Contact,
+};
+
+// The contact law (paper eq. 12), the kernel's one copy: model::equations::contacts is its CPU
+// twin, operation for operation. Both journals share each ball's direction; deriv uses only the
+// forces, and the compiler drops the load terms there.
+fn contacts(xr: real, yr: real, xl: real, yl: real, cc: real, cs: real, p: Instance) -> Bearings {
+    var k = Bearings(Contact(real(0.0), real(0.0), real(0.0), 0u), Contact(real(0.0), real(0.0), real(0.0), 0u));
     for (var i = 0u; i < ctl.n_balls; i++) {
         let cb = tables[ctl.off_ball_cos + i];
         let sb = tables[ctl.off_ball_sin + i];
         let ci = cc * cb - cs * sb;
         let si = cs * cb + cc * sb;
-        let d = max(x * ci + y * si - p.gamma, real(0.0));
-        let q = p.k_b * (d * sqrt(d));
-        k.fx -= q * ci;
-        k.fy -= q * si;
-        k.q_max = max(k.q_max, q);
-        if (d > real(0.0)) {
-            k.loaded += 1u;
-        }
+        let dr = max(xr * ci + yr * si - p.gamma, real(0.0));
+        let qr = p.k_b * (dr * sqrt(dr));
+        k.r.fx -= qr * ci;
+        k.r.fy -= qr * si;
+        k.r.q_max = max(k.r.q_max, qr);
+        k.r.loaded += select(0u, 1u, dr > real(0.0));
+        let dl = max(xl * ci + yl * si - p.gamma, real(0.0));
+        let ql = p.k_b * (dl * sqrt(dl));
+        k.l.fx -= ql * ci;
+        k.l.fy -= ql * si;
+        k.l.q_max = max(k.l.q_max, ql);
+        k.l.loaded += select(0u, 1u, dl > real(0.0));
     }
     return k;
+}
+
+fn deriv(s: S12, fc: real, fs: real, cc: real, cs: real, p: Instance) -> S12 {
+    let xr = s.a.x;
+    let yr = s.a.y;
+    let xp = s.a.z;
+    let yp = s.a.w;
+    let xl = s.b.x;
+    let yl = s.b.y;
+    let f = contacts(xr, yr, xl, yl, cc, cs, p);
+    let k = p.k;
+    let vxr = s.b.z;
+    let vyr = s.b.w;
+    let vxp = s.c.x;
+    let vyp = s.c.y;
+    let vxl = s.c.z;
+    let vyl = s.c.w;
+    let axr = (f.r.fx - p.c_b * vxr - k * (xr - xp)) * p.inv_m_r;
+    let ayr = (f.r.fy - p.c_b * vyr - k * (yr - yp)) * p.inv_m_r - p.g;
+    let axp = p.a_unb * fc - (p.c_p * vxp + k * ((xp - xr) + (xp - xl))) * p.inv_m_p;
+    let ayp = p.a_unb * fs - (p.c_p * vyp + k * ((yp - yr) + (yp - yl))) * p.inv_m_p - p.g;
+    let axl = (f.l.fx - p.c_b * vxl - k * (xl - xp)) * p.inv_m_l;
+    let ayl = (f.l.fy - p.c_b * vyl - k * (yl - yp)) * p.inv_m_l - p.g;
+    return S12(vec4<real>(vxr, vyr, vxp, vyp), vec4<real>(vxl, vyl, axr, ayr), vec4<real>(axp, ayp, axl, ayl));
 }
 
 // Stage derivative at half step q of the revolution whose cage orientation is (rc, rs).
@@ -241,8 +237,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let bs = tables[ctl.off_cage_sin + q + 2u];
             let cc = rc * bc - rs * bs;
             let cs = rs * bc + rc * bs;
-            let r = contact(s.a.x, s.a.y, cc, cs, inst);
-            let l = contact(s.b.x, s.b.y, cc, cs, inst);
+            let b = contacts(s.a.x, s.a.y, s.b.x, s.b.y, cc, cs, inst);
+            let r = b.r;
+            let l = b.l;
             ld.peak_f2_r = max(ld.peak_f2_r, r.fx * r.fx + r.fy * r.fy);
             ld.peak_f2_l = max(ld.peak_f2_l, l.fx * l.fx + l.fy * l.fy);
             ld.peak_q_r = max(ld.peak_q_r, r.q_max);
