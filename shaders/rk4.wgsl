@@ -82,11 +82,13 @@ struct Loads {
 @group(0) @binding(2) var<storage, read> instances: array<Instance>;
 @group(0) @binding(3) var<storage, read_write> state: array<real>;
 @group(0) @binding(4) var<storage, read_write> samples: array<real>;
-// 0 while sane; else 1 + the revolution in which the state left |s| < DIVERGED (host checks too).
+// 0 while sane; CUT_SHORT when the invocation ended before step_end; else 1 + the revolution
+// in which the state left |s| < DIVERGED (host checks too).
 @group(0) @binding(5) var<storage, read_write> status: array<u32>;
 @group(0) @binding(6) var<storage, read_write> loads: array<Loads>;
 
 const DIVERGED: f32 = 1.0e3;
+const CUT_SHORT: u32 = 0xffffffffu;
 
 // The 12-state lives in three vec4s so that no function-local array is indexed: lavapipe (and
 // some GPU compilers) keep indexed arrays in memory. Components, in state order:
@@ -208,7 +210,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var bad = status[idx];
     var ld = loads[idx];
     let n = ctl.steps_per_rev;
-    for (var g = ctl.step_begin; g < ctl.step_end; g++) {
+    // The step loop's index outlives it: a driver that ends loops early leaves g short of
+    // step_end, and the host must learn of it (lavapipe stops every loop of an invocation once
+    // 65535 iterations in all have run, silently).
+    var g = ctl.step_begin;
+    for (; g < ctl.step_end; g++) {
         let rev = g / n;
         let j = g - rev * n;
         if (j == 0u && rev >= ctl.transient_revs) {
@@ -262,6 +268,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         state[base + c] = s.a[c];
         state[base + 4u + c] = s.b[c];
         state[base + 8u + c] = s.c[c];
+    }
+    if (g != ctl.step_end) {
+        bad = CUT_SHORT;
     }
     status[idx] = bad;
 }

@@ -152,6 +152,8 @@ fn bad_input_is_refused_by_name_without_output() {
         (vec!["--param".into(), "N_b=8.5".into()], "bearing.N_b"),
         (vec!["--param".into(), "mass=3".into()], "unknown parameter `mass`"),
         (vec!["--param".into(), "e=1e-5".into(), "--param".into(), "e=2e-5".into()], "e is given twice"),
+        (vec!["--dispatch-steps".into(), "0".into()], "--dispatch-steps"),
+        (vec!["--dispatch-steps".into(), "70000".into()], "--dispatch-steps"),
     ];
     for (extra, want) in cases {
         let out = dir.path().join("out");

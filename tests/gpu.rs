@@ -6,7 +6,7 @@ use gpusweep::analysis::compare::{attractor_distance, max_pointwise};
 use gpusweep::engine::backend::Engine;
 use gpusweep::engine::gpu::device::Gpu;
 use gpusweep::engine::gpu::engine::GpuEngine;
-use gpusweep::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
+use gpusweep::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status};
 use gpusweep::integrate::fixed;
 use gpusweep::integrate::reference::{self, Tolerances};
 use gpusweep::model::config::Config;
@@ -20,8 +20,10 @@ fn gpu(need_f64: bool) -> Option<Gpu> {
             Some(g)
         }
         Err(e) => {
-            if std::env::var("CI").as_deref() == Ok("true") && !need_f64 {
-                panic!("CI=true but no GPU adapter: {e}");
+            // CI installs lavapipe, which has SHADER_F64: a missing adapter or a missing f64
+            // feature there is a broken set-up, not a reason to skip.
+            if std::env::var("CI").as_deref() == Ok("true") {
+                panic!("CI=true but no GPU adapter{}: {e}", if need_f64 { " with SHADER_F64" } else { "" });
             }
             eprintln!("NOTICE: GPU test skipped: {e}");
             None
@@ -36,6 +38,26 @@ fn inst(cfg: &Config, omega: f64) -> Instance {
 fn run_gpu(g: Gpu, p: Precision, sched: Schedule, insts: &[Instance]) -> Vec<InstanceResult> {
     let mut e = GpuEngine::new(g, p, sched, "test".into()).unwrap();
     e.run_chunk(insts, &AtomicU64::new(0)).unwrap()
+}
+
+/// Runs `insts` on `e` with schedule `sched` and `dispatch` RK4 steps per invocation per
+/// dispatch (None: automatic).
+fn run_windows(e: &mut GpuEngine, sched: Schedule, insts: &[Instance], dispatch: Option<u32>) -> Vec<InstanceResult> {
+    (e.sched, e.dispatch_steps) = (sched, dispatch);
+    e.run_chunk(insts, &AtomicU64::new(0)).unwrap()
+}
+
+/// The largest difference between a GPU f32 result and its CPU f32 twin, in f32 ulps of the
+/// displacement or velocity scale (whichever is worse).
+fn twin_ulps(r: &InstanceResult, twin: &InstanceResult) -> f64 {
+    assert!(r.status.is_ok() && r.samples.len() == twin.samples.len());
+    let mut worst: f64 = 0.0;
+    for range in [0..6, 6..12] {
+        let scale = twin.samples.iter().flat_map(|s| s[range.clone()].iter().map(|v| v.abs())).fold(0.0, f64::max);
+        let diff = r.samples.iter().zip(&twin.samples).flat_map(|(a, b)| range.clone().map(move |c| (a[c] - b[c]).abs())).fold(0.0, f64::max);
+        worst = worst.max(diff / (scale * f32::EPSILON as f64));
+    }
+    worst
 }
 
 fn xp(r: &InstanceResult) -> Vec<f64> {
@@ -99,7 +121,9 @@ fn f32_kernel_agrees_with_adaptive_reference() {
         let reference = reference::integrate_instance(i, sched, tol, &AtomicU64::new(0));
         let d = max_pointwise(&xp(r), &xp(&reference));
         println!("GPU f32 vs DOP853 (rtol 1e-11) at {} rad/s: max |Δx_p| = {:.3} nm", i.omega, d * 1e9);
-        assert!(d < 20e-9, "{d:e} m");
+        // Measured 0.11 and 0.09 nm; 1 nm still catches a phase drift (an accumulated f32 time
+        // moves the samples by tens of nm within these 400 revolutions).
+        assert!(d < 1e-9, "{d:e} m");
     }
 }
 
@@ -211,7 +235,7 @@ fn basin_labels_on_gpu_match_cpu() {
     let dir = tempfile::tempdir().unwrap();
     let run = |backend: BackendChoice, sub: &str| {
         let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 32 };
-        let engine = EngineSpec { backend, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT };
+        let engine = EngineSpec { backend, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None };
         let sweep = SweepSpec::analysed(SpeedGrid::single(2400.0), vec![[0.0; DIM]], Vec::new(), engine, (20, 3200), dir.path().join(sub), true);
         let x = parse_axis("--x", "x_p=-80e-6..20e-6:12").unwrap();
         let y = parse_axis("--y", "y_p=-60e-6..40e-6:12").unwrap();
@@ -229,4 +253,135 @@ fn basin_labels_on_gpu_match_cpu() {
         c.attractors.iter().map(|a| a.share).collect::<Vec<_>>()
     );
     assert!(differ as f64 <= 0.1 * boundary.max(1.0), "{differ} labels differ");
+}
+
+#[test]
+fn dispatch_windows_of_any_length_give_identical_results() {
+    // The state stays on the device between dispatches and every step's phases come from its
+    // global index, so windows shorter than a revolution, not dividing it, or of one step must
+    // reproduce the default windows bit for bit: samples, statuses and bearing loads.
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 3, record_revs: 4 };
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    let reference = run_windows(&mut e, sched, &insts, None);
+    for w in [37, 100, 256, 300] {
+        assert_eq!(run_windows(&mut e, sched, &insts, Some(w)), reference, "--dispatch-steps {w}");
+    }
+    let short = Schedule { transient_revs: 1, record_revs: 2, ..sched };
+    let one = run_windows(&mut e, short, &insts, Some(1));
+    assert_eq!(one, run_windows(&mut e, short, &insts, None), "--dispatch-steps 1");
+    assert!(one.iter().all(|r| r.samples.len() == 2 && r.loads.is_some()));
+}
+
+#[test]
+fn a_diverging_instance_is_flagged_and_leaves_its_neighbours_alone() {
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 5, record_revs: 5 };
+    let good: Vec<Instance> = [1900.0, 2000.0, 2100.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
+    // A contact 10^12 times stiffer than the preset's: RK4 at 256 steps/rev explodes within
+    // the first revolutions of contact.
+    let mut bad = inst(&cfg, 2050.0);
+    bad.params.k_b *= 1e12;
+    let mut mixed = good.clone();
+    mixed.insert(2, bad);
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    let res = run_windows(&mut e, sched, &mixed, None);
+    let alone = run_windows(&mut e, sched, &good, None);
+    match res[2].status {
+        Status::Diverged { rev } => println!("diverged instance flagged in revolution {rev}"),
+        s => panic!("expected divergence, got {s:?}"),
+    }
+    assert!(res[2].samples.is_empty() && res[2].loads.is_none(), "a failed instance reports no numbers");
+    let neighbours: Vec<InstanceResult> = res.iter().enumerate().filter(|(i, _)| *i != 2).map(|(_, r)| r.clone()).collect();
+    assert_eq!(neighbours, alone, "the neighbours must not notice");
+}
+
+#[test]
+fn cage_phase_per_lane_parameters_and_ball_counts_match_the_twin() {
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 10, record_revs: 20 };
+    let mut insts = Vec::new();
+    // A carried cage phase, as continuation starts a speed from the previous one's end.
+    let mut a = inst(&cfg, 2060.0);
+    a.cage_phase0 = 1.234;
+    insts.push(a);
+    // Every model value different from the preset and from each other, in one dispatch.
+    for (k, w) in [1850.0, 2150.0, 2350.0].iter().enumerate() {
+        let mut b = inst(&cfg, *w);
+        let f = 1.0 + 0.1 * (k as f64 + 1.0);
+        let p = &mut b.params;
+        (p.gamma, p.e, p.c_b, p.c_p, p.k, p.m_p, p.m_r, p.m_l, p.k_b) =
+            (p.gamma * f, p.e * f, p.c_b / f, p.c_p * f, p.k * f, p.m_p / f, p.m_r * f, p.m_l / f, p.k_b * f);
+        insts.push(b);
+    }
+    // Other ball counts and another cage ratio: their own table groups.
+    for (n_b, ratio) in [(9, 0.4), (12, 0.38)] {
+        let mut c = inst(&cfg, 2000.0);
+        (c.params.n_b, c.params.cage_ratio) = (n_b, ratio);
+        insts.push(c);
+    }
+    let res = run_gpu(g, Precision::F32, sched, &insts);
+    for (i, r) in insts.iter().zip(&res) {
+        let twin = fixed::run_scalar::<f32>(i, sched);
+        let ulps = twin_ulps(r, &twin);
+        println!("ω {} N_b {} cage phase {}: {ulps:.1} f32 ulps from the twin", i.omega, i.params.n_b, i.cage_phase0);
+        assert!(ulps < 64.0, "{i:?}: {ulps} ulps");
+        // The same instance with the preset's values would differ by far more than rounding.
+        if i.params != cfg.params() || i.cage_phase0 != 0.0 {
+            let plain = fixed::run_scalar::<f32>(&Instance { params: cfg.params(), cage_phase0: 0.0, ..i.clone() }, sched);
+            assert!(twin_ulps(&plain, &twin) > 1000.0, "the varied values must matter");
+        }
+    }
+}
+
+#[test]
+fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution() {
+    // An H100 holds about 270 000 resident threads; above 262 144 instances the automatic
+    // window (2^26 instance-steps per dispatch) drops below 256 steps, shorter than these
+    // 300-step revolutions, so revolutions span two dispatches.
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let n = 262_145;
+    let sched = Schedule { steps_per_rev: 300, transient_revs: 0, record_revs: 2 };
+    let insts: Vec<Instance> = (0..n).map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / n as f64)).collect();
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    assert_eq!(e.window_steps(n, 8), 255);
+    assert!(e.chunk_size() >= n, "one chunk holds the whole ensemble");
+    let res = e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();
+    assert!(res.iter().all(|r| r.status.is_ok() && r.samples.len() == 2 && r.loads.is_some()));
+    let mut worst: f64 = 0.0;
+    for k in (0..n).step_by(4099) {
+        worst = worst.max(twin_ulps(&res[k], &fixed::run_scalar::<f32>(&insts[k], sched)));
+    }
+    println!("{n} instances: worst of {} sampled instances {worst:.1} f32 ulps from the twin", n.div_ceil(4099));
+    assert!(worst < 64.0);
+}
+
+#[test]
+fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
+    // lavapipe ends every loop of an invocation, silently, after 65 535 iterations in all. At
+    // 12 balls a step runs 5 x 12 ball iterations, so 4096 steps per dispatch cross it: the
+    // kernel must notice (its step index stops short) and the engine refuse to report.
+    let Some(g) = gpu(false) else { return };
+    if g.info.device_type != wgpu::DeviceType::Cpu {
+        eprintln!("NOTICE: {} caps no loop iterations; nothing to cut short", g.info.name);
+        return;
+    }
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 0, record_revs: 20 };
+    let mut c = inst(&cfg, 2000.0);
+    c.params.n_b = 12;
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    e.dispatch_steps = Some(4096);
+    let err = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap_err().to_string();
+    assert!(err.contains("--dispatch-steps"), "{err}");
+    // The automatic window stays inside the budget and matches the twin.
+    e.dispatch_steps = None;
+    assert!(e.window_steps(1, 12) * (5 * 12 + 2) <= 60_000);
+    let ok = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap();
+    assert!(twin_ulps(&ok[0], &fixed::run_scalar::<f32>(&c, sched)) < 64.0);
 }

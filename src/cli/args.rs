@@ -129,14 +129,25 @@ struct EngineArgs {
     /// Where to integrate.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
+    /// GPU: RK4 steps each instance takes per dispatch, 1..=65536 [default: automatic, at most
+    /// 1024 and about 2^26 instance-steps per dispatch]. The results do not depend on it.
+    #[arg(long)]
+    dispatch_steps: Option<u32>,
 }
 
 impl EngineArgs {
-    fn spec(&self, sched: Schedule) -> EngineSpec {
+    fn spec(&self, sched: Schedule) -> Result<EngineSpec> {
         let tol = Tolerances { rtol: self.rtol, atol: self.atol, ..Tolerances::DEFAULT };
-        EngineSpec { backend: self.backend, method: self.method, precision: self.precision, sched, tol }
+        if let Some(d) = self.dispatch_steps.filter(|d| !(1..=MAX_DISPATCH_STEPS).contains(d)) {
+            return Err(Error::arg("--dispatch-steps", format!("must be 1..={MAX_DISPATCH_STEPS}, got {d}")));
+        }
+        Ok(EngineSpec { backend: self.backend, method: self.method, precision: self.precision, sched, tol, dispatch_steps: self.dispatch_steps })
     }
 }
+
+/// Largest --dispatch-steps: longer single dispatches risk driver watchdogs (and on lavapipe
+/// returned nothing from ~1500 steps on; the automatic choice stays at 1024).
+const MAX_DISPATCH_STEPS: u32 = 65536;
 
 /// What every ensemble command (sweep, basin) shares: the model, the run lengths, the engine.
 #[derive(Args, Debug)]
@@ -154,7 +165,7 @@ impl EnsembleArgs {
     fn load(&self, d: RunLengths) -> Result<(Config, State<f64>, EngineSpec, (u32, u32))> {
         let (cfg, ic) = self.model.load()?;
         let (sched, lyapunov_revs, max_revs) = self.schedule.resolve(d);
-        Ok((cfg, ic, self.engine.spec(sched), (lyapunov_revs, max_revs)))
+        Ok((cfg, ic, self.engine.spec(sched)?, (lyapunov_revs, max_revs)))
     }
 }
 

@@ -35,6 +35,8 @@ pub struct EngineSpec {
     pub precision: Option<Precision>,
     pub sched: Schedule,
     pub tol: Tolerances,
+    /// RK4 steps each GPU invocation takes per dispatch; None: automatic (see GpuEngine).
+    pub dispatch_steps: Option<u32>,
 }
 
 /// Which machine did the integration.
@@ -49,6 +51,9 @@ pub struct BackendInfo {
     /// CPU: SIMD instruction set and worker threads.
     pub simd: Option<String>,
     pub threads: Option<usize>,
+    /// GPU: RK4 steps per invocation per dispatch, when --dispatch-steps set it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dispatch_steps: Option<u32>,
     /// Why this backend was chosen.
     pub reason: String,
 }
@@ -57,14 +62,14 @@ impl BackendInfo {
     /// This machine's CPU: its SIMD level and worker threads.
     pub fn cpu(simd: &str, reason: &str) -> BackendInfo {
         let threads = Some(rayon::current_num_threads());
-        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, reason: reason.into() }
+        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, reason: reason.into() }
     }
 
     /// A GPU adapter.
     pub fn gpu(a: &wgpu::AdapterInfo, reason: &str) -> BackendInfo {
         let driver = Some(format!("{} {}", a.driver, a.driver_info));
         let device_type = Some(format!("{:?}", a.device_type));
-        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, reason: reason.into() }
+        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, reason: reason.into() }
     }
 
     /// One line for stderr and the report: the adapter, or the CPU's threads and SIMD level.

@@ -16,7 +16,9 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
     };
     let gpu_engine = |g: Gpu, reason: String| -> Result<Box<dyn Engine>> {
         let precision = spec.precision.unwrap_or(Precision::F32);
-        Ok(Box::new(GpuEngine::new(g, precision, spec.sched, reason)?))
+        let mut e = GpuEngine::new(g, precision, spec.sched, reason)?;
+        e.dispatch_steps = spec.dispatch_steps;
+        Ok(Box::new(e))
     };
     let need_f64 = spec.precision == Some(Precision::F64);
     match spec.backend {

@@ -25,10 +25,20 @@ pub struct GpuEngine {
     pub steps_per_dispatch: u64,
     /// Upper bound on instances per chunk (host memory for samples, device limits).
     pub max_chunk: usize,
+    /// RK4 steps each invocation takes per dispatch (--dispatch-steps); None: automatic.
+    pub dispatch_steps: Option<u32>,
 }
 
 /// Most RK4 steps one invocation takes in one dispatch.
 pub const MAX_STEPS_PER_INVOCATION: u64 = 1024;
+
+/// Loop iterations one invocation may run in all on lavapipe: gallivm stops every loop of a
+/// shader invocation, silently, once LP_MAX_TGSI_LOOP_ITERATIONS = 65535 iterations have run
+/// (shared by all loops). Kept below it with room for the sample and state loops.
+pub const CPU_DRIVER_LOOP_BUDGET: u64 = 60_000;
+
+/// The kernel's status value for an invocation that ended before its last step.
+const CUT_SHORT: u32 = u32::MAX;
 
 /// Host memory the samples of one chunk may take, bytes.
 const HOST_SAMPLE_BUDGET: u64 = 1 << 30;
@@ -145,7 +155,7 @@ impl GpuEngine {
         let per_instance_dev = DIM as u64 * size * slots;
         let by_dev = gpu.limits.max_storage_buffer_binding_size as u64 / per_instance_dev;
         let max_chunk = (HOST_SAMPLE_BUDGET / per_instance_host).min(by_dev).clamp(super::kernel::WORKGROUP as u64, 1 << 22) as usize;
-        Ok(GpuEngine { gpu, precision, sched, pipeline, reason, steps_per_dispatch: 1 << 26, max_chunk })
+        Ok(GpuEngine { gpu, precision, sched, pipeline, reason, steps_per_dispatch: 1 << 26, max_chunk, dispatch_steps: None })
     }
 
     /// Integrates from `start` (the states at the beginning of revolution `rev_begin`) up to the
@@ -167,9 +177,7 @@ impl GpuEngine {
         if instants * tables.n_balls as u64 >= u32::MAX as u64 {
             return Err(Error::arg("--record-revs", "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per revolution x balls) must stay below 2^32"));
         }
-        // Steps per invocation per dispatch: bounded so each submission is short (lavapipe
-        // silently returned nothing from invocations of ~1500 steps or more in one dispatch).
-        let window = (self.steps_per_dispatch / n as u64).clamp(1, MAX_STEPS_PER_INVOCATION);
+        let window = self.window_steps(n, tables.n_balls);
         let slots = (window / n_steps + 2).min(sched.record_revs.max(1) as u64);
         let bufs = Buffers::new::<E>(self, &tables, insts, start, slots);
         let mut results: Vec<InstanceResult> = (0..n).map(|_| InstanceResult::recording(sched.record_revs)).collect();
@@ -193,6 +201,23 @@ impl GpuEngine {
         }
         let finals = self.finish::<E>(&bufs, &mut results, (total - rev_begin) * n_steps, instants, &sched)?;
         Ok((results, finals))
+    }
+
+    /// Steps per invocation per dispatch for `n` instances on `n_balls` balls: --dispatch-steps,
+    /// or the automatic choice. That keeps each submission short and the whole dispatch near
+    /// `steps_per_dispatch` instance-steps. On a CPU driver it also keeps an invocation's loop
+    /// iterations (N_b per contact evaluation, five evaluations a step with the loads) inside
+    /// CPU_DRIVER_LOOP_BUDGET. Any choice gives the same numbers: the state stays on the device
+    /// between dispatches and each step's phases come from its global index.
+    pub fn window_steps(&self, n: usize, n_balls: u32) -> u64 {
+        if let Some(w) = self.dispatch_steps {
+            return w as u64;
+        }
+        let mut cap = MAX_STEPS_PER_INVOCATION;
+        if self.gpu.info.device_type == wgpu::DeviceType::Cpu {
+            cap = cap.min(CPU_DRIVER_LOOP_BUDGET / (5 * n_balls as u64 + 2));
+        }
+        (self.steps_per_dispatch / n as u64).clamp(1, cap)
     }
 
     /// Writes the window's control block and submits one dispatch over all instances.
@@ -253,6 +278,13 @@ impl GpuEngine {
         let load_bytes = self.gpu.read_back(&bufs.loads, n as u64 * std::mem::size_of::<GpuLoads<E>>() as u64)?;
         let loads = E::loads_from_bytes(&load_bytes);
         let stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
+        if status.contains(&CUT_SHORT) {
+            let w = self.dispatch_steps.map_or("the automatic window".to_string(), |d| format!("--dispatch-steps {d}"));
+            return Err(Error::Gpu(format!(
+                "{} ended kernel invocations before their last step with {w} (lavapipe stops all loops of an invocation after 65535 iterations); no result is reported: rerun with a smaller --dispatch-steps",
+                self.gpu.info.name
+            )));
+        }
         for (i, r) in results.iter_mut().enumerate() {
             r.stats = stats;
             r.loads = load_totals(&loads[i], instants).finish();
@@ -325,7 +357,7 @@ impl Engine for GpuEngine {
         self.precision
     }
     fn info(&self) -> BackendInfo {
-        BackendInfo::gpu(&self.gpu.info, &self.reason)
+        BackendInfo { dispatch_steps: self.dispatch_steps, ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
     }
     fn chunk_size(&self) -> usize {
         self.max_chunk
