@@ -97,7 +97,12 @@ fn gpusweep_gpu_bench(cfg: &Config) {
         };
         println!("gpu adapter: {}", g.describe());
         let mut engine: Option<GpuEngine> = None;
-        for n in [1024usize, 16384, 262144] {
+        // GPUSWEEP_BENCH_SIZES=1000,10000,… picks the ensemble sizes (benches/device.sh: 10^3…10^6).
+        let sizes: Vec<usize> = std::env::var("GPUSWEEP_BENCH_SIZES")
+            .ok()
+            .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+            .unwrap_or_else(|| vec![1024, 16384, 262144]);
+        for n in sizes {
             let revs = ((work / (n as f64 * 256.0)).round() as u64).max(1);
             let sched = Schedule { steps_per_rev: 256, transient_revs: revs, record_revs: 1 };
             let gpu = match engine.take() {
