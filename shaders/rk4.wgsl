@@ -1,9 +1,10 @@
 // Fixed-step RK4 of the bearing–rotor model, one invocation per instance, with the stroboscopic
 // (once-per-revolution) samples captured on the device.
 //
-// The host prepends a prelude that defines `real` (f32 or f64) and the RK4 tableau constants
-// RK4_A0..2, RK4_B0..3 and the stage nodes in half steps RK4_Q0..3 from the Rust source of
-// truth (src/integrate/rk4.rs). The arithmetic mirrors
+// The host prepends a prelude that defines `real` (f32 or f64), the workgroup size WORKGROUP
+// (engine::gpu::kernel::WORKGROUP, which the host's dispatch grid uses too) and the RK4 tableau
+// constants RK4_A0..2, RK4_B0..3 and the stage nodes in half steps RK4_Q0..3 from the Rust
+// source of truth (src/integrate/rk4.rs). The arithmetic mirrors
 // src/model/equations.rs::deriv and src/integrate/fixed.rs::integrate_rev operation for operation; that CPU code is
 // this kernel's twin in tests. No transcendental function is called: every phase comes from
 // host-computed f64 tables (lavapipe's f64 sin/cos are garbage), and no time is accumulated.
@@ -193,9 +194,9 @@ fn sane(v: vec4<real>) -> bool {
     return all(abs(vec4<f32>(v)) < vec4<f32>(DIVERGED));
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let idx = gid.x + gid.y * nwg.x * 64u;
+    let idx = gid.x + gid.y * nwg.x * WORKGROUP;
     if (idx >= ctl.n_instances) {
         return;
     }

@@ -6,7 +6,7 @@ use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
 use crate::model::real::Scalar;
 use bytemuck::{Pod, Zeroable};
 
-/// Invocations per workgroup (the shader's @workgroup_size).
+/// Invocations per workgroup: the shader's @workgroup_size, through the prelude's WORKGROUP.
 pub const WORKGROUP: u32 = 64;
 
 /// Dispatch control block (WGSL `Control`, a uniform). All fields are counts or indices.
@@ -129,9 +129,10 @@ impl GpuReal for f64 {
     }
 }
 
-/// The kernel source: a generated prelude (precision, RK4 tableau from integrate::rk4) + rk4.wgsl.
+/// The kernel source: a generated prelude (precision, workgroup size, RK4 tableau from
+/// integrate::rk4) + rk4.wgsl.
 pub fn shader_source<E: GpuReal>() -> String {
-    let mut p = format!("alias real = {};\n", E::WGSL);
+    let mut p = format!("alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\n", E::WGSL);
     for (i, a) in RK4_A.iter().enumerate() {
         p += &format!("const RK4_A{i}: real = real({});\n", E::literal(*a));
     }
@@ -240,6 +241,16 @@ mod tests {
                 let body = &src[src.find("struct Control").unwrap()..];
                 assert!(!body.contains(f), "kernel calls {f}");
             }
+        }
+    }
+
+    #[test]
+    fn the_kernels_workgroup_size_is_the_hosts() {
+        for src in [shader_source::<f32>(), shader_source::<f64>()] {
+            let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
+            let ep = module.entry_points.iter().find(|e| e.name == "main").expect("main");
+            assert_eq!(ep.workgroup_size, [WORKGROUP, 1, 1]);
+            assert!(!src[src.find("struct Control").unwrap()..].contains("64u"), "no literal workgroup size left in the kernel");
         }
     }
 
