@@ -110,12 +110,14 @@ fn gpusweep_gpu_bench(cfg: &Config) {
                 None => Gpu::open(precision == Precision::F64).expect("opened above"),
             };
             let mut e = GpuEngine::new(gpu, precision, sched, "bench".into()).expect("pipeline");
+            let wall = Instant::now();
             let insts = ensemble(cfg, n);
             let p = AtomicU64::new(0);
             let _ = e.run_chunk(&insts[..n.min(1024)], &p); // warm-up: pipeline and buffers
             let t = best(2, || drop(e.run_chunk(&insts, &p).expect("gpu run")));
             let steps = n as f64 * revs as f64 * 256.0;
-            println!("gpu rk4 {precision:?} {n:7} instances x {revs} revs: {:10.2} M instance-steps/s ({t:.3} s)", steps / t / 1e6);
+            let busy = e.info().device_busy_s.map(|b| format!(", device busy {:.0} % of the runs' wall time", 100.0 * b / wall.elapsed().as_secs_f64())).unwrap_or_default();
+            println!("gpu rk4 {precision:?} {n:7} instances x {revs} revs: {:10.2} M instance-steps/s ({t:.3} s){busy}", steps / t / 1e6);
             engine = Some(e);
         }
     }

@@ -385,3 +385,23 @@ fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
     let ok = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap();
     assert!(twin_ulps(&ok[0], &fixed::run_scalar::<f32>(&c, sched)) < 64.0);
 }
+
+#[test]
+fn device_busy_time_is_measured_where_timestamps_exist() {
+    let Some(g) = gpu(false) else { return };
+    let has = g.has_timestamps;
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 20, record_revs: 5 };
+    let insts: Vec<Instance> = (0..256).map(|i| inst(&cfg, 1700.0 + 3.0 * i as f64)).collect();
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    let t = std::time::Instant::now();
+    e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    match e.info().device_busy_s {
+        Some(busy) => {
+            println!("device busy {busy:.3} s of {wall:.3} s wall ({:.0} %)", 100.0 * busy / wall);
+            assert!(has && busy > 0.0 && busy <= wall, "busy {busy} s, wall {wall} s");
+        }
+        None => assert!(!has, "timestamps supported but not reported"),
+    }
+}

@@ -55,6 +55,9 @@ pub struct RunRecord {
     pub samples_written: u64,
     pub step_stats: StepStats,
     pub wall_time_s: f64,
+    /// GPU with timestamp queries: the kernel's device time over the wall time.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_busy_share: Option<f64>,
     pub failures: Vec<Failure>,
     pub analysis: Option<AnalysisSettings>,
     pub regimes: Vec<Regime>,
@@ -214,6 +217,8 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
         start = end;
     }
     bar.finish();
+    // Taken again at the end: a GPU's device-busy time has accumulated by now.
+    let info = engine.info();
     let samples_written = writer.as_ref().map_or(0, |w| w.rows);
     let files = match writer {
         Some(w) => vec![w.commit()?],
@@ -273,6 +278,8 @@ fn finish_pass(
         Some(c) => write_analysis(pass, &g, c, &mut files)?,
         None => (Vec::new(), Vec::new()),
     };
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let device_busy_share = info.device_busy_s.map(|b| b / wall_time_s);
     let record = RunRecord {
         program: "gpusweep",
         version: env!("CARGO_PKG_VERSION"),
@@ -291,7 +298,8 @@ fn finish_pass(
         instances_failed: g.failures.len() as u64,
         samples_written,
         step_stats: g.stats,
-        wall_time_s: started.elapsed().as_secs_f64(),
+        wall_time_s,
+        device_busy_share,
         failures: g.failures,
         analysis: pass.analysis,
         regimes,

@@ -54,6 +54,9 @@ pub struct BackendInfo {
     /// GPU: RK4 steps per invocation per dispatch, when --dispatch-steps set it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dispatch_steps: Option<u32>,
+    /// GPU: device time inside the kernel, s, from timestamp queries (where the adapter has them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_busy_s: Option<f64>,
     /// Why this backend was chosen.
     pub reason: String,
 }
@@ -62,14 +65,14 @@ impl BackendInfo {
     /// This machine's CPU: its SIMD level and worker threads.
     pub fn cpu(simd: &str, reason: &str) -> BackendInfo {
         let threads = Some(rayon::current_num_threads());
-        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, reason: reason.into() }
+        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, device_busy_s: None, reason: reason.into() }
     }
 
     /// A GPU adapter.
     pub fn gpu(a: &wgpu::AdapterInfo, reason: &str) -> BackendInfo {
         let driver = Some(format!("{} {}", a.driver, a.driver_info));
         let device_type = Some(format!("{:?}", a.device_type));
-        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, reason: reason.into() }
+        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, device_busy_s: None, reason: reason.into() }
     }
 
     /// One line for stderr and the report: the adapter, or the CPU's threads and SIMD level.

@@ -12,6 +12,8 @@ pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub has_f64: bool,
+    /// Whether the device was opened with TIMESTAMP_QUERY (device-busy time in run.json).
+    pub has_timestamps: bool,
     pub limits: wgpu::Limits,
     errors: Arc<Mutex<Vec<String>>>,
 }
@@ -48,8 +50,12 @@ impl Gpu {
         };
         let info = adapter.get_info();
         let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
+        let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let limits = adapter.limits();
-        let features = if has_f64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
+        let mut features = if has_f64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
+        if has_timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("gpusweep"),
             required_features: features,
@@ -62,7 +68,7 @@ impl Gpu {
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| sink.lock().unwrap().push(e.to_string())));
         let lost = errors.clone();
         device.set_device_lost_callback(move |reason, msg| lost.lock().unwrap().push(format!("device lost ({reason:?}): {msg}")));
-        Ok(Gpu { info, device, queue, has_f64, limits, errors })
+        Ok(Gpu { info, device, queue, has_f64, has_timestamps, limits, errors })
     }
 
     pub fn check_errors(&self) -> Result<()> {

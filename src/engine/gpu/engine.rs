@@ -27,6 +27,8 @@ pub struct GpuEngine {
     pub max_chunk: usize,
     /// RK4 steps each invocation takes per dispatch (--dispatch-steps); None: automatic.
     pub dispatch_steps: Option<u32>,
+    /// Device time spent in the kernel so far, from timestamp queries around each dispatch, s.
+    busy_s: std::cell::Cell<f64>,
 }
 
 /// Most RK4 steps one invocation takes in one dispatch.
@@ -81,6 +83,8 @@ struct Buffers {
     loads: wgpu::Buffer,
     control: wgpu::Buffer,
     bind: wgpu::BindGroup,
+    /// Timestamps before and after each dispatch, and where they resolve to (when supported).
+    timer: Option<(wgpu::QuerySet, wgpu::Buffer)>,
     /// Sample slots per instance, and the sample buffer's size in bytes.
     slots: u64,
     sample_bytes: u64,
@@ -109,7 +113,11 @@ impl Buffers {
             .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
             .collect();
         let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("rk4"), layout: &layout, entries: &entries });
-        Buffers { state, samples, status, loads, control, bind, slots, sample_bytes }
+        let timer = gpu.has_timestamps.then(|| {
+            let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
+            (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy))
+        });
+        Buffers { state, samples, status, loads, control, bind, timer, slots, sample_bytes }
     }
 }
 
@@ -155,7 +163,7 @@ impl GpuEngine {
         let per_instance_dev = DIM as u64 * size * slots;
         let by_dev = gpu.limits.max_storage_buffer_binding_size as u64 / per_instance_dev;
         let max_chunk = (HOST_SAMPLE_BUDGET / per_instance_host).min(by_dev).clamp(super::kernel::WORKGROUP as u64, 1 << 22) as usize;
-        Ok(GpuEngine { gpu, precision, sched, pipeline, reason, steps_per_dispatch: 1 << 26, max_chunk, dispatch_steps: None })
+        Ok(GpuEngine { gpu, precision, sched, pipeline, reason, steps_per_dispatch: 1 << 26, max_chunk, dispatch_steps: None, busy_s: Default::default() })
     }
 
     /// Integrates from `start` (the states at the beginning of revolution `rev_begin`) up to the
@@ -192,6 +200,7 @@ impl GpuEngine {
             } else {
                 self.wait()?;
             }
+            self.time_dispatch(&bufs)?;
             // Progress in instance-revolutions, from dispatch boundaries.
             progress.fetch_add((w.g1 / n_steps - w.g0 / n_steps) * n as u64, Ordering::Relaxed);
             if w.g1 == total * n_steps {
@@ -248,12 +257,31 @@ impl GpuEngine {
         let (gx, gy) = gpu.grid(n as u32);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         {
-            let mut pass = enc.begin_compute_pass(&Default::default());
+            let timestamp_writes = bufs.timer.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: Some(0),
+                end_of_pass_write_index: Some(1),
+            });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rk4"), timestamp_writes });
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &bufs.bind, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
+        if let Some((set, resolve)) = &bufs.timer {
+            enc.resolve_query_set(set, 0..2, resolve, 0);
+        }
         gpu.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Adds the last dispatch's device time to `busy_s` (after it has completed).
+    fn time_dispatch(&self, bufs: &Buffers) -> Result<()> {
+        if let Some((_, resolve)) = &bufs.timer {
+            let bytes = self.gpu.read_back(resolve, 16)?;
+            let t: &[u64] = bytemuck::cast_slice(&bytes);
+            let ns = t[1].saturating_sub(t[0]) as f64 * self.gpu.queue.get_timestamp_period() as f64;
+            self.busy_s.set(self.busy_s.get() + ns * 1e-9);
+        }
         Ok(())
     }
 
@@ -357,7 +385,8 @@ impl Engine for GpuEngine {
         self.precision
     }
     fn info(&self) -> BackendInfo {
-        BackendInfo { dispatch_steps: self.dispatch_steps, ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
+        let device_busy_s = self.gpu.has_timestamps.then(|| self.busy_s.get());
+        BackendInfo { dispatch_steps: self.dispatch_steps, device_busy_s, ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
     }
     fn chunk_size(&self) -> usize {
         self.max_chunk
