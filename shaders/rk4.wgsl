@@ -180,8 +180,11 @@ fn axpy(y: S12, h: real, a: real, k: S12) -> S12 {
     return S12(y.a + ha * k.a, y.b + ha * k.b, y.c + ha * k.c);
 }
 
+// Samples are slot-major (all instances' sample of one revolution, then the next), so that the
+// samples of a window are one contiguous range to copy back and neighbouring invocations write
+// neighbouring memory.
 fn store_sample(idx: u32, rev: u32, s: S12) {
-    let base = (idx * ctl.sample_slots + rev - ctl.sample_rev_begin) * 12u;
+    let base = ((rev - ctl.sample_rev_begin) * ctl.n_instances + idx) * 12u;
     for (var c = 0u; c < 4u; c++) {
         samples[base + c] = s.a[c];
         samples[base + 4u + c] = s.b[c];

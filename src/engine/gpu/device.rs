@@ -107,16 +107,27 @@ impl Gpu {
         })
     }
 
-    /// Copies `size` bytes of `src` back to the host.
+    /// Copies `size` bytes of `src` back to the host through a new staging buffer.
     pub fn read_back(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+        let staging = self.staging(size);
+        self.read_back_via(src, &staging, size)
+    }
+
+    /// A MAP_READ staging buffer of `size` bytes, to be reused across read-backs.
+    pub fn staging(&self, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("staging"),
             size,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
-        });
+        })
+    }
+
+    /// Copies the first `size` bytes of `src` back to the host through `staging` (at least
+    /// `size` bytes, MAP_READ | COPY_DST), which is unmapped again afterwards.
+    pub fn read_back_via(&self, src: &wgpu::Buffer, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        enc.copy_buffer_to_buffer(src, 0, staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..size);
         let (tx, rx) = std::sync::mpsc::channel();

@@ -12,6 +12,7 @@ use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
 use crate::integrate::loads::LoadTotals;
 use crate::model::config::ModelParams;
 use crate::model::equations::{Balls, DIM, State};
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The RK4 ensemble on the GPU.
@@ -79,15 +80,16 @@ impl<E: GpuReal> Tables<E> {
 struct Buffers {
     state: wgpu::Buffer,
     samples: wgpu::Buffer,
+    /// Where the samples are copied to be read, reused for every window.
+    sample_staging: wgpu::Buffer,
     status: wgpu::Buffer,
     loads: wgpu::Buffer,
     control: wgpu::Buffer,
     bind: wgpu::BindGroup,
     /// Timestamps before and after each dispatch, and where they resolve to (when supported).
     timer: Option<(wgpu::QuerySet, wgpu::Buffer)>,
-    /// Sample slots per instance, and the sample buffer's size in bytes.
+    /// Sample slots per instance (the buffer holds slots × instances samples).
     slots: u64,
-    sample_bytes: u64,
 }
 
 impl Buffers {
@@ -105,6 +107,7 @@ impl Buffers {
         let sample_bytes = insts.len() as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
         let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
         let samples = buffer("samples", sample_bytes, wgpu::BufferUsages::STORAGE | copy);
+        let sample_staging = gpu.staging(sample_bytes);
         let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         let layout = engine.pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads]
@@ -117,7 +120,7 @@ impl Buffers {
             let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
             (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy))
         });
-        Buffers { state, samples, status, loads, control, bind, timer, slots, sample_bytes }
+        Buffers { state, samples, sample_staging, status, loads, control, bind, timer, slots }
     }
 }
 
@@ -195,8 +198,10 @@ impl GpuEngine {
             debug_assert!(w.sampled <= slots);
             self.dispatch(&bufs, &tables, &w, n, total, &sched)?;
             if w.sampled > 0 {
-                let bytes = self.gpu.read_back(&bufs.samples, bufs.sample_bytes)?;
-                unpack_samples::<E>(&bytes, &mut results, bufs.slots as usize, w.sampled as usize);
+                // Only the slots this window wrote: they lead the slot-major buffer.
+                let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
+                let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, bytes)?;
+                unpack_samples::<E>(&data, &mut results, w.sampled as usize);
             } else {
                 self.wait()?;
             }
@@ -369,15 +374,17 @@ fn load_totals<E: GpuReal>(l: &GpuLoads<E>, instants: u64) -> LoadTotals {
     }
 }
 
-/// Appends the first `sampled` slots of every instance in the sample buffer to its samples.
-fn unpack_samples<E: GpuReal>(bytes: &[u8], results: &mut [InstanceResult], slots: usize, sampled: usize) {
+/// Appends the `sampled` slots of the slot-major sample data (slot s of instance i at
+/// (s·n + i)·DIM) to every instance's samples, instances in parallel.
+fn unpack_samples<E: GpuReal>(bytes: &[u8], results: &mut [InstanceResult], sampled: usize) {
     let vals: &[E] = bytemuck::cast_slice(bytes);
-    for (i, r) in results.iter_mut().enumerate() {
+    let n = results.len();
+    results.par_iter_mut().enumerate().for_each(|(i, r)| {
         for slot in 0..sampled {
-            let base = (i * slots + slot) * DIM;
+            let base = (slot * n + i) * DIM;
             r.samples.push(std::array::from_fn(|c| vals[base + c].to_f64()));
         }
-    }
+    });
 }
 
 impl Engine for GpuEngine {
