@@ -90,6 +90,9 @@ struct Loads {
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
+// Balls per bearing, set per pipeline by the host (equal to ctl.n_balls): a constant trip count
+// lets the driver unroll the ball loop.
+override N_BALLS: u32 = 8u;
 
 // The 12-state lives in three vec4s so that no function-local array is indexed: lavapipe (and
 // some GPU compilers) keep indexed arrays in memory. Components, in state order:
@@ -120,7 +123,7 @@ struct Bearings {
 // forces, and the compiler drops the load terms there.
 fn contacts(xr: real, yr: real, xl: real, yl: real, cc: real, cs: real, p: Instance) -> Bearings {
     var k = Bearings(Contact(real(0.0), real(0.0), real(0.0), 0u), Contact(real(0.0), real(0.0), real(0.0), 0u));
-    for (var i = 0u; i < ctl.n_balls; i++) {
+    for (var i = 0u; i < N_BALLS; i++) {
         let cb = tables[ctl.off_ball_cos + i];
         let sb = tables[ctl.off_ball_sin + i];
         let ci = cc * cb - cs * sb;

@@ -363,20 +363,21 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
 
 #[test]
 fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
-    // lavapipe ends every loop of an invocation, silently, after 65 535 iterations in all. At
-    // 12 balls a step runs 5 x 12 ball iterations, so 4096 steps per dispatch cross it: the
-    // kernel must notice (its step index stops short) and the engine refuse to report.
+    // lavapipe ends every loop of an invocation, silently, after 65 535 iterations in all. The
+    // step loop alone crosses that in one 65 536-step dispatch (the ball loop, with its trip
+    // count a pipeline constant, may be unrolled and then does not count): the kernel must
+    // notice (its step index stops short) and the engine refuse to report.
     let Some(g) = gpu(false) else { return };
     if g.info.device_type != wgpu::DeviceType::Cpu {
         eprintln!("NOTICE: {} caps no loop iterations; nothing to cut short", g.info.name);
         return;
     }
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 0, record_revs: 20 };
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 260, record_revs: 2 };
     let mut c = inst(&cfg, 2000.0);
     c.params.n_b = 12;
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
-    e.dispatch_steps = Some(4096);
+    e.dispatch_steps = Some(65536);
     let err = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap_err().to_string();
     assert!(err.contains("--dispatch-steps"), "{err}");
     // The automatic window stays inside the budget and matches the twin.

@@ -80,8 +80,9 @@ impl Gpu {
         format!("{} ({:?}, driver {} {})", self.info.name, self.info.device_type, self.info.driver, self.info.driver_info)
     }
 
-    /// Builds a compute pipeline from WGSL source, reporting compile errors as Err.
-    pub fn pipeline(&self, label: &str, source: &str) -> Result<wgpu::ComputePipeline> {
+    /// Builds a compute pipeline from WGSL source with values for its pipeline-overridable
+    /// constants, reporting compile errors as Err.
+    pub fn pipeline(&self, label: &str, source: &str, constants: &[(&str, f64)]) -> Result<wgpu::ComputePipeline> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let desc = wgpu::ShaderModuleDescriptor { label: Some(label), source: wgpu::ShaderSource::Wgsl(source.into()) };
         let module = self.device.create_shader_module(desc);
@@ -90,7 +91,7 @@ impl Gpu {
             layout: None,
             module: &module,
             entry_point: Some("main"),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
             cache: None,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {

@@ -20,7 +20,11 @@ pub struct GpuEngine {
     pub gpu: Gpu,
     pub precision: Precision,
     pub sched: Schedule,
-    pipeline: wgpu::ComputePipeline,
+    /// The kernel source in this engine's precision, and its pipelines by ball count: N_BALLS
+    /// is a pipeline-overridable constant, so the driver sees the ball loop's trip count and
+    /// can unroll it (2.3x faster on lavapipe).
+    source: String,
+    pipelines: std::cell::RefCell<Vec<(u32, wgpu::ComputePipeline)>>,
     reason: String,
     /// Upper bound on instance-steps per dispatch (keeps each submission short).
     pub steps_per_dispatch: u64,
@@ -93,7 +97,7 @@ struct Buffers {
 }
 
 impl Buffers {
-    fn new<E: GpuReal>(engine: &GpuEngine, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], slots: u64) -> Buffers {
+    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], slots: u64) -> Buffers {
         let gpu = &engine.gpu;
         let ginst: Vec<GpuInstance<E>> = insts.iter().map(|i| gpu_instance(&KernelInputs::new(i, engine.sched.steps_per_rev))).collect();
         let state0: Vec<E> = start.iter().flat_map(|s| s.map(E::from_f64)).collect();
@@ -109,7 +113,7 @@ impl Buffers {
         let samples = buffer("samples", sample_bytes, wgpu::BufferUsages::STORAGE | copy);
         let sample_staging = gpu.staging(sample_bytes);
         let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
-        let layout = engine.pipeline.get_bind_group_layout(0);
+        let layout = pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads]
             .iter()
             .enumerate()
@@ -151,13 +155,13 @@ impl GpuEngine {
         if (sched.total_revs() + 1) * sched.steps_per_rev as u64 >= u32::MAX as u64 {
             return Err(Error::arg("--transient-revs", "the GPU path counts steps in 32 bits: (revolutions x steps per revolution) must stay below 2^32"));
         }
-        let pipeline = match precision {
-            Precision::F32 => gpu.pipeline("rk4 f32", &shader_source::<f32>())?,
+        let source = match precision {
+            Precision::F32 => shader_source::<f32>(),
             Precision::F64 => {
                 if !gpu.has_f64 {
                     return Err(Error::Gpu(format!("{} has no SHADER_F64; use --precision f32", gpu.info.name)));
                 }
-                gpu.pipeline("rk4 f64", &shader_source::<f64>())?
+                shader_source::<f64>()
             }
         };
         let per_instance_host = sched.record_revs.max(1) as u64 * (DIM as u64 * 8 + 8);
@@ -166,7 +170,32 @@ impl GpuEngine {
         let per_instance_dev = DIM as u64 * size * slots;
         let by_dev = gpu.limits.max_storage_buffer_binding_size as u64 / per_instance_dev;
         let max_chunk = (HOST_SAMPLE_BUDGET / per_instance_host).min(by_dev).clamp(super::kernel::WORKGROUP as u64, 1 << 22) as usize;
-        Ok(GpuEngine { gpu, precision, sched, pipeline, reason, steps_per_dispatch: 1 << 26, max_chunk, dispatch_steps: None, busy_s: Default::default() })
+        let engine = GpuEngine {
+            gpu,
+            precision,
+            sched,
+            source,
+            pipelines: Default::default(),
+            reason,
+            steps_per_dispatch: 1 << 26,
+            max_chunk,
+            dispatch_steps: None,
+            busy_s: Default::default(),
+        };
+        // The preset's ball count now, so that a shader error surfaces at construction.
+        engine.pipeline(8)?;
+        Ok(engine)
+    }
+
+    /// The kernel's pipeline for `n_balls` balls, built on first use.
+    fn pipeline(&self, n_balls: u32) -> Result<wgpu::ComputePipeline> {
+        if let Some((_, p)) = self.pipelines.borrow().iter().find(|(n, _)| *n == n_balls) {
+            return Ok(p.clone());
+        }
+        let label = format!("rk4 {:?} N_b={n_balls}", self.precision);
+        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64)])?;
+        self.pipelines.borrow_mut().push((n_balls, p.clone()));
+        Ok(p)
     }
 
     /// Integrates from `start` (the states at the beginning of revolution `rev_begin`) up to the
@@ -190,13 +219,14 @@ impl GpuEngine {
         }
         let window = self.window_steps(n, tables.n_balls);
         let slots = (window / n_steps + 2).min(sched.record_revs.max(1) as u64);
-        let bufs = Buffers::new::<E>(self, &tables, insts, start, slots);
+        let pipeline = self.pipeline(tables.n_balls)?;
+        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, slots);
         let mut results: Vec<InstanceResult> = (0..n).map(|_| InstanceResult::recording(sched.record_revs)).collect();
         let mut g0 = rev_begin * n_steps;
         loop {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
             debug_assert!(w.sampled <= slots);
-            self.dispatch(&bufs, &tables, &w, n, total, &sched)?;
+            self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched)?;
             if w.sampled > 0 {
                 // Only the slots this window wrote: they lead the slot-major buffer.
                 let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
@@ -235,7 +265,8 @@ impl GpuEngine {
     }
 
     /// Writes the window's control block and submits one dispatch over all instances.
-    fn dispatch<E: GpuReal>(&self, bufs: &Buffers, tables: &Tables<E>, w: &Window, n: usize, total: u64, sched: &Schedule) -> Result<()> {
+    #[allow(clippy::too_many_arguments)]
+    fn dispatch<E: GpuReal>(&self, pipeline: &wgpu::ComputePipeline, bufs: &Buffers, tables: &Tables<E>, w: &Window, n: usize, total: u64, sched: &Schedule) -> Result<()> {
         let o = tables.offsets;
         let ctl = Control {
             n_instances: n as u32,
@@ -268,7 +299,7 @@ impl GpuEngine {
                 end_of_pass_write_index: Some(1),
             });
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rk4"), timestamp_writes });
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bufs.bind, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
