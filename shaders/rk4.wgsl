@@ -12,10 +12,9 @@
 struct Control {
     n_instances: u32,
     steps_per_rev: u32,
-    n_balls: u32,
     // Global RK4 step indices handled by this dispatch: step_begin <= g < step_end, where step
     // g is step g % steps_per_rev of revolution g / steps_per_rev. Each invocation does at most a
-    // bounded number of steps per dispatch (long single dispatches returned nothing on lavapipe).
+    // bounded number of steps per dispatch (lavapipe caps an invocation's loop iterations).
     step_begin: u32,
     step_end: u32,
     total_revs: u32,
@@ -23,7 +22,6 @@ struct Control {
     // Sample slot 0 of this dispatch's sample buffer holds revolution sample_rev_begin. The state
     // at the start of revolution r >= transient_revs is sampled (r = total_revs at the very end).
     sample_rev_begin: u32,
-    sample_slots: u32,
     // Offsets (in reals) of the tables inside `tables`.
     off_force_cos: u32,
     off_force_sin: u32,
@@ -34,8 +32,6 @@ struct Control {
     off_rev_cos: u32,
     off_rev_sin: u32,
     _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
 };
 
 // One instance's inputs: its step, phases and every model constant (a mirror of model::Consts),
@@ -90,7 +86,7 @@ struct Loads {
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
-// Balls per bearing, set per pipeline by the host (equal to ctl.n_balls): a constant trip count
+// Balls per bearing, set per pipeline by the host (the table group's N_b): a constant trip count
 // lets the driver unroll the ball loop.
 override N_BALLS: u32 = 8u;
 

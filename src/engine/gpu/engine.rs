@@ -22,7 +22,7 @@ pub struct GpuEngine {
     pub sched: Schedule,
     /// The kernel source in this engine's precision, and its pipelines by ball count: N_BALLS
     /// is a pipeline-overridable constant, so the driver sees the ball loop's trip count and
-    /// can unroll it (2.3x faster on lavapipe).
+    /// can unroll it (2.9x faster on lavapipe).
     source: String,
     pipelines: std::cell::RefCell<Vec<(u32, wgpu::ComputePipeline)>>,
     reason: String,
@@ -92,8 +92,6 @@ struct Buffers {
     bind: wgpu::BindGroup,
     /// Timestamps before and after each dispatch, and where they resolve to (when supported).
     timer: Option<(wgpu::QuerySet, wgpu::Buffer)>,
-    /// Sample slots per instance (the buffer holds slots × instances samples).
-    slots: u64,
 }
 
 impl Buffers {
@@ -124,7 +122,7 @@ impl Buffers {
             let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
             (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy))
         });
-        Buffers { state, samples, sample_staging, status, loads, control, bind, timer, slots }
+        Buffers { state, samples, sample_staging, status, loads, control, bind, timer }
     }
 }
 
@@ -271,13 +269,11 @@ impl GpuEngine {
         let ctl = Control {
             n_instances: n as u32,
             steps_per_rev: sched.steps_per_rev,
-            n_balls: tables.n_balls,
             step_begin: w.g0 as u32,
             step_end: w.g1 as u32,
             total_revs: total as u32,
             transient_revs: sched.transient_revs.min(u32::MAX as u64) as u32,
             sample_rev_begin: w.r0 as u32,
-            sample_slots: bufs.slots as u32,
             off_force_cos: o[0],
             off_force_sin: o[1],
             off_cage_cos: o[2],
@@ -286,7 +282,7 @@ impl GpuEngine {
             off_ball_sin: o[5],
             off_rev_cos: o[6],
             off_rev_sin: o[7],
-            _pad: [0; 3],
+            _pad: 0,
         };
         let gpu = &self.gpu;
         gpu.queue.write_buffer(&bufs.control, 0, bytemuck::bytes_of(&ctl));

@@ -15,7 +15,6 @@ pub const WORKGROUP: u32 = 64;
 pub struct Control {
     pub n_instances: u32,
     pub steps_per_rev: u32,
-    pub n_balls: u32,
     /// First global RK4 step (rev·steps_per_rev + j) handled by the dispatch.
     pub step_begin: u32,
     /// One past the last global step handled.
@@ -25,8 +24,6 @@ pub struct Control {
     pub transient_revs: u32,
     /// Revolution index whose sample goes to slot 0 of the sample buffer.
     pub sample_rev_begin: u32,
-    /// Sample slots per instance in the sample buffer.
-    pub sample_slots: u32,
     /// Offsets, in reals, of the tables within the table buffer.
     pub off_force_cos: u32,
     pub off_force_sin: u32,
@@ -36,7 +33,7 @@ pub struct Control {
     pub off_ball_sin: u32,
     pub off_rev_cos: u32,
     pub off_rev_sin: u32,
-    pub _pad: [u32; 3],
+    pub _pad: u32,
 }
 
 /// Per-instance inputs (WGSL `Instance`): step h in s, unbalance acceleration e·ω² in m/s²,
@@ -165,10 +162,10 @@ mod tests {
 
     #[test]
     fn control_layout_is_pinned_and_matches_wgsl() {
-        assert_eq!(size_of::<Control>(), 80);
-        assert_eq!(offset_of!(Control, step_begin), 12);
-        assert_eq!(offset_of!(Control, sample_slots), 32);
-        assert_eq!(offset_of!(Control, off_rev_sin), 64);
+        assert_eq!(size_of::<Control>(), 64);
+        assert_eq!(offset_of!(Control, step_begin), 8);
+        assert_eq!(offset_of!(Control, sample_rev_begin), 24);
+        assert_eq!(offset_of!(Control, off_rev_sin), 56);
         for src in [shader_source::<f32>(), shader_source::<f64>()] {
             let (members, span) = wgsl_layout(&src, "Control");
             assert_eq!(span as usize, size_of::<Control>());
