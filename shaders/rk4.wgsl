@@ -1,10 +1,11 @@
 // Fixed-step RK4 of the bearing–rotor model, one invocation per instance, with the stroboscopic
-// (once-per-revolution) samples captured on the device.
+// (once-per-revolution) samples captured on the device; in Benettin mode (PAIRS) each invocation
+// also carries its instance's perturbed copy and renormalises it once a revolution.
 //
 // The host prepends a prelude that defines `real` (f32 or f64), the workgroup size WORKGROUP
 // (engine::gpu::kernel::WORKGROUP, which the host's dispatch grid uses too) and the RK4 tableau
 // constants RK4_A0..2, RK4_B0..3 and the stage nodes in half steps RK4_Q0..3 from the Rust
-// source of truth (src/integrate/rk4.rs). The arithmetic mirrors
+// source of truth (src/integrate/rk4.rs), and BLOCKS (integrate::pairs::BLOCKS). The arithmetic mirrors
 // src/model/equations.rs::deriv and src/integrate/fixed.rs::integrate_rev operation for operation; that CPU code is
 // this kernel's twin in tests. No transcendental function is called: every phase comes from
 // host-computed f64 tables (lavapipe's f64 sin/cos are garbage), and no time is accumulated.
@@ -12,16 +13,20 @@
 struct Control {
     n_instances: u32,
     steps_per_rev: u32,
-    // Global RK4 step indices handled by this dispatch: step_begin <= g < step_end, where step
-    // g is step g % steps_per_rev of revolution g / steps_per_rev. Each invocation does at most a
-    // bounded number of steps per dispatch (lavapipe caps an invocation's loop iterations).
+    // The dispatch handles steps step_begin <= l < step_end counted from the start of revolution
+    // rev_base: step l is step l % steps_per_rev of revolution rev_base + l / steps_per_rev. Step
+    // indices stay small whatever the run's length (no 32-bit wrap past 2^32 steps); each
+    // invocation does a bounded number of steps per dispatch (lavapipe caps an invocation's loop
+    // iterations).
+    rev_base: u32,
     step_begin: u32,
     step_end: u32,
-    total_revs: u32,
     transient_revs: u32,
     // Sample slot 0 of this dispatch's sample buffer holds revolution sample_rev_begin. The state
-    // at the start of revolution r >= transient_revs is sampled (r = total_revs at the very end).
+    // at the start of revolution r >= transient_revs is sampled, and the final state when
+    // ends_run is 1 (the dispatch ends the run).
     sample_rev_begin: u32,
+    ends_run: u32,
     // Offsets (in reals) of the tables inside `tables`.
     off_force_cos: u32,
     off_force_sin: u32,
@@ -29,9 +34,14 @@ struct Control {
     off_cage_sin: u32,
     off_ball_cos: u32,
     off_ball_sin: u32,
-    off_rev_cos: u32,
-    off_rev_sin: u32,
+    // Benettin pairs (PAIRS): the round's first revolution, periods per block and blocks; the
+    // period ending revolution r adds to block min((r - round_rev0) / per_block, n_blocks - 1).
+    round_rev0: u32,
+    per_block: u32,
+    n_blocks: u32,
     _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 };
 
 // One instance's inputs: its step, phases and every model constant (a mirror of model::Consts),
@@ -50,9 +60,11 @@ struct Instance {
     c_b: real,
     k_b: real,        // N/m^1.5
     g: real,          // m/s²
-    _p0: real,
-    _p1: real,
-    _p2: real,
+    // Benettin pairs only: the scales of displacements (m) and velocities (m/s) that make a
+    // separation dimensionless, and the scaled separation d0 kept after each renormalisation.
+    scale_x: real,
+    scale_v: real,
+    d0: real,
 };
 
 // Bearing-load totals of one instance over the record window (a mirror of
@@ -83,12 +95,23 @@ struct Loads {
 // in which the state left |s| < DIVERGED (host checks too).
 @group(0) @binding(5) var<storage, read_write> status: array<u32>;
 @group(0) @binding(6) var<storage, read_write> loads: array<Loads>;
+// cos/sin of the cage phase at the start of revolutions rev_base, rev_base + 1, … (interleaved),
+// written by the host for each dispatch from f64.
+@group(0) @binding(7) var<storage, read> revs: array<real>;
+// PAIRS: per instance and block, the product of the period stretches d/d0 as (m, e), the
+// product being m·2^(32e): no logarithm on the device (see integrate::pairs::log_of_product).
+@group(0) @binding(8) var<storage, read_write> blocks: array<real>;
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
 // Balls per bearing, set per pipeline by the host (the table group's N_b): a constant trip count
 // lets the driver unroll the ball loop.
 override N_BALLS: u32 = 8u;
+// Benettin mode: instance idx integrates its reference state idx and its perturbed copy
+// n_instances + idx, renormalises the pair after every period, multiplies the stretch into its
+// block, and samples the reference; no loads. A constant, so the other mode compiles away.
+override PAIRS: bool = false;
+const TWO32: f32 = 4294967296.0;
 
 // The 12-state lives in three vec4s so that no function-local array is indexed: lavapipe (and
 // some GPU compilers) keep indexed arrays in memory. Components, in state order:
@@ -196,6 +219,54 @@ fn sane(v: vec4<real>) -> bool {
     return all(abs(vec4<f32>(v)) < vec4<f32>(DIVERGED));
 }
 
+// One RK4 step from s: step j of its revolution (q = 2j), cage orientation (rc, rs) at the
+// revolution's start.
+fn rk4(s: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
+    let h = p.h;
+    let k1 = stage(s, q + RK4_Q0, rc, rs, p);
+    let k2 = stage(axpy(s, h, RK4_A0, k1), q + RK4_Q1, rc, rs, p);
+    let k3 = stage(axpy(s, h, RK4_A1, k2), q + RK4_Q2, rc, rs, p);
+    let k4 = stage(axpy(s, h, RK4_A2, k3), q + RK4_Q3, rc, rs, p);
+    return S12(
+        s.a + h * (RK4_B0 * k1.a + RK4_B1 * k2.a + RK4_B2 * k3.a + RK4_B3 * k4.a),
+        s.b + h * (RK4_B0 * k1.b + RK4_B1 * k2.b + RK4_B2 * k3.b + RK4_B3 * k4.b),
+        s.c + h * (RK4_B0 * k1.c + RK4_B1 * k2.c + RK4_B2 * k3.c + RK4_B3 * k4.c),
+    );
+}
+
+fn load_state(i: u32) -> S12 {
+    let b = i * 12u;
+    return S12(
+        vec4<real>(state[b], state[b + 1u], state[b + 2u], state[b + 3u]),
+        vec4<real>(state[b + 4u], state[b + 5u], state[b + 6u], state[b + 7u]),
+        vec4<real>(state[b + 8u], state[b + 9u], state[b + 10u], state[b + 11u]),
+    );
+}
+
+fn store_state(i: u32, s: S12) {
+    let b = i * 12u;
+    for (var c = 0u; c < 4u; c++) {
+        state[b + c] = s.a[c];
+        state[b + 4u + c] = s.b[c];
+        state[b + 8u + c] = s.c[c];
+    }
+}
+
+// Multiplies the stretch r into the product (m, e) of block slot k (rescaling by 2^±32, exact).
+fn stretch(k: u32, r: real) {
+    var m = blocks[2u * k] * r;
+    var e = blocks[2u * k + 1u];
+    if (m > real(TWO32)) {
+        m *= real(1.0 / TWO32);
+        e += real(1.0);
+    } else if (m < real(1.0 / TWO32)) {
+        m *= real(TWO32);
+        e -= real(1.0);
+    }
+    blocks[2u * k] = m;
+    blocks[2u * k + 1u] = e;
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let idx = gid.x + gid.y * nwg.x * WORKGROUP;
@@ -203,44 +274,58 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let inst = instances[idx];
-    let h = inst.h;
-    let base = idx * 12u;
-    var s = S12(
-        vec4<real>(state[base], state[base + 1u], state[base + 2u], state[base + 3u]),
-        vec4<real>(state[base + 4u], state[base + 5u], state[base + 6u], state[base + 7u]),
-        vec4<real>(state[base + 8u], state[base + 9u], state[base + 10u], state[base + 11u]),
-    );
+    var s = load_state(idx);
+    // PAIRS: the perturbed copy (otherwise unused, and compiled away).
+    var t = s;
+    if (PAIRS) {
+        t = load_state(ctl.n_instances + idx);
+    }
     var bad = status[idx];
     var ld = loads[idx];
     let n = ctl.steps_per_rev;
-    // The step loop's index outlives it: a driver that ends loops early leaves g short of
+    // The step loop's index outlives it: a driver that ends loops early leaves l short of
     // step_end, and the host must learn of it (lavapipe stops every loop of an invocation once
     // 65535 iterations in all have run, silently).
-    var g = ctl.step_begin;
-    for (; g < ctl.step_end; g++) {
-        let rev = g / n;
-        let j = g - rev * n;
+    var l = ctl.step_begin;
+    for (; l < ctl.step_end; l++) {
+        let lr = l / n;
+        let rev = ctl.rev_base + lr;
+        let j = l - lr * n;
         if (j == 0u && rev >= ctl.transient_revs) {
             store_sample(idx, rev, s);
         }
-        let pc = tables[ctl.off_rev_cos + rev];
-        let ps = tables[ctl.off_rev_sin + rev];
+        let pc = revs[2u * lr];
+        let ps = revs[2u * lr + 1u];
         let rc = inst.cage_cos0 * pc - inst.cage_sin0 * ps;
         let rs = inst.cage_sin0 * pc + inst.cage_cos0 * ps;
         let q = 2u * j;
-        let k1 = stage(s, q + RK4_Q0, rc, rs, inst);
-        let k2 = stage(axpy(s, h, RK4_A0, k1), q + RK4_Q1, rc, rs, inst);
-        let k3 = stage(axpy(s, h, RK4_A1, k2), q + RK4_Q2, rc, rs, inst);
-        let k4 = stage(axpy(s, h, RK4_A2, k3), q + RK4_Q3, rc, rs, inst);
-        s = S12(
-            s.a + h * (RK4_B0 * k1.a + RK4_B1 * k2.a + RK4_B2 * k3.a + RK4_B3 * k4.a),
-            s.b + h * (RK4_B0 * k1.b + RK4_B1 * k2.b + RK4_B2 * k3.b + RK4_B3 * k4.b),
-            s.c + h * (RK4_B0 * k1.c + RK4_B1 * k2.c + RK4_B2 * k3.c + RK4_B3 * k4.c),
-        );
-        if (j + 1u == n && bad == 0u && !(sane(s.a) && sane(s.b) && sane(s.c))) {
-            bad = rev + 1u;
+        s = rk4(s, q, rc, rs, inst);
+        if (PAIRS) {
+            t = rk4(t, q, rc, rs, inst);
         }
-        if (rev >= ctl.transient_revs) {
+        if (j + 1u == n && bad == 0u) {
+            if (!(sane(s.a) && sane(s.b) && sane(s.c))) {
+                bad = rev + 1u;
+            }
+            if (PAIRS && bad == 0u) {
+                // Renormalise as integrate::pairs::Pairs::renormalise does, in this precision.
+                let vx = vec4<real>(inst.scale_x, inst.scale_x, inst.scale_v, inst.scale_v);
+                let da = (t.a - s.a) / inst.scale_x;
+                let db = (t.b - s.b) / vx;
+                let dc = (t.c - s.c) / inst.scale_v;
+                let d = sqrt(dot(da, da) + dot(db, db) + dot(dc, dc));
+                // Written so that NaN fails.
+                if (!(d > real(0.0) && d < real(1.0e30))) {
+                    bad = rev + 1u;
+                } else {
+                    let k = min((rev - ctl.round_rev0) / ctl.per_block, ctl.n_blocks - 1u);
+                    stretch(idx * BLOCKS + k, d / inst.d0);
+                    let f = inst.d0 / d;
+                    t = S12(s.a + (t.a - s.a) * f, s.b + (t.b - s.b) * f, s.c + (t.c - s.c) * f);
+                }
+            }
+        }
+        if (!PAIRS && rev >= ctl.transient_revs) {
             // Loads at the step's end, cage at half step q + 2 of this revolution.
             let bc = tables[ctl.off_cage_cos + q + 2u];
             let bs = tables[ctl.off_cage_sin + q + 2u];
@@ -248,31 +333,32 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let cs = rs * bc + rc * bs;
             let b = contacts(s.a.x, s.a.y, s.b.x, s.b.y, cc, cs, inst);
             let r = b.r;
-            let l = b.l;
+            let lf = b.l;
             ld.peak_f2_r = max(ld.peak_f2_r, r.fx * r.fx + r.fy * r.fy);
-            ld.peak_f2_l = max(ld.peak_f2_l, l.fx * l.fx + l.fy * l.fy);
+            ld.peak_f2_l = max(ld.peak_f2_l, lf.fx * lf.fx + lf.fy * lf.fy);
             ld.peak_q_r = max(ld.peak_q_r, r.q_max);
-            ld.peak_q_l = max(ld.peak_q_l, l.q_max);
+            ld.peak_q_l = max(ld.peak_q_l, lf.q_max);
             ld.sum_fx_r += r.fx;
-            ld.sum_fx_l += l.fx;
+            ld.sum_fx_l += lf.fx;
             ld.sum_fy_r += r.fy;
-            ld.sum_fy_l += l.fy;
+            ld.sum_fy_l += lf.fy;
             ld.loaded_r += r.loaded;
-            ld.loaded_l += l.loaded;
+            ld.loaded_l += lf.loaded;
             ld.unloaded_r += select(0u, 1u, r.loaded == 0u);
-            ld.unloaded_l += select(0u, 1u, l.loaded == 0u);
+            ld.unloaded_l += select(0u, 1u, lf.loaded == 0u);
         }
     }
-    loads[idx] = ld;
-    if (ctl.step_end == ctl.total_revs * n && ctl.total_revs >= ctl.transient_revs) {
-        store_sample(idx, ctl.total_revs, s);
+    if (!PAIRS) {
+        loads[idx] = ld;
     }
-    for (var c = 0u; c < 4u; c++) {
-        state[base + c] = s.a[c];
-        state[base + 4u + c] = s.b[c];
-        state[base + 8u + c] = s.c[c];
+    if (ctl.ends_run == 1u) {
+        store_sample(idx, ctl.rev_base + ctl.step_end / n, s);
     }
-    if (g != ctl.step_end) {
+    store_state(idx, s);
+    if (PAIRS) {
+        store_state(ctl.n_instances + idx, t);
+    }
+    if (l != ctl.step_end) {
         bad = CUT_SHORT;
     }
     status[idx] = bad;

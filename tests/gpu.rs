@@ -406,3 +406,89 @@ fn device_busy_time_is_measured_where_timestamps_exist() {
         None => assert!(!has, "timestamps supported but not reported"),
     }
 }
+
+#[test]
+fn steps_past_2_to_the_32_are_numbered_without_wrapping() {
+    // Revolution 2^24 + 10 at 256 steps/rev starts past global step 2^32: a 32-bit global step
+    // counter would wrap there and take the wrong cage phases. The kernel counts steps from the
+    // dispatch's first revolution, so far into a run it must still follow its CPU twin.
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
+    let settled = fixed::run::<f64>(&[inst(&cfg, 2060.0), inst(&cfg, 2400.0)], sched, &AtomicU64::new(0));
+    let insts = [inst(&cfg, 2060.0), inst(&cfg, 2400.0)];
+    let rev0 = (1u64 << 24) + 10;
+    assert!(rev0 * 256 > u32::MAX as u64);
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    e.dispatch_steps = Some(100);
+    let mut on_gpu: Vec<[f64; DIM]> = settled.iter().map(|r| *r.samples.last().unwrap()).collect();
+    let mut twin = on_gpu.clone();
+    for k in 0..3 {
+        e.advance(&insts, &mut on_gpu, rev0 + k).unwrap();
+        fixed::advance::<f32>(&insts, &mut twin, rev0 + k, 256);
+    }
+    for (a, b) in on_gpu.iter().zip(&twin) {
+        let scale = b[..6].iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let ulps = (0..6).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max) / (scale * f32::EPSILON as f64);
+        println!("3 revolutions from revolution {rev0} (global step {}): {ulps:.1} f32 ulps of the displacement scale from the twin", rev0 * 256);
+        assert!(ulps < 64.0, "{ulps}");
+    }
+}
+
+#[test]
+fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
+    // The same GPU engine two ways: whole rounds in the kernel (pairs advanced and renormalised
+    // there, one run per round) and one `advance` per period renormalised on the host (one run
+    // per period). f64: the separations and stretches agree to rounding; f32: the kernel
+    // renormalises in f32, the host in f64.
+    use gpusweep::analysis::summary::scale;
+    use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
+    if gpu(true).is_none() {
+        return;
+    }
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
+    // Period-1, the torus and the larger whirl regime.
+    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let settled: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0)).iter().map(|r| *r.samples.last().unwrap()).collect();
+    let scales: Vec<[f64; DIM]> = insts.iter().map(scale).collect();
+    let n = insts.len();
+    for (precision, d0, tol) in [(Precision::F64, 1e-6, 1e-12), (Precision::F32, 1e-3, 2e-7)] {
+        let mut e = GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+        let periods = 40u32;
+        let round = Round { first: 0, periods, per_block: periods / BLOCKS as u32, block0: 0, n_blocks: BLOCKS as u32 };
+        let dir = 1.0 / (DIM as f64).sqrt();
+        let start: Vec<[f64; DIM]> = settled.iter().cloned().chain(settled.iter().zip(&scales).map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c]))).collect();
+        let mut run = |in_kernel: bool| {
+            let (mut batch, mut blocks, mut ok, mut xp) = (start.clone(), vec![[0.0; BLOCKS]; n], vec![true; n], vec![Vec::new(); n]);
+            let mut p = Pairs { batch: &mut batch, scales: &scales, d0, blocks: &mut blocks, ok: &mut ok };
+            let before = e.counts();
+            if in_kernel {
+                e.benettin_round(&insts, &mut p, 300, round, &mut xp, 1000).unwrap();
+            } else {
+                let both: Vec<Instance> = insts.iter().chain(&insts).cloned().collect();
+                p.by_period(round, |b, k| {
+                    e.advance(&both, b, 300 + k as u64)?;
+                    (0..n).for_each(|i| xp[i].push(b[i][XP]));
+                    gpusweep::error::Result::Ok(())
+                })
+                .unwrap();
+            }
+            let after = e.counts();
+            (blocks, ok, xp, after.runs - before.runs, after.dispatches - before.dispatches)
+        };
+        let (kb, kok, kxp, kruns, kdisp) = run(true);
+        let (hb, hok, hxp, hruns, hdisp) = run(false);
+        println!("{precision:?}: kernel rounds {kruns} kernel runs / {kdisp} dispatches, host renormalisation {hruns} / {hdisp}");
+        assert_eq!((kruns, hruns), (1, periods as u64));
+        assert!(kok.iter().chain(&hok).all(|o| *o));
+        for i in 0..n {
+            let (lk, lh) = (kb[i].iter().sum::<f64>() / periods as f64, hb[i].iter().sum::<f64>() / periods as f64);
+            let worst_block = (0..BLOCKS).map(|b| (kb[i][b] - hb[i][b]).abs()).fold(0.0, f64::max);
+            let dxp = kxp[i].iter().zip(&hxp[i]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            println!("  ω {}: λ1 {lk:.6e} (kernel) vs {lh:.6e} (host) per rev, worst block Δ {worst_block:.1e}, x_p Δ {dxp:.1e} m", insts[i].omega);
+            assert_eq!(kxp[i].len(), periods as usize);
+            assert!(worst_block < tol * periods as f64 && (lk - lh).abs() < tol, "{lk} vs {lh}");
+        }
+    }
+}

@@ -8,6 +8,8 @@
 //! blocks are merged pairwise and the new stretch of equal length fills the other half, so the
 //! estimate always rests on BLOCKS equal blocks.
 
+use crate::integrate::pairs::{Pairs, Round};
+
 /// Estimate for one instance.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct LyapunovEstimate {
@@ -26,8 +28,7 @@ impl LyapunovEstimate {
     }
 }
 
-/// Number of blocks the run is split into for the standard error.
-pub const BLOCKS: usize = 10;
+pub use crate::integrate::pairs::BLOCKS;
 
 /// A Benettin run over many instances at once, resumable.
 pub struct Benettin<const D: usize> {
@@ -40,6 +41,12 @@ pub struct Benettin<const D: usize> {
     ok: Vec<bool>,
     /// Periods integrated so far.
     periods: u32,
+}
+
+/// Turns a one-period `advance(batch, k)` (k: periods since the start of the run) into a round
+/// runner for `Benettin::run` and `Benettin::extend`, renormalising on the host after each period.
+pub fn by_period<const D: usize, E>(mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>) -> impl FnMut(&mut Pairs<D>, Round) -> Result<(), E> {
+    move |p, r| p.by_period(r, &mut advance)
 }
 
 impl<const D: usize> Benettin<D> {
@@ -62,56 +69,38 @@ impl<const D: usize> Benettin<D> {
         self.scales.is_empty()
     }
 
-    /// Measures and renormalises the separation of every instance after one period, adding its
-    /// log-stretch to block `b`.
-    fn renormalise(&mut self, b: usize) {
-        let n = self.len();
-        for i in 0..n {
-            let (r, p) = (self.batch[i], self.batch[n + i]);
-            let d = (0..D).map(|c| ((p[c] - r[c]) / self.scales[i][c]).powi(2)).sum::<f64>().sqrt();
-            if !(d.is_finite() && d > 0.0) || !self.ok[i] {
-                self.ok[i] = false;
-                continue;
-            }
-            self.blocks[i][b] += (d / self.d0).ln();
-            self.batch[n + i] = std::array::from_fn(|c| r[c] + (p[c] - r[c]) * (self.d0 / d));
-        }
+    fn pairs(&mut self) -> Pairs<'_, D> {
+        Pairs { batch: &mut self.batch, scales: &self.scales, d0: self.d0, blocks: &mut self.blocks, ok: &mut self.ok }
     }
 
-    /// Runs `periods` periods from the start, in BLOCKS blocks (the last one takes any remainder).
-    /// `advance(batch, k)` must advance every state of `batch` by one forcing period, the k-th
-    /// since the start of the whole run.
-    pub fn run<E>(&mut self, periods: u32, mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>) -> Result<(), E> {
+    /// Runs `periods` periods from the start as one round, in BLOCKS blocks (the last one takes
+    /// any remainder). `round(pairs, r)` must advance every pair through round `r`, renormalising
+    /// after each period and adding the log-stretches to the round's blocks (`by_period` does it
+    /// on the host from a one-period advance; the GPU engine does it in its kernel).
+    pub fn run<E>(&mut self, periods: u32, mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>) -> Result<(), E> {
         debug_assert_eq!(self.periods, 0);
-        let per_block = (periods as usize / BLOCKS).max(1);
-        for k in 0..periods {
-            advance(&mut self.batch, k)?;
-            self.renormalise((k as usize / per_block).min(BLOCKS - 1));
-        }
+        let r = Round { first: 0, periods, per_block: (periods / BLOCKS as u32).max(1), block0: 0, n_blocks: BLOCKS as u32 };
+        round(&mut self.pairs(), r)?;
         self.periods = periods;
         Ok(())
     }
 
     /// Doubles the run: the blocks so far are merged pairwise into the first half and as many
     /// periods again fill the second half. Needs a run whose length is a multiple of BLOCKS.
-    pub fn extend<E>(&mut self, advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>) -> Result<(), E> {
-        let mut advance = advance;
+    pub fn extend<E>(&mut self, mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>) -> Result<(), E> {
         assert!(self.periods as usize % BLOCKS == 0 && self.periods > 0, "extend needs a run of a multiple of {BLOCKS} periods");
         let half = BLOCKS / 2;
         for b in &mut self.blocks {
             let merged: [f64; BLOCKS] = std::array::from_fn(|j| if j < half { b[2 * j] + b[2 * j + 1] } else { 0.0 });
             *b = merged;
         }
-        let per_block = 2 * self.periods as usize / BLOCKS;
-        for k in 0..self.periods {
-            advance(&mut self.batch, self.periods + k)?;
-            self.renormalise(half + (k as usize / per_block).min(half - 1));
-        }
+        let r = Round { first: self.periods, periods: self.periods, per_block: 2 * self.periods / BLOCKS as u32, block0: half as u32, n_blocks: half as u32 };
+        round(&mut self.pairs(), r)?;
         self.periods *= 2;
         Ok(())
     }
 
-    /// Keeps only the instances where `keep` is true (in order).
+/// Keeps only the instances where `keep` is true (in order).
     pub fn retain(&mut self, keep: &[bool]) {
         let n = self.len();
         let idx: Vec<usize> = (0..n).filter(|&i| keep[i]).collect();
@@ -155,7 +144,7 @@ pub fn benettin<const D: usize, E>(
     advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>,
 ) -> Result<Vec<Option<LyapunovEstimate>>, E> {
     let mut b = Benettin::new(states, scales, d0);
-    b.run(periods, advance)?;
+    b.run(periods, by_period(advance))?;
     Ok(b.estimates())
 }
 
@@ -174,10 +163,10 @@ mod tests {
     fn extended_run_equals_one_run_of_the_doubled_length() {
         let (s, sc) = ([[0.0, 0.0]], [[1.0, 1.0]]);
         let mut a = Benettin::<2>::new(&s, &sc, 1e-6);
-        a.run(40, |b, _| -> Result<(), ()> { Ok(doubling(b)) }).unwrap();
-        a.extend(|b, _| -> Result<(), ()> { Ok(doubling(b)) }).unwrap();
+        a.run(40, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
+        a.extend(by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
         let mut b = Benettin::<2>::new(&s, &sc, 1e-6);
-        b.run(80, |b, _| -> Result<(), ()> { Ok(doubling(b)) }).unwrap();
+        b.run(80, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
         let (ea, eb) = (a.estimates()[0].unwrap(), b.estimates()[0].unwrap());
         assert_eq!(ea.revs, 80);
         // The first period aligns the diagonal start with the stretching direction: −0.0043 over 80.
@@ -189,7 +178,7 @@ mod tests {
     fn retain_keeps_the_chosen_instances_and_their_sums() {
         let s = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]];
         let mut a = Benettin::<2>::new(&s, &[[1.0, 1.0], [1.0, 2.0], [1.0, 4.0]], 1e-6);
-        a.run(20, |b, _| -> Result<(), ()> { Ok(doubling(b)) }).unwrap();
+        a.run(20, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
         let before = a.estimates();
         a.retain(&[true, false, true]);
         assert_eq!(a.len(), 2);

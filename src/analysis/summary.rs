@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision};
 use crate::integrate::fixed;
 use crate::integrate::loads::Loads;
+use crate::integrate::pairs::{Pairs, Round};
 use crate::model::equations::{DIM, State, XP, YP};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -195,18 +196,19 @@ fn lyapunov_rounds(
     let mut revs = 0;
     let mut xp: Vec<Vec<f64>> = vec![Vec::new(); idx.len()];
     while !live.is_empty() {
-        let pairs: Vec<Instance> = live.iter().chain(&live).map(|&j| insts[idx[j]].clone()).collect();
-        let mut advance = |batch: &mut [State<f64>], k: u32| -> Result<()> {
-            engine.advance(&pairs, batch, next_rev + k as u64)?;
-            progress.fetch_add(batch.len() as u64, Ordering::Relaxed);
-            for (pos, &j) in live.iter().enumerate() {
-                if xp[j].len() < MAX_K01_SAMPLES {
-                    xp[j].push(batch[pos][XP] / insts[idx[j]].params.gamma);
-                }
-            }
+        let refs: Vec<Instance> = live.iter().map(|&j| insts[idx[j]].clone()).collect();
+        let mut xp_live: Vec<Vec<f64>> = live.iter().map(|&j| std::mem::take(&mut xp[j])).collect();
+        // Whole rounds on the engine: the GPU renormalises in its kernel, with no host round trip
+        // per revolution.
+        let mut round = |p: &mut Pairs<DIM>, r: Round| -> Result<()> {
+            engine.benettin_round(&refs, p, next_rev, r, &mut xp_live, MAX_K01_SAMPLES)?;
+            progress.fetch_add(2 * p.len() as u64 * r.periods as u64, Ordering::Relaxed);
             Ok(())
         };
-        if revs == 0 { b.run(set.lyapunov_revs, &mut advance)? } else { b.extend(&mut advance)? }
+        if revs == 0 { b.run(set.lyapunov_revs, &mut round)? } else { b.extend(&mut round)? }
+        for (&j, v) in live.iter().zip(xp_live) {
+            xp[j] = v;
+        }
         revs = if revs == 0 { set.lyapunov_revs } else { 2 * revs };
         let now = b.estimates();
         if est.is_empty() {
@@ -222,6 +224,10 @@ fn lyapunov_rounds(
         let keep: Vec<bool> = live.iter().map(|&j| !periodic[j] && est[j].is_some_and(|l| lyapunov_open(&l, &set.thresholds))).collect();
         b.retain(&keep);
         live = live.iter().zip(&keep).filter(|(_, k)| **k).map(|(j, _)| *j).collect();
+    }
+    for (v, &i) in xp.iter_mut().zip(idx) {
+        let g = insts[i].params.gamma;
+        v.iter_mut().for_each(|x| *x /= g);
     }
     Ok((est, xp))
 }

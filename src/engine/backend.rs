@@ -3,8 +3,9 @@
 
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
+use crate::integrate::pairs::{Pairs, Round};
 use crate::integrate::reference::Tolerances;
-use crate::model::equations::State;
+use crate::model::equations::{DIM, State, XP};
 use serde::Serialize;
 use std::sync::atomic::AtomicU64;
 
@@ -57,6 +58,12 @@ pub struct BackendInfo {
     /// GPU: device time inside the kernel, s, from timestamp queries (where the adapter has them).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub device_busy_s: Option<f64>,
+    /// GPU: kernel runs (one per chunk, per `advance` and per Benettin round) and the dispatches
+    /// they took: with analysis, the counts show that no revolution costs a host round trip.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kernel_runs: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dispatches: Option<u64>,
     /// Why this backend was chosen.
     pub reason: String,
 }
@@ -65,14 +72,14 @@ impl BackendInfo {
     /// This machine's CPU: its SIMD level and worker threads.
     pub fn cpu(simd: &str, reason: &str) -> BackendInfo {
         let threads = Some(rayon::current_num_threads());
-        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, device_busy_s: None, reason: reason.into() }
+        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, device_busy_s: None, kernel_runs: None, dispatches: None, reason: reason.into() }
     }
 
     /// A GPU adapter.
     pub fn gpu(a: &wgpu::AdapterInfo, reason: &str) -> BackendInfo {
         let driver = Some(format!("{} {}", a.driver, a.driver_info));
         let device_type = Some(format!("{:?}", a.device_type));
-        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, device_busy_s: None, reason: reason.into() }
+        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, device_busy_s: None, kernel_runs: None, dispatches: None, reason: reason.into() }
     }
 
     /// One line for stderr and the report: the adapter, or the CPU's threads and SIMD level.
@@ -94,4 +101,21 @@ pub trait Engine {
     /// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution
     /// with this engine's integrator; a state that fails becomes NaN.
     fn advance(&mut self, insts: &[Instance], states: &mut [State<f64>], rev: u64) -> Result<()>;
+    /// Advances the Benettin `pairs` of `insts` through `round`; the run started at revolution
+    /// `rev0`, so period k of the run is revolution rev0 + k. After every period each
+    /// reference's x_p (m) is appended to `xp[i]` until it holds `xp_cap` values (the 0–1
+    /// test's continuation). This default advances one period at a time through `advance` and
+    /// renormalises on the host; the GPU engine runs the whole round in its kernel.
+    fn benettin_round(&mut self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+        let both: Vec<Instance> = insts.iter().chain(insts).cloned().collect();
+        pairs.by_period(round, |batch, k| {
+            self.advance(&both, batch, rev0 + k as u64)?;
+            for (v, s) in xp.iter_mut().zip(batch.iter()) {
+                if v.len() < xp_cap {
+                    v.push(s[XP]);
+                }
+            }
+            Ok(())
+        })
+    }
 }

@@ -1,11 +1,12 @@
 //! Integrators and what they integrate: the RK4 tableau and the fixed-step SIMD ensemble (also the
 //! arithmetic twin of the WGSL kernel), DOP853 and the adaptive reference driver, the
-//! backend-independent description of an ensemble and its results, and the bearing-load
-//! statistics every backend accumulates.
+//! backend-independent description of an ensemble and its results, the bearing-load
+//! statistics every backend accumulates, and the Benettin pairs a Lyapunov round advances.
 
 pub mod dop853;
 pub mod ensemble;
 pub mod fixed;
 pub mod loads;
+pub mod pairs;
 pub mod reference;
 pub mod rk4;

@@ -10,8 +10,9 @@ use crate::integrate::dop853::StepStats;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status, is_sane, table_groups};
 use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
 use crate::integrate::loads::LoadTotals;
+use crate::integrate::pairs::{BLOCKS, Pairs, Round, log_of_product};
 use crate::model::config::ModelParams;
-use crate::model::equations::{Balls, DIM, State};
+use crate::model::equations::{Balls, DIM, State, XP};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -24,7 +25,7 @@ pub struct GpuEngine {
     /// is a pipeline-overridable constant, so the driver sees the ball loop's trip count and
     /// can unroll it (2.9x faster on lavapipe).
     source: String,
-    pipelines: std::cell::RefCell<Vec<(u32, wgpu::ComputePipeline)>>,
+    pipelines: std::cell::RefCell<Vec<((u32, bool), wgpu::ComputePipeline)>>,
     reason: String,
     /// Upper bound on instance-steps per dispatch (keeps each submission short).
     pub steps_per_dispatch: u64,
@@ -34,6 +35,7 @@ pub struct GpuEngine {
     pub dispatch_steps: Option<u32>,
     /// Device time spent in the kernel so far, from timestamp queries around each dispatch, s.
     busy_s: std::cell::Cell<f64>,
+    counts: std::cell::RefCell<GpuCounts>,
 }
 
 /// Most RK4 steps one invocation takes in one dispatch.
@@ -50,34 +52,49 @@ const CUT_SHORT: u32 = u32::MAX;
 /// Host memory the samples of one chunk may take, bytes.
 const HOST_SAMPLE_BUDGET: u64 = 1 << 30;
 
-/// The read-only tables of one run, in kernel precision (computed in f64 on the host, so the
-/// kernel calls no transcendental function), and where each starts in the table buffer.
+/// The read-only tables of one table group, in kernel precision (computed in f64 on the host, so
+/// the kernel calls no transcendental function), and where each starts in the table buffer. The
+/// cage phase at each revolution's start is written per dispatch (`Buffers::revs`), so nothing
+/// grows with the run's length.
 struct Tables<E> {
     values: Vec<E>,
-    /// Offsets of force cos/sin, cage cos/sin, ball cos/sin and per-revolution cage cos/sin.
-    offsets: [u32; 8],
+    /// Offsets of force cos/sin, cage cos/sin and ball cos/sin.
+    offsets: [u32; 6],
     n_balls: u32,
+    cage_ratio: f64,
 }
 
 impl<E: GpuReal> Tables<E> {
     /// For instances that share the tables of `p` (ModelParams::table_key).
-    fn new(p: &ModelParams, steps_per_rev: u32, total_revs: u64) -> Self {
-        let ratio = p.cage_ratio;
-        let pt = PhaseTable::<E>::new(steps_per_rev, ratio);
+    fn new(p: &ModelParams, steps_per_rev: u32) -> Self {
+        let pt = PhaseTable::<E>::new(steps_per_rev, p.cage_ratio);
         let balls = Balls::<E>::new(p.n_b);
-        let revs: Vec<(E, E)> = (0..=total_revs).map(|r| rev_cage::<E>(ratio, r)).collect();
-        let rev_cos: Vec<E> = revs.iter().map(|r| r.0).collect();
-        let rev_sin: Vec<E> = revs.iter().map(|r| r.1).collect();
-        let parts: [&[E]; 8] =
-            [&pt.force_cos, &pt.force_sin, &pt.cage_cos, &pt.cage_sin, &balls.cos[..balls.n], &balls.sin[..balls.n], &rev_cos, &rev_sin];
+        let parts: [&[E]; 6] = [&pt.force_cos, &pt.force_sin, &pt.cage_cos, &pt.cage_sin, &balls.cos[..balls.n], &balls.sin[..balls.n]];
         let mut values = Vec::new();
         let offsets = parts.map(|p| {
             let off = values.len() as u32;
             values.extend_from_slice(p);
             off
         });
-        Tables { values, offsets, n_balls: balls.n as u32 }
+        Tables { values, offsets, n_balls: balls.n as u32, cage_ratio: p.cage_ratio }
     }
+
+    /// cos/sin of the cage phase at the start of revolutions rev_base … rev_base + count − 1,
+    /// interleaved (f64 on the host, then rounded: the same values the CPU twin uses).
+    fn revs(&self, rev_base: u64, count: u64) -> Vec<E> {
+        (rev_base..rev_base + count).flat_map(|r| {
+            let (c, s) = rev_cage::<E>(self.cage_ratio, r);
+            [c, s]
+        }).collect()
+    }
+}
+
+/// What a run of the kernel does besides integrating: record samples and loads, or advance
+/// Benettin pairs through one round.
+#[derive(Clone, Copy)]
+enum Mode<'a> {
+    Record,
+    Pairs { round: Round, rev0: u64, scales: &'a [State<f64>], d0: f64 },
 }
 
 /// The device buffers of one window of instances, bound to the kernel in binding order.
@@ -89,30 +106,54 @@ struct Buffers {
     status: wgpu::Buffer,
     loads: wgpu::Buffer,
     control: wgpu::Buffer,
+    /// The cage phase at each revolution start of the current dispatch.
+    revs: wgpu::Buffer,
+    /// Benettin pairs: the block products (a placeholder otherwise).
+    blocks: wgpu::Buffer,
     bind: wgpu::BindGroup,
     /// Timestamps before and after each dispatch, and where they resolve to (when supported).
     timer: Option<(wgpu::QuerySet, wgpu::Buffer)>,
 }
 
 impl Buffers {
-    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], slots: u64) -> Buffers {
+    /// `start` holds one state per instance, or with pairs the references then their copies.
+    #[allow(clippy::too_many_arguments)]
+    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], slots: u64, rev_slots: u64, mode: Mode) -> Buffers {
         let gpu = &engine.gpu;
-        let ginst: Vec<GpuInstance<E>> = insts.iter().map(|i| gpu_instance(&KernelInputs::new(i, engine.sched.steps_per_rev))).collect();
+        let n = insts.len();
+        let ginst: Vec<GpuInstance<E>> = insts
+            .iter()
+            .enumerate()
+            .map(|(i, inst)| {
+                let mut g = gpu_instance(&KernelInputs::new(inst, engine.sched.steps_per_rev));
+                if let Mode::Pairs { scales, d0, .. } = mode {
+                    (g.scale_x, g.scale_v, g.d0) = (E::from_f64(scales[i][0]), E::from_f64(scales[i][DIM - 1]), E::from_f64(d0));
+                }
+                g
+            })
+            .collect();
         let state0: Vec<E> = start.iter().flat_map(|s| s.map(E::from_f64)).collect();
         let copy = wgpu::BufferUsages::COPY_SRC;
         let none = wgpu::BufferUsages::empty();
         let b_tables = gpu.storage("tables", bytemuck::cast_slice(&tables.values), none);
         let b_inst = gpu.storage("instances", E::instance_bytes(&ginst), none);
         let state = gpu.storage("state", bytemuck::cast_slice(&state0), copy);
-        let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; insts.len()]), copy);
-        let loads = gpu.storage("loads", &vec![0u8; insts.len() * std::mem::size_of::<GpuLoads<E>>()], copy);
-        let sample_bytes = insts.len() as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
+        let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; n]), copy);
+        let loads = gpu.storage("loads", &vec![0u8; n * std::mem::size_of::<GpuLoads<E>>()], copy);
+        // Each block's product starts at 1 = 1·2^0.
+        let block_init: Vec<E> = match mode {
+            Mode::Pairs { .. } => (0..n * BLOCKS).flat_map(|_| [E::from_f64(1.0), E::zero()]).collect(),
+            Mode::Record => vec![E::zero(); 2],
+        };
+        let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
+        let sample_bytes = n as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
         let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
-        let samples = buffer("samples", sample_bytes, wgpu::BufferUsages::STORAGE | copy);
-        let sample_staging = gpu.staging(sample_bytes);
+        let samples = buffer("samples", sample_bytes.max(16), wgpu::BufferUsages::STORAGE | copy);
+        let sample_staging = gpu.staging(sample_bytes.max(16));
         let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
+        let revs = buffer("revs", 2 * rev_slots * std::mem::size_of::<E>() as u64, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST);
         let layout = pipeline.get_bind_group_layout(0);
-        let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads]
+        let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads, &revs, &blocks]
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
@@ -122,8 +163,18 @@ impl Buffers {
             let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
             (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy))
         });
-        Buffers { state, samples, sample_staging, status, loads, control, bind, timer }
+        Buffers { state, samples, sample_staging, status, loads, control, revs, blocks, bind, timer }
     }
+}
+
+/// What a kernel run leaves on the device, read back once at its end.
+struct Finished<E> {
+    status: Vec<u32>,
+    /// One state per instance (with pairs: the references, then their copies).
+    finals: Vec<State<f64>>,
+    loads: Vec<GpuLoads<E>>,
+    /// With pairs: (m, e) per instance and block.
+    blocks: Vec<E>,
 }
 
 /// The global steps [g0, g1) one dispatch integrates and which revolutions it samples.
@@ -150,8 +201,8 @@ impl Window {
 
 impl GpuEngine {
     pub fn new(gpu: Gpu, precision: Precision, sched: Schedule, reason: String) -> Result<GpuEngine> {
-        if (sched.total_revs() + 1) * sched.steps_per_rev as u64 >= u32::MAX as u64 {
-            return Err(Error::arg("--transient-revs", "the GPU path counts steps in 32 bits: (revolutions x steps per revolution) must stay below 2^32"));
+        if sched.total_revs() >= u32::MAX as u64 {
+            return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: transient + recorded revolutions must stay below 2^32"));
         }
         let source = match precision {
             Precision::F32 => shader_source::<f32>(),
@@ -179,26 +230,36 @@ impl GpuEngine {
             max_chunk,
             dispatch_steps: None,
             busy_s: Default::default(),
+            counts: Default::default(),
         };
         // The preset's ball count now, so that a shader error surfaces at construction.
-        engine.pipeline(8)?;
+        engine.pipeline(8, false)?;
         Ok(engine)
     }
 
-    /// The kernel's pipeline for `n_balls` balls, built on first use.
-    fn pipeline(&self, n_balls: u32) -> Result<wgpu::ComputePipeline> {
-        if let Some((_, p)) = self.pipelines.borrow().iter().find(|(n, _)| *n == n_balls) {
+    /// Kernel runs and dispatches so far.
+    pub fn counts(&self) -> GpuCounts {
+        *self.counts.borrow()
+    }
+
+    /// The kernel's pipeline for `n_balls` balls, recording or (with `pairs`) in Benettin mode,
+    /// built on first use.
+    fn pipeline(&self, n_balls: u32, pairs: bool) -> Result<wgpu::ComputePipeline> {
+        if let Some((_, p)) = self.pipelines.borrow().iter().find(|(k, _)| *k == (n_balls, pairs)) {
             return Ok(p.clone());
         }
-        let label = format!("rk4 {:?} N_b={n_balls}", self.precision);
-        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64)])?;
-        self.pipelines.borrow_mut().push((n_balls, p.clone()));
+        let label = format!("rk4 {:?} N_b={n_balls}{}", self.precision, if pairs { " pairs" } else { "" });
+        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64), ("PAIRS", if pairs { 1.0 } else { 0.0 })])?;
+        self.pipelines.borrow_mut().push(((n_balls, pairs), p.clone()));
         Ok(p)
     }
 
     /// Integrates from `start` (the states at the beginning of revolution `rev_begin`) up to the
-    /// beginning of revolution `total`, sampling from revolution `sched.transient_revs` on; returns
-    /// the samples and the final states.
+    /// beginning of revolution `total`, sampling from revolution `sched.transient_revs` on: each
+    /// window's samples go to `sink(values, sampled)` (slot-major, `sampled` slots of n
+    /// instances) as soon as they are read back. With pairs, `start` holds the references then
+    /// their perturbed copies.
+    #[allow(clippy::too_many_arguments)]
     fn run_window<E: GpuReal>(
         &self,
         insts: &[Instance],
@@ -206,30 +267,34 @@ impl GpuEngine {
         rev_begin: u64,
         total: u64,
         sched: Schedule,
+        mode: Mode,
         progress: &AtomicU64,
-    ) -> Result<(Vec<InstanceResult>, Vec<State<f64>>)> {
+        sink: &mut dyn FnMut(&[E], usize),
+    ) -> Result<Finished<E>> {
         let n = insts.len();
         let n_steps = sched.steps_per_rev as u64;
-        let tables = Tables::<E>::new(&insts[0].params, sched.steps_per_rev, total);
+        if total >= u32::MAX as u64 {
+            return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: a run must end before revolution 2^32"));
+        }
+        let tables = Tables::<E>::new(&insts[0].params, sched.steps_per_rev);
         let instants = total.saturating_sub(sched.transient_revs) * n_steps;
-        if instants * tables.n_balls as u64 >= u32::MAX as u64 {
+        if matches!(mode, Mode::Record) && instants * tables.n_balls as u64 >= u32::MAX as u64 {
             return Err(Error::arg("--record-revs", "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per revolution x balls) must stay below 2^32"));
         }
         let window = self.window_steps(n, tables.n_balls);
-        let slots = (window / n_steps + 2).min(sched.record_revs.max(1) as u64);
-        let pipeline = self.pipeline(tables.n_balls)?;
-        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, slots);
-        let mut results: Vec<InstanceResult> = (0..n).map(|_| InstanceResult::recording(sched.record_revs)).collect();
+        let slots = (window / n_steps + 2).min(total - rev_begin + 1);
+        let pipeline = self.pipeline(tables.n_balls, matches!(mode, Mode::Pairs { .. }))?;
+        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, slots, window / n_steps + 2, mode);
         let mut g0 = rev_begin * n_steps;
         loop {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
             debug_assert!(w.sampled <= slots);
-            self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched)?;
+            self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode)?;
             if w.sampled > 0 {
                 // Only the slots this window wrote: they lead the slot-major buffer.
                 let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
                 let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, bytes)?;
-                unpack_samples::<E>(&data, &mut results, w.sampled as usize);
+                sink(bytemuck::cast_slice(&data), w.sampled as usize);
             } else {
                 self.wait()?;
             }
@@ -241,8 +306,7 @@ impl GpuEngine {
             }
             g0 = w.g1;
         }
-        let finals = self.finish::<E>(&bufs, &mut results, (total - rev_begin) * n_steps, instants, &sched)?;
-        Ok((results, finals))
+        self.finish::<E>(&bufs, n, mode)
     }
 
     /// Steps per invocation per dispatch for `n` instances on `n_balls` balls: --dispatch-steps,
@@ -250,7 +314,7 @@ impl GpuEngine {
     /// `steps_per_dispatch` instance-steps. On a CPU driver it also keeps an invocation's loop
     /// iterations (N_b per contact evaluation, five evaluations a step with the loads) inside
     /// CPU_DRIVER_LOOP_BUDGET. Any choice gives the same numbers: the state stays on the device
-    /// between dispatches and each step's phases come from its global index.
+    /// between dispatches and each step's phases come from its revolution and step index.
     pub fn window_steps(&self, n: usize, n_balls: u32) -> u64 {
         if let Some(w) = self.dispatch_steps {
             return w as u64;
@@ -262,30 +326,42 @@ impl GpuEngine {
         (self.steps_per_dispatch / n as u64).clamp(1, cap)
     }
 
-    /// Writes the window's control block and submits one dispatch over all instances.
+    /// Writes the window's control block and revolution table, and submits one dispatch over
+    /// all instances.
     #[allow(clippy::too_many_arguments)]
-    fn dispatch<E: GpuReal>(&self, pipeline: &wgpu::ComputePipeline, bufs: &Buffers, tables: &Tables<E>, w: &Window, n: usize, total: u64, sched: &Schedule) -> Result<()> {
+    fn dispatch<E: GpuReal>(&self, pipeline: &wgpu::ComputePipeline, bufs: &Buffers, tables: &Tables<E>, w: &Window, n: usize, total: u64, sched: &Schedule, mode: Mode) -> Result<()> {
         let o = tables.offsets;
+        let n_steps = sched.steps_per_rev as u64;
+        let rev_base = w.g0 / n_steps;
+        let (round_rev0, per_block, n_blocks) = match mode {
+            Mode::Pairs { round, rev0, .. } => ((rev0 + round.first as u64) as u32, round.per_block, round.n_blocks),
+            Mode::Record => (0, 1, 1),
+        };
         let ctl = Control {
             n_instances: n as u32,
             steps_per_rev: sched.steps_per_rev,
-            step_begin: w.g0 as u32,
-            step_end: w.g1 as u32,
-            total_revs: total as u32,
+            rev_base: rev_base as u32,
+            step_begin: (w.g0 - rev_base * n_steps) as u32,
+            step_end: (w.g1 - rev_base * n_steps) as u32,
             transient_revs: sched.transient_revs.min(u32::MAX as u64) as u32,
-            sample_rev_begin: w.r0 as u32,
+            sample_rev_begin: w.r0.min(u32::MAX as u64) as u32,
+            ends_run: u32::from(w.g1 == total * n_steps && w.r0 <= total),
             off_force_cos: o[0],
             off_force_sin: o[1],
             off_cage_cos: o[2],
             off_cage_sin: o[3],
             off_ball_cos: o[4],
             off_ball_sin: o[5],
-            off_rev_cos: o[6],
-            off_rev_sin: o[7],
-            _pad: 0,
+            round_rev0,
+            per_block,
+            n_blocks,
+            _pad: [0; 3],
         };
         let gpu = &self.gpu;
         gpu.queue.write_buffer(&bufs.control, 0, bytemuck::bytes_of(&ctl));
+        // The revolutions whose steps the window takes.
+        let revs = tables.revs(rev_base, (w.g1 - 1) / n_steps - rev_base + 1);
+        gpu.queue.write_buffer(&bufs.revs, 0, bytemuck::cast_slice(&revs));
         let (gx, gy) = gpu.grid(n as u32);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         {
@@ -303,6 +379,7 @@ impl GpuEngine {
             enc.resolve_query_set(set, 0..2, resolve, 0);
         }
         gpu.queue.submit([enc.finish()]);
+        self.counts.borrow_mut().dispatches += 1;
         Ok(())
     }
 
@@ -325,19 +402,23 @@ impl GpuEngine {
         self.gpu.check_errors()
     }
 
-    /// Reads the final states, statuses and load totals back and marks diverged instances;
-    /// `steps` is the number of steps each instance took, `instants` the step ends of its record
-    /// window.
-    fn finish<E: GpuReal>(&self, bufs: &Buffers, results: &mut [InstanceResult], steps: u64, instants: u64, sched: &Schedule) -> Result<Vec<State<f64>>> {
-        let n = results.len();
-        let state_bytes = self.gpu.read_back(&bufs.state, n as u64 * DIM as u64 * std::mem::size_of::<E>() as u64)?;
+    /// Reads back what the run left on the device: statuses, final states, load totals and (with
+    /// pairs) block products. An invocation the driver cut short is an error, never a result.
+    fn finish<E: GpuReal>(&self, bufs: &Buffers, n: usize, mode: Mode) -> Result<Finished<E>> {
+        let n_states = if matches!(mode, Mode::Pairs { .. }) { 2 * n } else { n };
+        let state_bytes = self.gpu.read_back(&bufs.state, (n_states * DIM * std::mem::size_of::<E>()) as u64)?;
         let fin: &[E] = bytemuck::cast_slice(&state_bytes);
-        let finals: Vec<State<f64>> = (0..n).map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64())).collect();
-        let status_bytes = self.gpu.read_back(&bufs.status, n as u64 * 4)?;
-        let status: &[u32] = bytemuck::cast_slice(&status_bytes);
-        let load_bytes = self.gpu.read_back(&bufs.loads, n as u64 * std::mem::size_of::<GpuLoads<E>>() as u64)?;
-        let loads = E::loads_from_bytes(&load_bytes);
-        let stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
+        let finals: Vec<State<f64>> = (0..n_states).map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64())).collect();
+        let status: Vec<u32> = bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
+        let loads = match mode {
+            Mode::Record => E::loads_from_bytes(&self.gpu.read_back(&bufs.loads, (n * std::mem::size_of::<GpuLoads<E>>()) as u64)?).to_vec(),
+            Mode::Pairs { .. } => Vec::new(),
+        };
+        let blocks = match mode {
+            Mode::Pairs { .. } => bytemuck::cast_slice(&self.gpu.read_back(&bufs.blocks, (n * BLOCKS * 2 * std::mem::size_of::<E>()) as u64)?).to_vec(),
+            Mode::Record => Vec::new(),
+        };
+        self.counts.borrow_mut().runs += 1;
         if status.contains(&CUT_SHORT) {
             let w = self.dispatch_steps.map_or("the automatic window".to_string(), |d| format!("--dispatch-steps {d}"));
             return Err(Error::Gpu(format!(
@@ -345,25 +426,75 @@ impl GpuEngine {
                 self.gpu.info.name
             )));
         }
+        Ok(Finished { status, finals, loads, blocks })
+    }
+
+    /// Integrates one table group's instances over the whole schedule, samples unpacked window by
+    /// window; diverged instances are marked.
+    fn run_typed<E: GpuReal>(&self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
+        let sched = self.sched;
+        let start: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
+        let mut results: Vec<InstanceResult> = (0..insts.len()).map(|_| InstanceResult::recording(sched.record_revs)).collect();
+        let total = sched.total_revs();
+        let f = self.run_window::<E>(insts, &start, 0, total, sched, Mode::Record, progress, &mut |v, k| unpack_samples(v, &mut results, k))?;
+        let steps = total * sched.steps_per_rev as u64;
+        let instants = total.saturating_sub(sched.transient_revs) * sched.steps_per_rev as u64;
+        let stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
         for (i, r) in results.iter_mut().enumerate() {
             r.stats = stats;
-            r.loads = load_totals(&loads[i], instants).finish();
+            r.loads = load_totals(&f.loads[i], instants).finish();
             // The kernel flags divergence; the host re-checks every sample (a driver may assume
             // no NaN and fold the kernel's test away).
             let bad_sample = r.samples.iter().position(|s| !is_sane(s.iter().copied()));
-            if status[i] != 0 {
-                *r = InstanceResult::failed(Status::Diverged { rev: status[i] as u64 - 1 }, stats);
+            if f.status[i] != 0 {
+                *r = InstanceResult::failed(Status::Diverged { rev: f.status[i] as u64 - 1 }, stats);
             } else if let Some(p) = bad_sample {
                 *r = InstanceResult::failed(Status::Diverged { rev: sched.transient_revs + p as u64 }, stats);
             }
         }
-        Ok(finals)
+        Ok(results)
     }
 
-    fn run_typed<E: GpuReal>(&self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
-        let start: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
-        Ok(self.run_window::<E>(insts, &start, 0, self.sched.total_revs(), self.sched, progress)?.0)
+    /// One Benettin round of one table group in the kernel (see Engine::benettin_round).
+    fn round_typed<E: GpuReal>(&self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+        let n = insts.len();
+        let begin = rev0 + round.first as u64;
+        let total = begin + round.periods as u64;
+        // The reference is sampled after every period while some instance still wants x_p.
+        let want_xp = xp.iter().any(|v| v.len() < xp_cap);
+        let sched = Schedule { transient_revs: if want_xp { begin + 1 } else { total + 1 }, record_revs: round.periods, ..self.sched };
+        let mode = Mode::Pairs { round, rev0, scales: pairs.scales, d0: pairs.d0 };
+        let mut take_xp = |v: &[E], sampled: usize| {
+            for slot in 0..sampled {
+                for (i, x) in xp.iter_mut().enumerate() {
+                    if x.len() < xp_cap {
+                        x.push(v[(slot * n + i) * DIM + XP].to_f64());
+                    }
+                }
+            }
+        };
+        let f = self.run_window::<E>(insts, pairs.batch, begin, total, sched, mode, &AtomicU64::new(0), &mut take_xp)?;
+        for i in 0..n {
+            if f.status[i] != 0 || !pairs.ok[i] {
+                pairs.ok[i] = false;
+                continue;
+            }
+            (pairs.batch[i], pairs.batch[n + i]) = (f.finals[i], f.finals[n + i]);
+            for k in 0..round.n_blocks as usize {
+                let at = 2 * (i * BLOCKS + k);
+                pairs.blocks[i][round.block0 as usize + k] += log_of_product(f.blocks[at].to_f64(), f.blocks[at + 1].to_f64());
+            }
+        }
+        Ok(())
     }
+}
+
+/// Host-side counts of the GPU work, for run.json: kernel runs (one per chunk, advance or
+/// Benettin round) and the dispatches they took.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct GpuCounts {
+    pub runs: u64,
+    pub dispatches: u64,
 }
 
 /// The kernel's view of one instance.
@@ -383,7 +514,9 @@ fn gpu_instance<E: GpuReal>(p: &KernelInputs<E>) -> GpuInstance<E> {
         c_b: c.c_b,
         k_b: c.k_b,
         g: c.g,
-        _pad: [E::zero(); 3],
+        scale_x: E::zero(),
+        scale_v: E::zero(),
+        d0: E::zero(),
     }
 }
 
@@ -403,8 +536,7 @@ fn load_totals<E: GpuReal>(l: &GpuLoads<E>, instants: u64) -> LoadTotals {
 
 /// Appends the `sampled` slots of the slot-major sample data (slot s of instance i at
 /// (s·n + i)·DIM) to every instance's samples, instances in parallel.
-fn unpack_samples<E: GpuReal>(bytes: &[u8], results: &mut [InstanceResult], sampled: usize) {
-    let vals: &[E] = bytemuck::cast_slice(bytes);
+fn unpack_samples<E: GpuReal>(vals: &[E], results: &mut [InstanceResult], sampled: usize) {
     let n = results.len();
     results.par_iter_mut().enumerate().for_each(|(i, r)| {
         for slot in 0..sampled {
@@ -420,7 +552,8 @@ impl Engine for GpuEngine {
     }
     fn info(&self) -> BackendInfo {
         let device_busy_s = self.gpu.has_timestamps.then(|| self.busy_s.get());
-        BackendInfo { dispatch_steps: self.dispatch_steps, device_busy_s, ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
+        let c = self.counts();
+        BackendInfo { dispatch_steps: self.dispatch_steps, device_busy_s, kernel_runs: Some(c.runs), dispatches: Some(c.dispatches), ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
     }
     fn chunk_size(&self) -> usize {
         self.max_chunk
@@ -431,13 +564,34 @@ impl Engine for GpuEngine {
         let p = AtomicU64::new(0);
         for g in table_groups(insts) {
             let (insts, states) = (&insts[g.clone()], &mut states[g]);
-            let (res, fin) = match self.precision {
-                Precision::F32 => self.run_window::<f32>(insts, states, rev, rev + 1, sched, &p)?,
-                Precision::F64 => self.run_window::<f64>(insts, states, rev, rev + 1, sched, &p)?,
+            let (status, finals) = match self.precision {
+                Precision::F32 => self.run_window::<f32>(insts, states, rev, rev + 1, sched, Mode::Record, &p, &mut |_, _| {}).map(|f| (f.status, f.finals))?,
+                Precision::F64 => self.run_window::<f64>(insts, states, rev, rev + 1, sched, Mode::Record, &p, &mut |_, _| {}).map(|f| (f.status, f.finals))?,
             };
-            for ((s, f), r) in states.iter_mut().zip(fin).zip(res) {
-                *s = if r.status.is_ok() { f } else { [f64::NAN; DIM] };
+            for ((s, f), st) in states.iter_mut().zip(finals).zip(status) {
+                *s = if st == 0 && is_sane(f.iter().copied()) { f } else { [f64::NAN; DIM] };
             }
+        }
+        Ok(())
+    }
+    fn benettin_round(&mut self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+        // The kernel's separation has one displacement scale and one velocity scale.
+        let two_scales = pairs.scales.iter().all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
+        if !two_scales {
+            return Err(Error::Gpu("Benettin pairs on the GPU need one displacement scale and one velocity scale per instance".into()));
+        }
+        let n = insts.len();
+        for g in table_groups(insts) {
+            // The group's pairs, as a contiguous Pairs of their own.
+            let mut batch: Vec<State<f64>> = pairs.batch[g.clone()].iter().chain(&pairs.batch[n + g.start..n + g.end]).copied().collect();
+            let mut sub = Pairs { batch: &mut batch, scales: &pairs.scales[g.clone()], d0: pairs.d0, blocks: &mut pairs.blocks[g.clone()], ok: &mut pairs.ok[g.clone()] };
+            match self.precision {
+                Precision::F32 => self.round_typed::<f32>(&insts[g.clone()], &mut sub, rev0, round, &mut xp[g.clone()], xp_cap)?,
+                Precision::F64 => self.round_typed::<f64>(&insts[g.clone()], &mut sub, rev0, round, &mut xp[g.clone()], xp_cap)?,
+            }
+            let m = g.len();
+            pairs.batch[g.clone()].copy_from_slice(&batch[..m]);
+            pairs.batch[n + g.start..n + g.end].copy_from_slice(&batch[m..]);
         }
         Ok(())
     }

@@ -2,6 +2,7 @@
 //! layouts pinned against naga's reflection of the shader) and the kernel source with its
 //! generated prelude (precision and the RK4 tableau from integrate::rk4).
 
+use crate::integrate::pairs::BLOCKS;
 use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
 use crate::model::real::Scalar;
 use bytemuck::{Pod, Zeroable};
@@ -15,15 +16,17 @@ pub const WORKGROUP: u32 = 64;
 pub struct Control {
     pub n_instances: u32,
     pub steps_per_rev: u32,
-    /// First global RK4 step (rev·steps_per_rev + j) handled by the dispatch.
+    /// Revolution at which the dispatch's step count starts (the revolution of its first step).
+    pub rev_base: u32,
+    /// First step handled, counted from the start of revolution `rev_base`.
     pub step_begin: u32,
-    /// One past the last global step handled.
+    /// One past the last step handled, counted the same way.
     pub step_end: u32,
-    /// Revolutions integrated in the whole run (the state after the last is the final sample).
-    pub total_revs: u32,
     pub transient_revs: u32,
     /// Revolution index whose sample goes to slot 0 of the sample buffer.
     pub sample_rev_begin: u32,
+    /// 1 when the dispatch ends the run and samples the final state.
+    pub ends_run: u32,
     /// Offsets, in reals, of the tables within the table buffer.
     pub off_force_cos: u32,
     pub off_force_sin: u32,
@@ -31,15 +34,18 @@ pub struct Control {
     pub off_cage_sin: u32,
     pub off_ball_cos: u32,
     pub off_ball_sin: u32,
-    pub off_rev_cos: u32,
-    pub off_rev_sin: u32,
-    pub _pad: u32,
+    /// Benettin pairs: the round's first revolution, periods per block, blocks in the round.
+    pub round_rev0: u32,
+    pub per_block: u32,
+    pub n_blocks: u32,
+    pub _pad: [u32; 3],
 }
 
 /// Per-instance inputs (WGSL `Instance`): step h in s, unbalance acceleration e·ω² in m/s²,
 /// clearance γ in m, cos/sin of the cage phase at t = 0 (dimensionless), then every model
 /// constant so that any of them can vary across an ensemble: 1/m_R, 1/m_L, 1/m_p in 1/kg, k in
-/// N/m, c_p and c_b in N·s/m, k_b in N/m^1.5, g in m/s²; padding to 16 reals.
+/// N/m, c_p and c_b in N·s/m, k_b in N/m^1.5, g in m/s²; for Benettin pairs the displacement
+/// scale in m, the velocity scale in m/s and the dimensionless separation d0 (zero otherwise).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GpuInstance<E> {
@@ -56,7 +62,9 @@ pub struct GpuInstance<E> {
     pub c_b: E,
     pub k_b: E,
     pub g: E,
-    pub _pad: [E; 3],
+    pub scale_x: E,
+    pub scale_v: E,
+    pub d0: E,
 }
 
 // SAFETY: a repr(C) struct of one float type with no implicit padding (all fields the same size).
@@ -129,7 +137,7 @@ impl GpuReal for f64 {
 /// The kernel source: a generated prelude (precision, workgroup size, RK4 tableau from
 /// integrate::rk4) + rk4.wgsl.
 pub fn shader_source<E: GpuReal>() -> String {
-    let mut p = format!("alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\n", E::WGSL);
+    let mut p = format!("alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\nconst BLOCKS: u32 = {BLOCKS}u;\n", E::WGSL);
     for (i, a) in RK4_A.iter().enumerate() {
         p += &format!("const RK4_A{i}: real = real({});\n", E::literal(*a));
     }
@@ -162,10 +170,11 @@ mod tests {
 
     #[test]
     fn control_layout_is_pinned_and_matches_wgsl() {
-        assert_eq!(size_of::<Control>(), 64);
-        assert_eq!(offset_of!(Control, step_begin), 8);
+        assert_eq!(size_of::<Control>(), 80);
+        assert_eq!(offset_of!(Control, step_begin), 12);
         assert_eq!(offset_of!(Control, sample_rev_begin), 24);
-        assert_eq!(offset_of!(Control, off_rev_sin), 56);
+        assert_eq!(offset_of!(Control, off_ball_sin), 52);
+        assert_eq!(offset_of!(Control, n_blocks), 64);
         for src in [shader_source::<f32>(), shader_source::<f64>()] {
             let (members, span) = wgsl_layout(&src, "Control");
             assert_eq!(span as usize, size_of::<Control>());
@@ -198,13 +207,16 @@ mod tests {
             offset_of!(GpuInstance<f32>, c_b),
             offset_of!(GpuInstance<f32>, k_b),
             offset_of!(GpuInstance<f32>, g),
+            offset_of!(GpuInstance<f32>, scale_x),
+            offset_of!(GpuInstance<f32>, scale_v),
+            offset_of!(GpuInstance<f32>, d0),
         ];
         for (src, e) in [(shader_source::<f32>(), 4usize), (shader_source::<f64>(), 8)] {
             let (m, span) = wgsl_layout(&src, "Instance");
             assert_eq!(span as usize, 16 * e);
-            let names: Vec<&str> = m.iter().take(13).map(|x| x.0.as_str()).collect();
-            assert_eq!(names, ["h", "a_unb", "gamma", "cage_cos0", "cage_sin0", "inv_m_r", "inv_m_l", "inv_m_p", "k", "c_p", "c_b", "k_b", "g"]);
-            assert_eq!(m.iter().take(13).map(|x| x.1 as usize).collect::<Vec<_>>(), rust.map(|o| o / 4 * e));
+            let names: Vec<&str> = m.iter().map(|x| x.0.as_str()).collect();
+            assert_eq!(names, ["h", "a_unb", "gamma", "cage_cos0", "cage_sin0", "inv_m_r", "inv_m_l", "inv_m_p", "k", "c_p", "c_b", "k_b", "g", "scale_x", "scale_v", "d0"]);
+            assert_eq!(m.iter().map(|x| x.1 as usize).collect::<Vec<_>>(), rust.map(|o| o / 4 * e));
         }
     }
 
