@@ -169,6 +169,10 @@ fn summarize(inst: &Instance, r: &InstanceResult, lyap: Option<LyapunovEstimate>
 /// Most revolutions a Benettin run is extended to while its verdict stays open, by default.
 pub const MAX_LYAPUNOV_REVS: u32 = 3200;
 
+/// Most instances whose Benettin rounds run at once (their continued x_p, up to MAX_K01_SAMPLES
+/// values each, is on the host meanwhile).
+pub const LYAPUNOV_GROUP: usize = 1 << 17;
+
 /// Most stroboscopic x_p values the 0–1 test is given per instance.
 pub const MAX_K01_SAMPLES: usize = 2000;
 
@@ -180,15 +184,16 @@ pub const MAX_K01_SAMPLES: usize = 2000;
 fn lyapunov_rounds(
     engine: &mut dyn Engine,
     insts: &[Instance],
-    results: &[InstanceResult],
+    inputs: &[Option<LyapunovInput>],
     idx: &[usize],
     next_rev: u64,
     set: &AnalysisSettings,
     progress: &AtomicU64,
 ) -> Result<(Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>)> {
-    let starts: Vec<State<f64>> = idx.iter().map(|&i| *results[i].samples.last().expect("ok has samples")).collect();
+    let input = |i: usize| inputs[i].expect("idx lists instances with inputs");
+    let starts: Vec<State<f64>> = idx.iter().map(|&i| input(i).start).collect();
     let scales: Vec<State<f64>> = idx.iter().map(|&i| scale(&insts[i])).collect();
-    let periodic: Vec<bool> = idx.iter().map(|&i| detect_period(&scaled(&insts[i], &results[i].samples), &set.thresholds).is_some()).collect();
+    let periodic: Vec<bool> = idx.iter().map(|&i| input(i).periodic).collect();
     let mut b = Benettin::<DIM>::new(&starts, &scales, set.d0);
     // Positions (into idx) of the instances still in `b`.
     let mut live: Vec<usize> = (0..idx.len()).collect();
@@ -232,6 +237,59 @@ fn lyapunov_rounds(
     Ok((est, xp))
 }
 
+/// What λ1 needs from one instance's record: where the Benettin run starts (the final state, on
+/// the attractor) and whether the record is already periodic (then no extended rounds).
+#[derive(Clone, Copy, Debug)]
+pub struct LyapunovInput {
+    pub start: State<f64>,
+    pub periodic: bool,
+}
+
+/// The λ1 inputs of each result (None for a failed instance), so that a chunk's results can be
+/// dropped, batch by batch, before its Benettin rounds run.
+pub fn lyapunov_inputs(insts: &[Instance], results: &[InstanceResult], set: &AnalysisSettings) -> Vec<Option<LyapunovInput>> {
+    insts
+        .par_iter()
+        .zip(results.par_iter())
+        .map(|(inst, r)| {
+            let start = *r.samples.last().filter(|_| r.status.is_ok())?;
+            Some(LyapunovInput { start, periodic: detect_period(&scaled(inst, &r.samples), &set.thresholds).is_some() })
+        })
+        .collect()
+}
+
+/// λ1 of every instance with an input, from revolution `next_rev` on `engine` (extended while
+/// undecided), and the continued stroboscopic x_p for the 0–1 test; empty estimates where
+/// `set.lyapunov_revs` is 0.
+pub fn lyapunov_chunk(
+    engine: &mut dyn Engine,
+    insts: &[Instance],
+    inputs: &[Option<LyapunovInput>],
+    next_rev: u64,
+    set: &AnalysisSettings,
+    progress: &AtomicU64,
+) -> Result<(Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>)> {
+    let ok: Vec<usize> = (0..insts.len()).filter(|&i| inputs[i].is_some()).collect();
+    let mut lyap = vec![None; insts.len()];
+    let mut more = vec![Vec::new(); insts.len()];
+    if set.lyapunov_revs > 0 {
+        // The continued x_p is on the host for a whole group: groups of LYAPUNOV_GROUP bound it.
+        for group in ok.chunks(LYAPUNOV_GROUP) {
+            let (est, xp) = lyapunov_rounds(engine, insts, inputs, group, next_rev, set, progress)?;
+            for ((&i, e), x) in group.iter().zip(est).zip(xp) {
+                (lyap[i], more[i]) = (e, x);
+            }
+        }
+    }
+    Ok((lyap, more))
+}
+
+/// Classes, extents and stroboscopic lines of each instance, given its λ1 and continued x_p.
+pub fn summarize_chunk(insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], set: &AnalysisSettings) -> Vec<Summary> {
+    // Classification, spectra and the 0–1 test are independent per instance: spread over cores.
+    (0..insts.len()).into_par_iter().map(|i| summarize(&insts[i], &results[i], lyap[i], &more[i], set)).collect()
+}
+
 /// Analyses one chunk: λ1 of every ok instance from its final state (on the attractor) with
 /// `engine`, whose next revolution is `next_rev` (extended while undecided); then classes,
 /// extents and stroboscopic lines.
@@ -243,17 +301,9 @@ pub fn analyze_chunk(
     set: &AnalysisSettings,
     progress: &AtomicU64,
 ) -> Result<Vec<Summary>> {
-    let ok: Vec<usize> = (0..insts.len()).filter(|&i| results[i].status.is_ok()).collect();
-    let mut lyap = vec![None; insts.len()];
-    let mut more = vec![Vec::new(); insts.len()];
-    if set.lyapunov_revs > 0 && !ok.is_empty() {
-        let (est, xp) = lyapunov_rounds(engine, insts, results, &ok, next_rev, set, progress)?;
-        for ((&i, e), x) in ok.iter().zip(est).zip(xp) {
-            (lyap[i], more[i]) = (e, x);
-        }
-    }
-    // Classification, spectra and the 0–1 test are independent per instance: spread over cores.
-    Ok((0..insts.len()).into_par_iter().map(|i| summarize(&insts[i], &results[i], lyap[i], &more[i], set)).collect())
+    let inputs = lyapunov_inputs(insts, results, set);
+    let (lyap, more) = lyapunov_chunk(engine, insts, &inputs, next_rev, set, progress)?;
+    Ok(summarize_chunk(insts, results, &lyap, &more, set))
 }
 
 /// Sweeps up to this many instances get dense spectral lines in summary.csv (a CPU cost of

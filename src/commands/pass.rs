@@ -1,12 +1,14 @@
 //! One pass over a sweep's ensemble: instances built chunk by chunk (whole speeds per chunk),
-//! integrated on the engine, samples streamed to poincare.csv, each chunk analysed as it
-//! arrives, then the tables, plots, run.json and the report written.
+//! integrated on the engine, results read back batch by batch, samples streamed to
+//! poincare.csv, each chunk analysed as it arrives, then the tables, plots, run.json and the
+//! report written.
 
 use super::progress::Progress;
 use super::spec::{Cell, Direction, ParamSweep, SpeedGrid, SweepSpec};
 use crate::analysis::coexistence::{AttractorRow, identify_attractors};
 use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
-use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS, analyze_chunk};
+use crate::analysis::lyapunov::LyapunovEstimate;
+use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS};
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::Result;
 use crate::integrate::dop853::StepStats;
@@ -18,6 +20,7 @@ use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_pl
 use crate::report::pages::{Report, write_regimes_md, write_report};
 use crate::report::{atomic, csv, samples::PoincareWriter};
 use serde::Serialize;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
@@ -132,10 +135,12 @@ impl Pass<'_> {
         }
     }
 
-    /// Analyses chunk `insts` (the `start`-th instance first) into `g`.
-    fn analyze(&self, engine: &mut dyn Engine, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], start: u64, g: &mut Gathered, progress: &AtomicU64) -> Result<()> {
+    /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
+    /// each and its continued x_p, into `g`.
+    #[allow(clippy::too_many_arguments)]
+    fn analyze(&self, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut Gathered) {
         let sched = self.spec.engine.sched;
-        let mut rows = analyze_chunk(engine, insts, results, sched.total_revs(), set, progress)?;
+        let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
         if self.n <= DENSE_LIMIT && !self.spec.map {
             summary::add_dense_lines(insts, results, &mut rows, sched.total_revs(), sched.steps_per_rev);
         }
@@ -151,7 +156,6 @@ impl Pass<'_> {
             }
         }
         g.summaries.extend(rows);
-        Ok(())
     }
 }
 
@@ -186,9 +190,13 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     let progress = Arc::new(AtomicU64::new(0));
     let per_instance = sched.total_revs().max(1) + 2 * spec.lyapunov_revs.unwrap_or(0) as u64;
     let bar = Progress::start(n * per_instance, spec.quiet, progress.clone());
-    // Whole speeds per chunk, so that a speed's initial conditions are grouped together; one
-    // speed per chunk when each speed continues from the last.
-    let chunk = if direction.is_some() { per_speed } else { ((engine.chunk_size() as u64 / per_speed) * per_speed).max(per_speed) };
+    // Whole speeds per chunk and per batch, so that a speed's initial conditions are grouped
+    // together; one speed per chunk when each speed continues from the last. A chunk is what the
+    // engine integrates at once (on a GPU: sized to the device); a batch is what is on the host
+    // at once (bounded host memory whatever the chunk).
+    let whole = |k: usize| ((k as u64 / per_speed) * per_speed).max(per_speed);
+    let chunk = if direction.is_some() { per_speed } else { whole(engine.chunk_size()) };
+    let batch = whole(engine.batch_size()).min(chunk) as usize;
     let mut g = Gathered::default();
     let mut carried: Option<(Vec<Instance>, Vec<InstanceResult>)> = None;
     let mut start = 0u64;
@@ -198,21 +206,40 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
         if let Some(prev) = &carried {
             pass.carry(&mut insts, prev);
         }
-        let results = engine.run_chunk(&insts, &progress)?;
-        for (inst, r) in insts.iter().zip(&results) {
-            g.stats += r.stats;
-            if !r.status.is_ok() {
-                g.failures.push(Failure { omega_rad_s: inst.omega, ic: inst.ic, status: r.status });
+        let mut pending = engine.integrate(&insts, &progress)?;
+        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+        // First read: samples written, failures counted, what λ1 needs kept; the batch is dropped.
+        let mut inputs = Vec::new();
+        let mut kept = Vec::new();
+        for r in &batches {
+            let results = pending.take(r.clone())?;
+            for (inst, res) in insts[r.clone()].iter().zip(&results) {
+                g.stats += res.stats;
+                if !res.status.is_ok() {
+                    g.failures.push(Failure { omega_rad_s: inst.omega, ic: inst.ic, status: res.status });
+                }
+            }
+            if let Some(w) = &mut writer {
+                w.write_chunk(&insts[r.clone()], &results, &sched)?;
+            }
+            if let Some(set) = &pass.analysis {
+                inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set));
+            }
+            if direction.is_some() {
+                kept.extend(results);
             }
         }
-        if let Some(w) = &mut writer {
-            w.write_chunk(&insts, &results, &sched)?;
-        }
+        // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
+        // of each batch for the classes.
         if let Some(set) = &pass.analysis {
-            pass.analyze(engine, set, &insts, &results, start, &mut g, &progress)?;
+            let (lyap, more) = summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, &progress)?;
+            for r in &batches {
+                let results = pending.take(r.clone())?;
+                pass.analyze(set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], start + r.start as u64, &mut g);
+            }
         }
         if direction.is_some() {
-            carried = Some((insts, results));
+            carried = Some((insts, kept));
         }
         start = end;
     }

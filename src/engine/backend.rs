@@ -91,13 +91,45 @@ impl BackendInfo {
     }
 }
 
+/// A chunk that `Engine::integrate` has integrated, its results taken in host batches so that
+/// host memory follows the batch, not the chunk (the GPU keeps the chunk's samples on the device).
+pub trait Pending {
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The results of instances `range` of the chunk; a range may be taken more than once.
+    fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>>;
+}
+
+/// Results already on the host (the CPU engines).
+pub struct Ready(pub Vec<InstanceResult>);
+
+impl Pending for Ready {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>> {
+        Ok(self.0[range].to_vec())
+    }
+}
+
 /// Something that integrates chunks of an ensemble.
 pub trait Engine {
     fn info(&self) -> BackendInfo;
     fn precision(&self) -> Precision;
-    /// Instances handed over per call (bounds host memory).
+    /// Instances integrated per chunk.
     fn chunk_size(&self) -> usize;
+    /// Instances whose results are taken from a Pending at once (bounds host memory).
+    fn batch_size(&self) -> usize {
+        self.chunk_size()
+    }
     fn run_chunk(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>>;
+    /// Integrates a chunk (at most `chunk_size` instances); its results are taken from the
+    /// returned Pending, at most `batch_size` at a time.
+    fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
+        Ok(Box::new(Ready(self.run_chunk(insts, progress)?)))
+    }
     /// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution
     /// with this engine's integrator; a state that fails becomes NaN.
     fn advance(&mut self, insts: &[Instance], states: &mut [State<f64>], rev: u64) -> Result<()>;

@@ -147,6 +147,38 @@ impl Gpu {
         Ok(data)
     }
 
+    /// Runs `copies` (source, source offset, destination, destination offset, bytes) in one
+    /// submission, then maps the first bytes of each of `staging` (MAP_READ buffers) and returns
+    /// their contents; one wait in all.
+    pub fn copy_and_map(&self, copies: &[(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)], staging: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        for (src, so, dst, d_off, size) in copies {
+            enc.copy_buffer_to_buffer(src, *so, dst, *d_off, *size);
+        }
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        for (k, (buf, size)) in staging.iter().enumerate() {
+            let tx = tx.clone();
+            buf.slice(..*size).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send((k, r));
+            });
+        }
+        drop(tx);
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
+        for (_, r) in rx.iter() {
+            r.map_err(|e| Error::Gpu(format!("map: {e}")))?;
+        }
+        let mut out = Vec::with_capacity(staging.len());
+        for (buf, size) in staging {
+            out.push(buf.slice(..*size).get_mapped_range().map_err(|e| Error::Gpu(format!("mapped range: {e}")))?.to_vec());
+            buf.unmap();
+        }
+        self.check_errors()?;
+        Ok(out)
+    }
+
     /// Workgroup grid covering `n` invocations within the per-dimension limit.
     pub fn grid(&self, n: u32) -> (u32, u32) {
         let groups = n.div_ceil(WORKGROUP).max(1);

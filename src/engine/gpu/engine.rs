@@ -4,7 +4,7 @@
 
 use super::device::Gpu;
 use super::kernel::{Control, GpuInstance, GpuLoads, GpuReal, shader_source};
-use crate::engine::backend::{BackendInfo, Engine};
+use crate::engine::backend::{BackendInfo, Engine, Pending};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status, is_sane, table_groups};
@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The RK4 ensemble on the GPU.
 pub struct GpuEngine {
-    pub gpu: Gpu,
+    pub gpu: std::sync::Arc<Gpu>,
     pub precision: Precision,
     pub sched: Schedule,
     /// The kernel source in this engine's precision, and its pipelines by ball count: N_BALLS
@@ -29,8 +29,11 @@ pub struct GpuEngine {
     reason: String,
     /// Upper bound on instance-steps per dispatch (keeps each submission short).
     pub steps_per_dispatch: u64,
-    /// Upper bound on instances per chunk (host memory for samples, device limits).
+    /// Instances per kernel run: from the device's buffer limits and memory budget, every sample
+    /// of the record window staying on the device (see `device_chunk`).
     pub max_chunk: usize,
+    /// Instances whose results are on the host at once (HOST_BATCH_BUDGET).
+    pub host_batch: usize,
     /// RK4 steps each invocation takes per dispatch (--dispatch-steps); None: automatic.
     pub dispatch_steps: Option<u32>,
     /// Device time spent in the kernel so far, from timestamp queries around each dispatch, s.
@@ -49,8 +52,28 @@ pub const CPU_DRIVER_LOOP_BUDGET: u64 = 60_000;
 /// The kernel's status value for an invocation that ended before its last step.
 const CUT_SHORT: u32 = u32::MAX;
 
-/// Host memory the samples of one chunk may take, bytes.
-const HOST_SAMPLE_BUDGET: u64 = 1 << 30;
+/// Device memory one kernel run may take, bytes: on a GPU, a few GiB that any current compute card
+/// has; on a CPU driver (lavapipe), whose device memory is host memory, a small share of it.
+const DEVICE_BUDGET: u64 = 3 << 30;
+const CPU_DRIVER_DEVICE_BUDGET: u64 = 16 << 20;
+
+/// Most instances per kernel run: about four times the threads an H100 holds resident (132 SMs ×
+/// 2048), so a chunk fills any current GPU.
+const MAX_DEVICE_CHUNK: u64 = 1 << 20;
+
+/// Host memory the results of one batch may take, bytes.
+const HOST_BATCH_BUDGET: u64 = 128 << 20;
+
+/// Instances per kernel run for `sched` in elements of `size` bytes on `gpu`: the samples of
+/// the whole record window, the instance table, state, loads and status within the device
+/// budget, and the sample buffer within the adapter's binding and buffer limits.
+pub fn device_chunk(gpu: &Gpu, sched: &Schedule, size: u64) -> usize {
+    let sample_bytes = sched.record_revs.max(1) as u64 * DIM as u64 * size;
+    let per_instance = sample_bytes + (16 + DIM as u64 + 8) * size + 16 + 4;
+    let budget = if gpu.info.device_type == wgpu::DeviceType::Cpu { CPU_DRIVER_DEVICE_BUDGET } else { DEVICE_BUDGET };
+    let by_binding = (gpu.limits.max_storage_buffer_binding_size as u64).min(gpu.limits.max_buffer_size) / sample_bytes;
+    (budget / per_instance).min(by_binding).min(MAX_DEVICE_CHUNK).max(super::kernel::WORKGROUP as u64) as usize
+}
 
 /// The read-only tables of one table group, in kernel precision (computed in f64 on the host, so
 /// the kernel calls no transcendental function), and where each starts in the table buffer. The
@@ -89,11 +112,14 @@ impl<E: GpuReal> Tables<E> {
     }
 }
 
-/// What a run of the kernel does besides integrating: record samples and loads, or advance
-/// Benettin pairs through one round.
+/// What a run of the kernel does besides integrating: nothing (advance by a revolution), record
+/// the samples and loads of its whole record window on the device (read later in host batches),
+/// or advance Benettin pairs through one round, streaming the references' samples out window by
+/// window.
 #[derive(Clone, Copy)]
 enum Mode<'a> {
-    Record,
+    Advance,
+    Resident,
     Pairs { round: Round, rev0: u64, scales: &'a [State<f64>], d0: f64 },
 }
 
@@ -143,7 +169,7 @@ impl Buffers {
         // Each block's product starts at 1 = 1·2^0.
         let block_init: Vec<E> = match mode {
             Mode::Pairs { .. } => (0..n * BLOCKS).flat_map(|_| [E::from_f64(1.0), E::zero()]).collect(),
-            Mode::Record => vec![E::zero(); 2],
+            _ => vec![E::zero(); 2],
         };
         let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
         let sample_bytes = n as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
@@ -172,7 +198,6 @@ struct Finished<E> {
     status: Vec<u32>,
     /// One state per instance (with pairs: the references, then their copies).
     finals: Vec<State<f64>>,
-    loads: Vec<GpuLoads<E>>,
     /// With pairs: (m, e) per instance and block.
     blocks: Vec<E>,
 }
@@ -213,14 +238,12 @@ impl GpuEngine {
                 shader_source::<f64>()
             }
         };
-        let per_instance_host = sched.record_revs.max(1) as u64 * (DIM as u64 * 8 + 8);
         let size = if precision == Precision::F32 { 4 } else { 8 };
-        let slots = (MAX_STEPS_PER_INVOCATION / sched.steps_per_rev as u64 + 2).min(sched.record_revs.max(1) as u64);
-        let per_instance_dev = DIM as u64 * size * slots;
-        let by_dev = gpu.limits.max_storage_buffer_binding_size as u64 / per_instance_dev;
-        let max_chunk = (HOST_SAMPLE_BUDGET / per_instance_host).min(by_dev).clamp(super::kernel::WORKGROUP as u64, 1 << 22) as usize;
+        let max_chunk = device_chunk(&gpu, &sched, size);
+        // A result holds its samples in f64 and about 300 bytes besides.
+        let host_batch = (HOST_BATCH_BUDGET / (sched.record_revs.max(1) as u64 * DIM as u64 * 8 + 300)).clamp(1, max_chunk as u64) as usize;
         let engine = GpuEngine {
-            gpu,
+            gpu: std::sync::Arc::new(gpu),
             precision,
             sched,
             source,
@@ -228,6 +251,7 @@ impl GpuEngine {
             reason,
             steps_per_dispatch: 1 << 26,
             max_chunk,
+            host_batch,
             dispatch_steps: None,
             busy_s: Default::default(),
             counts: Default::default(),
@@ -270,7 +294,7 @@ impl GpuEngine {
         mode: Mode,
         progress: &AtomicU64,
         sink: &mut dyn FnMut(&[E], usize),
-    ) -> Result<Finished<E>> {
+    ) -> Result<(Finished<E>, Buffers)> {
         let n = insts.len();
         let n_steps = sched.steps_per_rev as u64;
         if total >= u32::MAX as u64 {
@@ -278,11 +302,14 @@ impl GpuEngine {
         }
         let tables = Tables::<E>::new(&insts[0].params, sched.steps_per_rev);
         let instants = total.saturating_sub(sched.transient_revs) * n_steps;
-        if matches!(mode, Mode::Record) && instants * tables.n_balls as u64 >= u32::MAX as u64 {
+        if matches!(mode, Mode::Resident) && instants * tables.n_balls as u64 >= u32::MAX as u64 {
             return Err(Error::arg("--record-revs", "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per revolution x balls) must stay below 2^32"));
         }
         let window = self.window_steps(n, tables.n_balls);
-        let slots = (window / n_steps + 2).min(total - rev_begin + 1);
+        // Resident: every sample of the record window stays on the device; otherwise the slots of
+        // one window, read back after it.
+        let resident = matches!(mode, Mode::Resident);
+        let slots = if resident { sched.record_revs.max(1) as u64 } else { (window / n_steps + 2).min(total - rev_begin + 1) };
         let pipeline = self.pipeline(tables.n_balls, matches!(mode, Mode::Pairs { .. }))?;
         let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, slots, window / n_steps + 2, mode);
         let mut g0 = rev_begin * n_steps;
@@ -290,7 +317,7 @@ impl GpuEngine {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
             debug_assert!(w.sampled <= slots);
             self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode)?;
-            if w.sampled > 0 {
+            if w.sampled > 0 && !resident {
                 // Only the slots this window wrote: they lead the slot-major buffer.
                 let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
                 let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, bytes)?;
@@ -306,7 +333,8 @@ impl GpuEngine {
             }
             g0 = w.g1;
         }
-        self.finish::<E>(&bufs, n, mode)
+        let f = self.finish::<E>(&bufs, n, mode)?;
+        Ok((f, bufs))
     }
 
     /// Steps per invocation per dispatch for `n` instances on `n_balls` balls: --dispatch-steps,
@@ -335,7 +363,7 @@ impl GpuEngine {
         let rev_base = w.g0 / n_steps;
         let (round_rev0, per_block, n_blocks) = match mode {
             Mode::Pairs { round, rev0, .. } => ((rev0 + round.first as u64) as u32, round.per_block, round.n_blocks),
-            Mode::Record => (0, 1, 1),
+            _ => (0, 1, 1),
         };
         let ctl = Control {
             n_instances: n as u32,
@@ -344,7 +372,7 @@ impl GpuEngine {
             step_begin: (w.g0 - rev_base * n_steps) as u32,
             step_end: (w.g1 - rev_base * n_steps) as u32,
             transient_revs: sched.transient_revs.min(u32::MAX as u64) as u32,
-            sample_rev_begin: w.r0.min(u32::MAX as u64) as u32,
+            sample_rev_begin: if matches!(mode, Mode::Resident) { sched.transient_revs } else { w.r0 }.min(u32::MAX as u64) as u32,
             ends_run: u32::from(w.g1 == total * n_steps && w.r0 <= total),
             off_force_cos: o[0],
             off_force_sin: o[1],
@@ -405,18 +433,19 @@ impl GpuEngine {
     /// Reads back what the run left on the device: statuses, final states, load totals and (with
     /// pairs) block products. An invocation the driver cut short is an error, never a result.
     fn finish<E: GpuReal>(&self, bufs: &Buffers, n: usize, mode: Mode) -> Result<Finished<E>> {
-        let n_states = if matches!(mode, Mode::Pairs { .. }) { 2 * n } else { n };
-        let state_bytes = self.gpu.read_back(&bufs.state, (n_states * DIM * std::mem::size_of::<E>()) as u64)?;
-        let fin: &[E] = bytemuck::cast_slice(&state_bytes);
+        let n_states = match mode {
+            Mode::Pairs { .. } => 2 * n,
+            Mode::Advance => n,
+            // Its samples end with the final states.
+            Mode::Resident => 0,
+        };
+        let state_bytes = self.gpu.read_back(&bufs.state, ((n_states * DIM * std::mem::size_of::<E>()) as u64).max(4))?;
+        let fin: &[E] = bytemuck::cast_slice(&state_bytes[..n_states * DIM * std::mem::size_of::<E>()]);
         let finals: Vec<State<f64>> = (0..n_states).map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64())).collect();
         let status: Vec<u32> = bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
-        let loads = match mode {
-            Mode::Record => E::loads_from_bytes(&self.gpu.read_back(&bufs.loads, (n * std::mem::size_of::<GpuLoads<E>>()) as u64)?).to_vec(),
-            Mode::Pairs { .. } => Vec::new(),
-        };
         let blocks = match mode {
             Mode::Pairs { .. } => bytemuck::cast_slice(&self.gpu.read_back(&bufs.blocks, (n * BLOCKS * 2 * std::mem::size_of::<E>()) as u64)?).to_vec(),
-            Mode::Record => Vec::new(),
+            _ => Vec::new(),
         };
         self.counts.borrow_mut().runs += 1;
         if status.contains(&CUT_SHORT) {
@@ -426,33 +455,29 @@ impl GpuEngine {
                 self.gpu.info.name
             )));
         }
-        Ok(Finished { status, finals, loads, blocks })
+        Ok(Finished { status, finals, blocks })
     }
 
-    /// Integrates one table group's instances over the whole schedule, samples unpacked window by
-    /// window; diverged instances are marked.
-    fn run_typed<E: GpuReal>(&self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
+    /// Integrates one table group's instances over the whole schedule, the samples and loads
+    /// left on the device for `Resident::take`.
+    fn integrate_part<E: GpuReal>(&self, insts: &[Instance], start: usize, progress: &AtomicU64) -> Result<Resident<E>> {
         let sched = self.sched;
-        let start: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
-        let mut results: Vec<InstanceResult> = (0..insts.len()).map(|_| InstanceResult::recording(sched.record_revs)).collect();
+        let states: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
         let total = sched.total_revs();
-        let f = self.run_window::<E>(insts, &start, 0, total, sched, Mode::Record, progress, &mut |v, k| unpack_samples(v, &mut results, k))?;
+        let (f, bufs) = self.run_window::<E>(insts, &states, 0, total, sched, Mode::Resident, progress, &mut |_, _| {})?;
         let steps = total * sched.steps_per_rev as u64;
-        let instants = total.saturating_sub(sched.transient_revs) * sched.steps_per_rev as u64;
-        let stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
-        for (i, r) in results.iter_mut().enumerate() {
-            r.stats = stats;
-            r.loads = load_totals(&f.loads[i], instants).finish();
-            // The kernel flags divergence; the host re-checks every sample (a driver may assume
-            // no NaN and fold the kernel's test away).
-            let bad_sample = r.samples.iter().position(|s| !is_sane(s.iter().copied()));
-            if f.status[i] != 0 {
-                *r = InstanceResult::failed(Status::Diverged { rev: f.status[i] as u64 - 1 }, stats);
-            } else if let Some(p) = bad_sample {
-                *r = InstanceResult::failed(Status::Diverged { rev: sched.transient_revs + p as u64 }, stats);
-            }
-        }
-        Ok(results)
+        Ok(Resident {
+            gpu: self.gpu.clone(),
+            start,
+            status: f.status,
+            bufs,
+            record: sched.record_revs.max(1) as usize,
+            transient: sched.transient_revs,
+            instants: total.saturating_sub(sched.transient_revs) * sched.steps_per_rev as u64,
+            stats: StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps },
+            staging: None,
+            _real: std::marker::PhantomData,
+        })
     }
 
     /// One Benettin round of one table group in the kernel (see Engine::benettin_round).
@@ -473,7 +498,7 @@ impl GpuEngine {
                 }
             }
         };
-        let f = self.run_window::<E>(insts, pairs.batch, begin, total, sched, mode, &AtomicU64::new(0), &mut take_xp)?;
+        let (f, _) = self.run_window::<E>(insts, pairs.batch, begin, total, sched, mode, &AtomicU64::new(0), &mut take_xp)?;
         for i in 0..n {
             if f.status[i] != 0 || !pairs.ok[i] {
                 pairs.ok[i] = false;
@@ -565,8 +590,8 @@ impl Engine for GpuEngine {
         for g in table_groups(insts) {
             let (insts, states) = (&insts[g.clone()], &mut states[g]);
             let (status, finals) = match self.precision {
-                Precision::F32 => self.run_window::<f32>(insts, states, rev, rev + 1, sched, Mode::Record, &p, &mut |_, _| {}).map(|f| (f.status, f.finals))?,
-                Precision::F64 => self.run_window::<f64>(insts, states, rev, rev + 1, sched, Mode::Record, &p, &mut |_, _| {}).map(|f| (f.status, f.finals))?,
+                Precision::F32 => self.run_window::<f32>(insts, states, rev, rev + 1, sched, Mode::Advance, &p, &mut |_, _| {}).map(|f| (f.0.status, f.0.finals))?,
+                Precision::F64 => self.run_window::<f64>(insts, states, rev, rev + 1, sched, Mode::Advance, &p, &mut |_, _| {}).map(|f| (f.0.status, f.0.finals))?,
             };
             for ((s, f), st) in states.iter_mut().zip(finals).zip(status) {
                 *s = if st == 0 && is_sane(f.iter().copied()) { f } else { [f64::NAN; DIM] };
@@ -595,15 +620,116 @@ impl Engine for GpuEngine {
         }
         Ok(())
     }
+    fn batch_size(&self) -> usize {
+        self.host_batch
+    }
     fn run_chunk(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
         let mut out = Vec::with_capacity(insts.len());
-        // One table group per window: the phase and ball tables are shared by a dispatch.
-        let groups = table_groups(insts);
-        for part in groups.iter().flat_map(|g| insts[g.clone()].chunks(self.max_chunk)) {
-            out.extend(match self.precision {
-                Precision::F32 => self.run_typed::<f32>(part, progress)?,
-                Precision::F64 => self.run_typed::<f64>(part, progress)?,
-            });
+        for part in insts.chunks(self.max_chunk) {
+            let mut pending = self.integrate(part, progress)?;
+            out.extend(pending.take(0..part.len())?);
+        }
+        Ok(out)
+    }
+    fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
+        // One table group per kernel run: the phase and ball tables are shared by a dispatch.
+        let mut parts: Vec<Box<dyn Part>> = Vec::new();
+        for g in table_groups(insts) {
+            let mut at = g.start;
+            for part in insts[g.clone()].chunks(self.max_chunk) {
+                parts.push(match self.precision {
+                    Precision::F32 => Box::new(self.integrate_part::<f32>(part, at, progress)?),
+                    Precision::F64 => Box::new(self.integrate_part::<f64>(part, at, progress)?),
+                });
+                at += part.len();
+            }
+        }
+        Ok(Box::new(GpuPending { parts, len: insts.len() }))
+    }
+}
+
+/// One kernel run's results on the device: every sample of the record window (slot-major), the
+/// load totals, and the statuses read at its end.
+struct Resident<E> {
+    gpu: std::sync::Arc<Gpu>,
+    /// Index of its first instance in the chunk.
+    start: usize,
+    status: Vec<u32>,
+    bufs: Buffers,
+    record: usize,
+    transient: u64,
+    instants: u64,
+    stats: StepStats,
+    /// Staging for the samples and the loads of one batch, reused batch after batch.
+    staging: Option<(wgpu::Buffer, wgpu::Buffer, usize)>,
+    _real: std::marker::PhantomData<E>,
+}
+
+/// A kernel run's results, whatever its precision.
+trait Part {
+    fn start(&self) -> usize;
+    fn len(&self) -> usize;
+    /// Results of its instances `range` (local indices).
+    fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>>;
+}
+
+impl<E: GpuReal> Part for Resident<E> {
+    fn start(&self) -> usize {
+        self.start
+    }
+    fn len(&self) -> usize {
+        self.status.len()
+    }
+    fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>> {
+        let (n, m, r) = (self.len(), range.len(), self.record);
+        let sample = (DIM * std::mem::size_of::<E>()) as u64;
+        let load = std::mem::size_of::<GpuLoads<E>>() as u64;
+        if self.staging.as_ref().is_none_or(|s| s.2 < m) {
+            self.staging = Some((self.gpu.staging(m as u64 * r as u64 * sample), self.gpu.staging(m as u64 * load), m));
+        }
+        let (ss, ls, _) = self.staging.as_ref().expect("just made");
+        // Slot s of instance i sits at s·n + i: one copy per recorded revolution.
+        let mut copies: Vec<(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)> =
+            (0..r as u64).map(|s| (&self.bufs.samples, (s * n as u64 + range.start as u64) * sample, ss, s * m as u64 * sample, m as u64 * sample)).collect();
+        copies.push((&self.bufs.loads, range.start as u64 * load, ls, 0, m as u64 * load));
+        let data = self.gpu.copy_and_map(&copies, &[(ss, m as u64 * r as u64 * sample), (ls, m as u64 * load)])?;
+        let mut results: Vec<InstanceResult> = (0..m).map(|_| InstanceResult::recording(r as u32)).collect();
+        unpack_samples::<E>(bytemuck::cast_slice(&data[0]), &mut results, r);
+        let loads = E::loads_from_bytes(&data[1]);
+        for (k, res) in results.iter_mut().enumerate() {
+            let status = self.status[range.start + k];
+            res.stats = self.stats;
+            res.loads = load_totals(&loads[k], self.instants).finish();
+            // The kernel flags divergence; the host re-checks every sample (a driver may assume
+            // no NaN and fold the kernel's test away).
+            let bad_sample = res.samples.iter().position(|s| !is_sane(s.iter().copied()));
+            if status != 0 {
+                *res = InstanceResult::failed(Status::Diverged { rev: status as u64 - 1 }, self.stats);
+            } else if let Some(p) = bad_sample {
+                *res = InstanceResult::failed(Status::Diverged { rev: self.transient + p as u64 }, self.stats);
+            }
+        }
+        Ok(results)
+    }
+}
+
+/// A chunk integrated on the GPU: its kernel runs, in instance order.
+struct GpuPending {
+    parts: Vec<Box<dyn Part>>,
+    len: usize,
+}
+
+impl Pending for GpuPending {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>> {
+        let mut out = Vec::with_capacity(range.len());
+        for p in &mut self.parts {
+            let (a, b) = (range.start.max(p.start()), range.end.min(p.start() + p.len()));
+            if a < b {
+                out.extend(p.take(a - p.start()..b - p.start())?);
+            }
         }
         Ok(out)
     }
