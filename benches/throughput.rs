@@ -107,7 +107,7 @@ fn gpusweep_gpu_bench(cfg: &Config) {
             let sched = Schedule { steps_per_rev: 256, transient_revs: revs, record_revs: 1 };
             let gpu = match engine.take() {
                 Some(e) => e.gpu,
-                None => Gpu::open(precision == Precision::F64).expect("opened above"),
+                None => std::sync::Arc::new(Gpu::open(precision == Precision::F64).expect("opened above")),
             };
             let mut e = GpuEngine::new(gpu, precision, sched, "bench".into()).expect("pipeline");
             let wall = Instant::now();

@@ -189,7 +189,7 @@ fn lyapunov_rounds(
     next_rev: u64,
     set: &AnalysisSettings,
     progress: &AtomicU64,
-) -> Result<(Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>)> {
+) -> Result<Lyapunovs> {
     let input = |i: usize| inputs[i].expect("idx lists instances with inputs");
     let starts: Vec<State<f64>> = idx.iter().map(|&i| input(i).start).collect();
     let scales: Vec<State<f64>> = idx.iter().map(|&i| scale(&insts[i])).collect();
@@ -237,6 +237,10 @@ fn lyapunov_rounds(
     Ok((est, xp))
 }
 
+/// Per instance: λ1 (None where not computed or failed) and the continued stroboscopic x_p in
+/// units of the clearance.
+pub type Lyapunovs = (Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>);
+
 /// What λ1 needs from one instance's record: where the Benettin run starts (the final state, on
 /// the attractor) and whether the record is already periodic (then no extended rounds).
 #[derive(Clone, Copy, Debug)]
@@ -268,7 +272,7 @@ pub fn lyapunov_chunk(
     next_rev: u64,
     set: &AnalysisSettings,
     progress: &AtomicU64,
-) -> Result<(Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>)> {
+) -> Result<Lyapunovs> {
     let ok: Vec<usize> = (0..insts.len()).filter(|&i| inputs[i].is_some()).collect();
     let mut lyap = vec![None; insts.len()];
     let mut more = vec![Vec::new(); insts.len()];

@@ -6,7 +6,7 @@ use super::progress::Progress;
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{boundary_fraction, uncertainty_exponent};
 use crate::analysis::coexistence::{AttractorRow, attractor_rows, grouper};
-use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk, scaled};
+use crate::analysis::summary::{AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk};
 use crate::engine::backend::{BackendInfo, Engine};
 use crate::engine::select::select_engine;
 use crate::error::{Error, Result};
@@ -15,12 +15,10 @@ use crate::model::config::Config;
 use crate::model::equations::{STATE_COLUMNS, State};
 use crate::report::figures::{basin_svg, write_basin_map};
 use crate::report::{atomic, csv};
+use std::ops::Range;
 use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
-
-/// Initial conditions handed to the engine at once (bounds host memory for samples).
-const CHUNK: usize = 16384;
 
 #[derive(Clone, Debug)]
 pub struct BasinSpec {
@@ -83,14 +81,26 @@ fn label_grid(cfg: &Config, spec: &BasinSpec, engine: &mut dyn Engine) -> Result
     let bar = Progress::start(total as u64 * per, sw.quiet, progress.clone());
     let mut g = grouper();
     let mut rows: Vec<Summary> = Vec::with_capacity(total);
-    for k0 in (0..total).step_by(CHUNK) {
-        let insts: Vec<Instance> = (k0..(k0 + CHUNK).min(total)).map(|k| spec.instance(cfg, k)).collect();
-        let results = engine.run_chunk(&insts, &progress)?;
-        let chunk_rows = analyze_chunk(engine, &insts, &results, sw.engine.sched.total_revs(), &set, &progress)?;
-        for ((inst, res), row) in insts.iter().zip(&results).zip(&chunk_rows) {
-            g.add(&scaled(inst, &res.samples), row.motion);
+    // Device-sized chunks, results on the host one batch at a time (see commands::pass).
+    let (chunk, batch) = (engine.chunk_size().max(1), engine.batch_size().max(1));
+    let next = sw.engine.sched.total_revs();
+    for k0 in (0..total).step_by(chunk) {
+        let insts: Vec<Instance> = (k0..(k0 + chunk).min(total)).map(|k| spec.instance(cfg, k)).collect();
+        let mut pending = engine.integrate(&insts, &progress)?;
+        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+        let mut inputs = Vec::with_capacity(insts.len());
+        for r in &batches {
+            inputs.extend(lyapunov_inputs(&insts[r.clone()], &pending.take(r.clone())?, &set));
         }
-        rows.extend(chunk_rows);
+        let (lyap, more) = lyapunov_chunk(engine, &insts, &inputs, next, &set, &progress)?;
+        for r in batches {
+            let results = pending.take(r.clone())?;
+            let batch_rows = summarize_chunk(&insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], &set);
+            for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
+                g.add(&scaled(inst, &res.samples), row.motion);
+            }
+            rows.extend(batch_rows);
+        }
     }
     bar.finish();
     let (labels, atts) = g.finish();

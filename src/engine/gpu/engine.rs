@@ -71,7 +71,7 @@ pub fn device_chunk(gpu: &Gpu, sched: &Schedule, size: u64) -> usize {
     let sample_bytes = sched.record_revs.max(1) as u64 * DIM as u64 * size;
     let per_instance = sample_bytes + (16 + DIM as u64 + 8) * size + 16 + 4;
     let budget = if gpu.info.device_type == wgpu::DeviceType::Cpu { CPU_DRIVER_DEVICE_BUDGET } else { DEVICE_BUDGET };
-    let by_binding = (gpu.limits.max_storage_buffer_binding_size as u64).min(gpu.limits.max_buffer_size) / sample_bytes;
+    let by_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size) / sample_bytes;
     (budget / per_instance).min(by_binding).min(MAX_DEVICE_CHUNK).max(super::kernel::WORKGROUP as u64) as usize
 }
 
@@ -225,7 +225,9 @@ impl Window {
 }
 
 impl GpuEngine {
-    pub fn new(gpu: Gpu, precision: Precision, sched: Schedule, reason: String) -> Result<GpuEngine> {
+    /// An engine on `gpu` (a `Gpu`, or one shared with other engines).
+    pub fn new(gpu: impl Into<std::sync::Arc<Gpu>>, precision: Precision, sched: Schedule, reason: String) -> Result<GpuEngine> {
+        let gpu: std::sync::Arc<Gpu> = gpu.into();
         if sched.total_revs() >= u32::MAX as u64 {
             return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: transient + recorded revolutions must stay below 2^32"));
         }
@@ -243,7 +245,7 @@ impl GpuEngine {
         // A result holds its samples in f64 and about 300 bytes besides.
         let host_batch = (HOST_BATCH_BUDGET / (sched.record_revs.max(1) as u64 * DIM as u64 * 8 + 300)).clamp(1, max_chunk as u64) as usize;
         let engine = GpuEngine {
-            gpu: std::sync::Arc::new(gpu),
+            gpu,
             precision,
             sched,
             source,
