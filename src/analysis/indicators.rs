@@ -88,18 +88,18 @@ fn dist<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
     (0..D).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max)
 }
 
-/// Whether the k subsequences s_j, s_{j+k}, s_{j+2k}, … are separated pieces: the closest two
-/// points of different subsequences are farther apart than SEPARATION × the largest
-/// within-subsequence nearest-neighbour distance (no gap of a sparsely sampled curve is taken
-/// for a separation) and than a quarter of the largest subsequence's diameter (subsequences that
-/// each wander over several pieces are not pieces).
-fn separated<const D: usize>(s: &[[f64; D]], k: usize) -> bool {
-    let n = s.len();
+/// Whether the k subsequences s_j, s_{j+k}, s_{j+2k}, … of n points are separated pieces,
+/// judged on their pairwise distances `d` (row-major n × n): the closest two points of different
+/// subsequences are farther apart than SEPARATION × the largest within-subsequence
+/// nearest-neighbour distance (no gap of a sparsely sampled curve is taken for a separation) and
+/// than a quarter of the largest subsequence's diameter (subsequences that each wander over
+/// several pieces are not pieces).
+fn separated(d: &[f64], n: usize, k: usize) -> bool {
     let (mut within, mut between, mut diameter) = (0.0f64, f64::INFINITY, 0.0f64);
     for i in 0..n {
         let mut nn = f64::INFINITY;
         for j in (0..n).filter(|&j| j != i) {
-            let d = dist(&s[i], &s[j]);
+            let d = d[i * n + j];
             if i % k == j % k {
                 nn = nn.min(d);
                 diameter = diameter.max(d);
@@ -115,7 +115,21 @@ fn separated<const D: usize>(s: &[[f64; D]], k: usize) -> bool {
 /// The largest k ≤ MAX_PIECES whose k subsequences are separated (a k-piece set visited in
 /// turn; a multiple of k splits a piece into interleaved halves, which are not), else 1.
 fn torus_pieces<const D: usize>(samples: &[[f64; D]]) -> u32 {
-    (2..=MAX_PIECES.min(samples.len() / 8)).rev().find(|&k| separated(samples, k)).map_or(1, |k| k as u32)
+    let n = samples.len();
+    let top = MAX_PIECES.min(n / 8);
+    if top < 2 {
+        return 1;
+    }
+    // The distances once for all k (they were the classification's largest host cost: 15
+    // recomputations of every pair of 12-D samples per quasi-periodic instance).
+    let mut d = vec![0.0; n * n];
+    for i in 0..n {
+        for j in i + 1..n {
+            let v = dist(&samples[i], &samples[j]);
+            (d[i * n + j], d[j * n + i]) = (v, v);
+        }
+    }
+    (2..=top).rev().find(|&k| separated(&d, n, k)).map_or(1, |k| k as u32)
 }
 
 #[cfg(test)]
