@@ -111,6 +111,10 @@ override N_BALLS: u32 = 8u;
 // n_instances + idx, renormalises the pair after every period, multiplies the stretch into its
 // block, and samples the reference; no loads. A constant, so the other mode compiles away.
 override PAIRS: bool = false;
+// Dense mode: x_p at the start of every step of the window goes to `samples` (step-major: step
+// l − step_begin of all instances, then the next), for the spectra; no stroboscopic samples, no
+// loads.
+override DENSE: bool = false;
 const TWO32: f32 = 4294967296.0;
 
 // The 12-state lives in three vec4s so that no function-local array is indexed: lavapipe (and
@@ -299,6 +303,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let rc = inst.cage_cos0 * pc - inst.cage_sin0 * ps;
         let rs = inst.cage_sin0 * pc + inst.cage_cos0 * ps;
         let q = 2u * j;
+        if (DENSE) {
+            samples[(l - ctl.step_begin) * ctl.n_instances + idx] = s.a.z;
+        }
         s = rk4(s, q, rc, rs, inst);
         if (PAIRS) {
             t = rk4(t, q, rc, rs, inst);
@@ -325,7 +332,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 }
             }
         }
-        if (!PAIRS && rev >= ctl.transient_revs) {
+        if (!PAIRS && !DENSE && rev >= ctl.transient_revs) {
             // Loads at the step's end, cage at half step q + 2 of this revolution.
             let bc = tables[ctl.off_cage_cos + q + 2u];
             let bs = tables[ctl.off_cage_sin + q + 2u];
@@ -348,7 +355,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             ld.unloaded_l += select(0u, 1u, lf.loaded == 0u);
         }
     }
-    if (!PAIRS) {
+    if (!PAIRS && !DENSE) {
         loads[idx] = ld;
     }
     if (ctl.ends_run == 1u) {

@@ -493,3 +493,30 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
         }
     }
 }
+
+#[test]
+fn dense_window_in_the_kernel_matches_the_cpu_window() {
+    // The spectra's dense window (x_p at every step) captured in the kernel, streamed window by
+    // window, against the CPU's f64 RK4 window from the same states.
+    use gpusweep::engine::cpu::CpuEngine;
+    if gpu(true).is_none() {
+        return;
+    }
+    let cfg = Config::preset();
+    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
+    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let starts: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0)).iter().map(|r| *r.samples.last().unwrap()).collect();
+    let cpu = CpuEngine::rk4_f64(sched, "test").dense_xp(&insts, &starts, 300, 8, 256).unwrap();
+    for (precision, bound) in [(Precision::F64, 1e-18), (Precision::F32, 2e-10)] {
+        let mut e = GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+        e.dispatch_steps = Some(300);
+        let on_gpu = e.dense_xp(&insts, &starts, 300, 8, 256).unwrap();
+        for (i, (g, c)) in on_gpu.iter().zip(&cpu).enumerate() {
+            assert_eq!(g.len(), 8 * 256);
+            assert_eq!(g.len(), c.len());
+            let worst = g.iter().zip(c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            println!("{precision:?} ω {}: dense x_p {} values, max |Δ| {worst:.2e} m", insts[i].omega, g.len());
+            assert!(worst < bound, "{worst}");
+        }
+    }
+}

@@ -318,39 +318,70 @@ pub const DENSE_REVS: u64 = 64;
 /// Speeds shown in the waterfall at most.
 pub const WATERFALL_SPEEDS: usize = 41;
 
-/// Amplitude spectrum of x_p over `revs` revolutions sampled at every step (CPU, f64 RK4) from
-/// `start` at revolution `start_rev`: (frequency / (ω/2π), amplitude m), and the peak-to-peak
-/// x_p over the window (m).
-pub fn dense_spectrum(inst: &Instance, start: State<f64>, start_rev: u64, revs: u64, steps_per_rev: u32) -> (Vec<f64>, Vec<f64>, f64) {
-    let dense = fixed::dense(inst, start, start_rev, revs, steps_per_rev);
-    let xp: Vec<f64> = dense[..dense.len() - 1].iter().map(|s| s[XP]).collect();
-    let (f, a) = amplitude_spectrum(&xp, 1.0 / steps_per_rev as f64);
+/// Amplitude spectrum of a dense x_p window (m, one value per step of `steps_per_rev` a
+/// revolution): (frequency / (ω/2π), amplitude m), and its peak-to-peak x_p (m).
+pub fn spectrum_of(xp: &[f64], steps_per_rev: u32) -> (Vec<f64>, Vec<f64>, f64) {
+    let (f, a) = amplitude_spectrum(xp, 1.0 / steps_per_rev as f64);
     let pp = xp.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - xp.iter().cloned().fold(f64::INFINITY, f64::min);
     (f, a, pp)
 }
 
+/// Amplitude spectrum of x_p over `revs` revolutions sampled at every step (CPU, f64 RK4) from
+/// `start` at revolution `start_rev` (see `spectrum_of`).
+pub fn dense_spectrum(inst: &Instance, start: State<f64>, start_rev: u64, revs: u64, steps_per_rev: u32) -> (Vec<f64>, Vec<f64>, f64) {
+    let dense = fixed::dense(inst, start, start_rev, revs, steps_per_rev);
+    let xp: Vec<f64> = dense[..dense.len() - 1].iter().map(|s| s[XP]).collect();
+    spectrum_of(&xp, steps_per_rev)
+}
+
+/// Most instances whose dense windows are on the host at once (DENSE_REVS × 256 values each).
+pub const DENSE_GROUP: usize = 256;
+
+/// What `keep` makes of the spectrum of each dense window of `revs` revolutions from each
+/// (instance, state at revolution `start_rev`), integrated by `engine` (`Engine::dense_xp`)
+/// DENSE_GROUP at a time; a spectrum is dropped as soon as `keep` has read it.
+fn dense_spectra<T: Send>(
+    engine: &mut dyn Engine,
+    insts: &[Instance],
+    starts: &[State<f64>],
+    start_rev: u64,
+    revs: u64,
+    steps_per_rev: u32,
+    keep: impl Fn(&Instance, Vec<f64>, Vec<f64>, f64) -> T + Sync,
+) -> Result<Vec<T>> {
+    let mut out = Vec::with_capacity(insts.len());
+    for (gi, gs) in insts.chunks(DENSE_GROUP).zip(starts.chunks(DENSE_GROUP)) {
+        let xps = engine.dense_xp(gi, gs, start_rev, revs, steps_per_rev)?;
+        out.par_extend(xps.into_par_iter().zip(gi.par_iter()).map(|(xp, inst)| {
+            let (f, a, pp) = spectrum_of(&xp, steps_per_rev);
+            keep(inst, f, a, pp)
+        }));
+    }
+    Ok(out)
+}
+
 /// Fills `lines_hz` and `xp_pp_dense` of each ok row from a dense window after the final sample.
-pub fn add_dense_lines(insts: &[Instance], results: &[InstanceResult], rows: &mut [Summary], start_rev: u64, steps_per_rev: u32) {
-    rows.par_iter_mut().zip(insts.par_iter().zip(results.par_iter())).for_each(|(row, (inst, res))| {
-        if let (true, Some(last)) = (res.status.is_ok(), res.samples.last()) {
-            let (f, a, pp) = dense_spectrum(inst, *last, start_rev, DENSE_REVS, steps_per_rev);
-            row.xp_pp_dense = pp;
-            let f_rev = inst.omega / std::f64::consts::TAU;
-            for (k, (fr, am)) in dominant_lines(&f, &a, 2).into_iter().enumerate() {
-                row.lines_hz[k] = (fr * f_rev, am);
-            }
+pub fn add_dense_lines(engine: &mut dyn Engine, insts: &[Instance], results: &[InstanceResult], rows: &mut [Summary], start_rev: u64, steps_per_rev: u32) -> Result<()> {
+    let ok: Vec<usize> = (0..insts.len()).filter(|&i| results[i].status.is_ok() && !results[i].samples.is_empty()).collect();
+    let sel: Vec<Instance> = ok.iter().map(|&i| insts[i].clone()).collect();
+    let starts: Vec<State<f64>> = ok.iter().map(|&i| *results[i].samples.last().expect("non-empty")).collect();
+    let lines = dense_spectra(engine, &sel, &starts, start_rev, DENSE_REVS, steps_per_rev, |inst, f, a, pp| {
+        let f_rev = inst.omega / std::f64::consts::TAU;
+        (pp, dominant_lines(&f, &a, 2).into_iter().map(|(fr, am)| (fr * f_rev, am)).collect::<Vec<Line>>())
+    })?;
+    for (&i, (pp, l)) in ok.iter().zip(lines) {
+        rows[i].xp_pp_dense = pp;
+        for (k, line) in l.into_iter().enumerate() {
+            rows[i].lines_hz[k] = line;
         }
-    });
+    }
+    Ok(())
 }
 
 /// Dense x_p spectra up to 4 ω/2π of each picked (instance, final state), for the waterfall:
 /// (ω, [(frequency / (ω/2π), amplitude m)]).
-pub fn waterfall_spectra(picks: &[(Instance, State<f64>)], start_rev: u64, revs: u64, steps_per_rev: u32) -> Vec<(f64, Vec<Line>)> {
-    picks
-        .par_iter()
-        .map(|(inst, s)| {
-            let (f, a, _) = dense_spectrum(inst, *s, start_rev, revs, steps_per_rev);
-            (inst.omega, f.into_iter().zip(a).filter(|p| p.0 <= 4.0).collect())
-        })
-        .collect()
+pub fn waterfall_spectra(engine: &mut dyn Engine, picks: &[(Instance, State<f64>)], start_rev: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<(f64, Vec<Line>)>> {
+    let insts: Vec<Instance> = picks.iter().map(|p| p.0.clone()).collect();
+    let starts: Vec<State<f64>> = picks.iter().map(|p| p.1).collect();
+    dense_spectra(engine, &insts, &starts, start_rev, revs, steps_per_rev, |inst, f, a, _| (inst.omega, f.into_iter().zip(a).filter(|p| p.0 <= 4.0).collect()))
 }

@@ -8,7 +8,7 @@ use super::spec::{Cell, Direction, ParamSweep, SpeedGrid, SweepSpec};
 use crate::analysis::coexistence::{AttractorRow, identify_attractors};
 use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
 use crate::analysis::lyapunov::LyapunovEstimate;
-use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS};
+use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS};
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::Result;
 use crate::integrate::dop853::StepStats;
@@ -88,6 +88,8 @@ struct Gathered {
     attractors: Vec<AttractorRow>,
     /// Instances (with their final states) whose dense spectra make the waterfall.
     picks: Vec<(Instance, State<f64>)>,
+    /// The picks' dense spectra, (ω, lines).
+    waterfall: Vec<(f64, Vec<Line>)>,
     stats: StepStats,
     failures: Vec<Failure>,
 }
@@ -138,11 +140,11 @@ impl Pass<'_> {
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
     /// each and its continued x_p, into `g`.
     #[allow(clippy::too_many_arguments)]
-    fn analyze(&self, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut Gathered) {
+    fn analyze(&self, engine: &mut dyn Engine, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut Gathered) -> Result<()> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
         if self.n <= DENSE_LIMIT && !self.spec.map {
-            summary::add_dense_lines(insts, results, &mut rows, sched.total_revs(), sched.steps_per_rev);
+            summary::add_dense_lines(engine, insts, results, &mut rows, sched.total_revs(), sched.steps_per_rev)?;
         }
         g.attractors.extend(identify_attractors(insts, results, &mut rows, self.n_ic as usize));
         for (k, (r, res)) in rows.iter().zip(results).enumerate() {
@@ -156,6 +158,7 @@ impl Pass<'_> {
             }
         }
         g.summaries.extend(rows);
+        Ok(())
     }
 }
 
@@ -235,13 +238,16 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
             let (lyap, more) = summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, &progress)?;
             for r in &batches {
                 let results = pending.take(r.clone())?;
-                pass.analyze(set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], start + r.start as u64, &mut g);
+                pass.analyze(engine, set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], start + r.start as u64, &mut g)?;
             }
         }
         if direction.is_some() {
             carried = Some((insts, kept));
         }
         start = end;
+    }
+    if pass.analysis.is_some() && !spec.map {
+        g.waterfall = summary::waterfall_spectra(engine, &g.picks, sched.total_revs(), DENSE_REVS, sched.steps_per_rev)?;
     }
     bar.finish();
     // Taken again at the end: a GPU's device-busy time has accumulated by now.
@@ -275,16 +281,15 @@ fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> S
 
 /// Writes the analysis outputs of a pass: summary, attractors, regimes, diagram, waterfall.
 fn write_analysis(pass: &Pass, g: &Gathered, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
-    let (cfg, out, sched) = (pass.cfg, &pass.spec.out, pass.spec.engine.sched);
+    let (cfg, out) = (pass.cfg, &pass.spec.out);
     files.push(csv::write_summary(out, &g.summaries, &pass.columns)?);
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
     let (reg, tr) = regimes(&points_of(&g.summaries));
     files.push(csv::write_regimes(out, &reg)?);
     files.push(write_regimes_md(out, context, &reg, &tr)?);
     files.extend(write_bifurcation(out, &g.diagram, pass.spec.diagram)?);
-    let spectra = summary::waterfall_spectra(&g.picks, sched.total_revs(), DENSE_REVS, sched.steps_per_rev);
-    files.push(csv::write_waterfall(out, &spectra)?);
-    files.extend(write_waterfall_plot(out, &spectra, cfg.bearing.n_b as f64 * cfg.cage_ratio())?);
+    files.push(csv::write_waterfall(out, &g.waterfall)?);
+    files.extend(write_waterfall_plot(out, &g.waterfall, cfg.bearing.n_b as f64 * cfg.cage_ratio())?);
     Ok((reg, tr))
 }
 

@@ -133,6 +133,21 @@ pub trait Engine {
     /// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution
     /// with this engine's integrator; a state that fails becomes NaN.
     fn advance(&mut self, insts: &[Instance], states: &mut [State<f64>], rev: u64) -> Result<()>;
+    /// x_p (m) at the start of every step of `revs` revolutions from `starts` (the states at the
+    /// start of revolution `rev0`), per instance: the dense window behind the spectra. This
+    /// default integrates it on the CPU in f64 (whatever the engine's precision); the GPU engine
+    /// captures it in its kernel.
+    fn dense_xp(&mut self, insts: &[Instance], starts: &[State<f64>], rev0: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<Vec<f64>>> {
+        use rayon::prelude::*;
+        Ok(insts
+            .par_iter()
+            .zip(starts.par_iter())
+            .map(|(inst, s)| {
+                let d = crate::integrate::fixed::dense(inst, *s, rev0, revs, steps_per_rev);
+                d[..d.len() - 1].iter().map(|s| s[XP]).collect()
+            })
+            .collect())
+    }
     /// Advances the Benettin `pairs` of `insts` through `round`; the run started at revolution
     /// `rev0`, so period k of the run is revolution rev0 + k. After every period each
     /// reference's x_p (m) is appended to `xp[i]` until it holds `xp_cap` values (the 0–1

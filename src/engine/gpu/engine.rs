@@ -25,7 +25,7 @@ pub struct GpuEngine {
     /// is a pipeline-overridable constant, so the driver sees the ball loop's trip count and
     /// can unroll it (2.9x faster on lavapipe).
     source: String,
-    pipelines: std::cell::RefCell<Vec<((u32, bool), wgpu::ComputePipeline)>>,
+    pipelines: std::cell::RefCell<Vec<((u32, u8), wgpu::ComputePipeline)>>,
     reason: String,
     /// Upper bound on instance-steps per dispatch (keeps each submission short).
     pub steps_per_dispatch: u64,
@@ -114,12 +114,14 @@ impl<E: GpuReal> Tables<E> {
 
 /// What a run of the kernel does besides integrating: nothing (advance by a revolution), record
 /// the samples and loads of its whole record window on the device (read later in host batches),
-/// or advance Benettin pairs through one round, streaming the references' samples out window by
-/// window.
+/// stream x_p at every step out window by window (the dense spectral window), or advance
+/// Benettin pairs through one round, streaming the references' samples out window by window.
 #[derive(Clone, Copy)]
 enum Mode<'a> {
     Advance,
     Resident,
+    /// x_p at every step, streamed out window by window.
+    Dense,
     Pairs { round: Round, rev0: u64, scales: &'a [State<f64>], d0: f64 },
 }
 
@@ -144,7 +146,7 @@ struct Buffers {
 impl Buffers {
     /// `start` holds one state per instance, or with pairs the references then their copies.
     #[allow(clippy::too_many_arguments)]
-    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], slots: u64, rev_slots: u64, mode: Mode) -> Buffers {
+    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], sample_bytes: u64, rev_slots: u64, mode: Mode) -> Buffers {
         let gpu = &engine.gpu;
         let n = insts.len();
         let ginst: Vec<GpuInstance<E>> = insts
@@ -172,7 +174,6 @@ impl Buffers {
             _ => vec![E::zero(); 2],
         };
         let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
-        let sample_bytes = n as u64 * slots * DIM as u64 * std::mem::size_of::<E>() as u64;
         let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
         let samples = buffer("samples", sample_bytes.max(16), wgpu::BufferUsages::STORAGE | copy);
         let sample_staging = gpu.staging(sample_bytes.max(16));
@@ -259,7 +260,7 @@ impl GpuEngine {
             counts: Default::default(),
         };
         // The preset's ball count now, so that a shader error surfaces at construction.
-        engine.pipeline(8, false)?;
+        engine.pipeline(8, Mode::Resident)?;
         Ok(engine)
     }
 
@@ -268,15 +269,18 @@ impl GpuEngine {
         *self.counts.borrow()
     }
 
-    /// The kernel's pipeline for `n_balls` balls, recording or (with `pairs`) in Benettin mode,
-    /// built on first use.
-    fn pipeline(&self, n_balls: u32, pairs: bool) -> Result<wgpu::ComputePipeline> {
-        if let Some((_, p)) = self.pipelines.borrow().iter().find(|(k, _)| *k == (n_balls, pairs)) {
+    /// The kernel's pipeline for `n_balls` balls in `mode` (recording, dense or Benettin pairs:
+    /// pipeline constants, so each compiles only its own work), built on first use.
+    fn pipeline(&self, n_balls: u32, mode: Mode) -> Result<wgpu::ComputePipeline> {
+        let (pairs, dense) = (matches!(mode, Mode::Pairs { .. }), matches!(mode, Mode::Dense));
+        let key = (n_balls, u8::from(pairs) + 2 * u8::from(dense));
+        if let Some((_, p)) = self.pipelines.borrow().iter().find(|(k, _)| *k == key) {
             return Ok(p.clone());
         }
-        let label = format!("rk4 {:?} N_b={n_balls}{}", self.precision, if pairs { " pairs" } else { "" });
-        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64), ("PAIRS", if pairs { 1.0 } else { 0.0 })])?;
-        self.pipelines.borrow_mut().push(((n_balls, pairs), p.clone()));
+        let label = format!("rk4 {:?} N_b={n_balls}{}{}", self.precision, if pairs { " pairs" } else { "" }, if dense { " dense" } else { "" });
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64), ("PAIRS", flag(pairs)), ("DENSE", flag(dense))])?;
+        self.pipelines.borrow_mut().push((key, p.clone()));
         Ok(p)
     }
 
@@ -312,14 +316,21 @@ impl GpuEngine {
         // one window, read back after it.
         let resident = matches!(mode, Mode::Resident);
         let slots = if resident { sched.record_revs.max(1) as u64 } else { (window / n_steps + 2).min(total - rev_begin + 1) };
-        let pipeline = self.pipeline(tables.n_balls, matches!(mode, Mode::Pairs { .. }))?;
-        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, slots, window / n_steps + 2, mode);
+        let pipeline = self.pipeline(tables.n_balls, mode)?;
+        let dense = matches!(mode, Mode::Dense);
+        let size = std::mem::size_of::<E>() as u64;
+        let sample_bytes = if dense { n as u64 * window * size } else { n as u64 * slots * DIM as u64 * size };
+        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, sample_bytes, window / n_steps + 2, mode);
         let mut g0 = rev_begin * n_steps;
         loop {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
             debug_assert!(w.sampled <= slots);
             self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode)?;
-            if w.sampled > 0 && !resident {
+            if dense {
+                let steps = w.g1 - w.g0;
+                let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, steps * n as u64 * size)?;
+                sink(bytemuck::cast_slice(&data), steps as usize);
+            } else if w.sampled > 0 && !resident {
                 // Only the slots this window wrote: they lead the slot-major buffer.
                 let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
                 let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, bytes)?;
@@ -437,7 +448,7 @@ impl GpuEngine {
     fn finish<E: GpuReal>(&self, bufs: &Buffers, n: usize, mode: Mode) -> Result<Finished<E>> {
         let n_states = match mode {
             Mode::Pairs { .. } => 2 * n,
-            Mode::Advance => n,
+            Mode::Advance | Mode::Dense => n,
             // Its samples end with the final states.
             Mode::Resident => 0,
         };
@@ -600,6 +611,26 @@ impl Engine for GpuEngine {
             }
         }
         Ok(())
+    }
+    fn dense_xp(&mut self, insts: &[Instance], starts: &[State<f64>], rev0: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<Vec<f64>>> {
+        let sched = Schedule { steps_per_rev, transient_revs: rev0 + revs + 1, record_revs: 1 };
+        let mut out: Vec<Vec<f64>> = insts.iter().map(|_| Vec::with_capacity((revs * steps_per_rev as u64) as usize)).collect();
+        for g in table_groups(insts) {
+            let (gi, gs, go) = (&insts[g.clone()], &starts[g.clone()], &mut out[g]);
+            let m = gi.len();
+            let p = AtomicU64::new(0);
+            match self.precision {
+                Precision::F32 => {
+                    let mut take = |v: &[f32], steps: usize| (0..steps).for_each(|l| go.iter_mut().enumerate().for_each(|(i, x)| x.push(v[l * m + i] as f64)));
+                    self.run_window::<f32>(gi, gs, rev0, rev0 + revs, sched, Mode::Dense, &p, &mut take)?;
+                }
+                Precision::F64 => {
+                    let mut take = |v: &[f64], steps: usize| (0..steps).for_each(|l| go.iter_mut().enumerate().for_each(|(i, x)| x.push(v[l * m + i])));
+                    self.run_window::<f64>(gi, gs, rev0, rev0 + revs, sched, Mode::Dense, &p, &mut take)?;
+                }
+            }
+        }
+        Ok(out)
     }
     fn benettin_round(&mut self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
         // The kernel's separation has one displacement scale and one velocity scale.
