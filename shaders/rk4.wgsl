@@ -3,12 +3,15 @@
 // also carries its instance's perturbed copy and renormalises it once a revolution.
 //
 // The host prepends a prelude that defines `real` (f32 or f64), the workgroup size WORKGROUP
-// (engine::gpu::kernel::WORKGROUP, which the host's dispatch grid uses too) and the RK4 tableau
+// (engine::gpu::kernel::WORKGROUP, which the host's dispatch grid uses too), the RK4 tableau
 // constants RK4_A0..2, RK4_B0..3 and the stage nodes in half steps RK4_Q0..3 from the Rust
-// source of truth (src/integrate/rk4.rs), and BLOCKS (integrate::pairs::BLOCKS). The arithmetic mirrors
-// src/model/equations.rs::deriv and src/integrate/fixed.rs::integrate_rev operation for operation; that CPU code is
-// this kernel's twin in tests. No transcendental function is called: every phase comes from
-// host-computed f64 tables (lavapipe's f64 sin/cos are garbage), and no time is accumulated.
+// source of truth (src/integrate/rk4.rs), BLOCKS (integrate::pairs::BLOCKS), and for the
+// pipeline's ball count N_BALLS with the ball directions BALL_COS and BALL_SIN
+// (model::equations::Balls, rounded from f64): constants, so the driver unrolls the ball loop
+// and folds the directions into it. The arithmetic mirrors src/model/equations.rs::deriv and
+// src/integrate/fixed.rs::integrate_rev operation for operation; that CPU code is this kernel's
+// twin in tests. No transcendental function is called: every phase comes from host-computed
+// f64 tables (lavapipe's f64 sin/cos are garbage), and no time is accumulated.
 
 struct Control {
     n_instances: u32,
@@ -32,16 +35,12 @@ struct Control {
     off_force_sin: u32,
     off_cage_cos: u32,
     off_cage_sin: u32,
-    off_ball_cos: u32,
-    off_ball_sin: u32,
     // Benettin pairs (PAIRS): the round's first revolution, periods per block and blocks; the
     // period ending revolution r adds to block min((r - round_rev0) / per_block, n_blocks - 1).
     round_rev0: u32,
     per_block: u32,
     n_blocks: u32,
     _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
 };
 
 // One instance's inputs: its step, phases and every model constant (a mirror of model::Consts),
@@ -104,9 +103,6 @@ struct Loads {
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
-// Balls per bearing, set per pipeline by the host (the table group's N_b): a constant trip count
-// lets the driver unroll the ball loop.
-override N_BALLS: u32 = 8u;
 // Benettin mode: instance idx integrates its reference state idx and its perturbed copy
 // n_instances + idx, renormalises the pair after every period, multiplies the stretch into its
 // block, and samples the reference; no loads. A constant, so the other mode compiles away.
@@ -147,8 +143,8 @@ struct Bearings {
 fn contacts(xr: real, yr: real, xl: real, yl: real, cc: real, cs: real, p: Instance) -> Bearings {
     var k = Bearings(Contact(real(0.0), real(0.0), real(0.0), 0u), Contact(real(0.0), real(0.0), real(0.0), 0u));
     for (var i = 0u; i < N_BALLS; i++) {
-        let cb = tables[ctl.off_ball_cos + i];
-        let sb = tables[ctl.off_ball_sin + i];
+        let cb = BALL_COS[i];
+        let sb = BALL_SIN[i];
         let ci = cc * cb - cs * sb;
         let si = cs * cb + cc * sb;
         let dr = max(xr * ci + yr * si - p.gamma, real(0.0));

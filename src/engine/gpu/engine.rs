@@ -12,7 +12,7 @@ use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
 use crate::integrate::loads::LoadTotals;
 use crate::integrate::pairs::{BLOCKS, Pairs, Round, log_of_product};
 use crate::model::config::ModelParams;
-use crate::model::equations::{Balls, DIM, State, XP};
+use crate::model::equations::{DIM, State, XP};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -21,10 +21,9 @@ pub struct GpuEngine {
     pub gpu: std::sync::Arc<Gpu>,
     pub precision: Precision,
     pub sched: Schedule,
-    /// The kernel source in this engine's precision, and its pipelines by ball count: N_BALLS
-    /// is a pipeline-overridable constant, so the driver sees the ball loop's trip count and
-    /// can unroll it (2.9x faster on lavapipe).
-    source: String,
+    /// The kernel's pipelines by ball count and mode. The ball count and directions are
+    /// constants of each pipeline's source, so the driver unrolls the ball loop (2.9x faster on
+    /// lavapipe) and folds the directions in (1.3-1.4x more).
     pipelines: std::cell::RefCell<Vec<((u32, u8), wgpu::ComputePipeline)>>,
     reason: String,
     /// Upper bound on instance-steps per dispatch (keeps each submission short).
@@ -81,8 +80,8 @@ pub fn device_chunk(gpu: &Gpu, sched: &Schedule, size: u64) -> usize {
 /// grows with the run's length.
 struct Tables<E> {
     values: Vec<E>,
-    /// Offsets of force cos/sin, cage cos/sin and ball cos/sin.
-    offsets: [u32; 6],
+    /// Offsets of force cos/sin and cage cos/sin.
+    offsets: [u32; 4],
     n_balls: u32,
     cage_ratio: f64,
 }
@@ -91,15 +90,14 @@ impl<E: GpuReal> Tables<E> {
     /// For instances that share the tables of `p` (ModelParams::table_key).
     fn new(p: &ModelParams, steps_per_rev: u32) -> Self {
         let pt = PhaseTable::<E>::new(steps_per_rev, p.cage_ratio);
-        let balls = Balls::<E>::new(p.n_b);
-        let parts: [&[E]; 6] = [&pt.force_cos, &pt.force_sin, &pt.cage_cos, &pt.cage_sin, &balls.cos[..balls.n], &balls.sin[..balls.n]];
+        let parts: [&[E]; 4] = [&pt.force_cos, &pt.force_sin, &pt.cage_cos, &pt.cage_sin];
         let mut values = Vec::new();
         let offsets = parts.map(|p| {
             let off = values.len() as u32;
             values.extend_from_slice(p);
             off
         });
-        Tables { values, offsets, n_balls: balls.n as u32, cage_ratio: p.cage_ratio }
+        Tables { values, offsets, n_balls: p.n_b, cage_ratio: p.cage_ratio }
     }
 
     /// cos/sin of the cage phase at the start of revolutions rev_base … rev_base + count − 1,
@@ -232,15 +230,9 @@ impl GpuEngine {
         if sched.total_revs() >= u32::MAX as u64 {
             return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: transient + recorded revolutions must stay below 2^32"));
         }
-        let source = match precision {
-            Precision::F32 => shader_source::<f32>(),
-            Precision::F64 => {
-                if !gpu.has_f64 {
-                    return Err(Error::Gpu(format!("{} has no SHADER_F64; use --precision f32", gpu.info.name)));
-                }
-                shader_source::<f64>()
-            }
-        };
+        if precision == Precision::F64 && !gpu.has_f64 {
+            return Err(Error::Gpu(format!("{} has no SHADER_F64; use --precision f32", gpu.info.name)));
+        }
         let size = if precision == Precision::F32 { 4 } else { 8 };
         let max_chunk = device_chunk(&gpu, &sched, size);
         // A result holds its samples in f64 and about 300 bytes besides.
@@ -249,7 +241,6 @@ impl GpuEngine {
             gpu,
             precision,
             sched,
-            source,
             pipelines: Default::default(),
             reason,
             steps_per_dispatch: 1 << 26,
@@ -279,7 +270,11 @@ impl GpuEngine {
         }
         let label = format!("rk4 {:?} N_b={n_balls}{}{}", self.precision, if pairs { " pairs" } else { "" }, if dense { " dense" } else { "" });
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        let p = self.gpu.pipeline(&label, &self.source, &[("N_BALLS", n_balls as f64), ("PAIRS", flag(pairs)), ("DENSE", flag(dense))])?;
+        let source = match self.precision {
+            Precision::F32 => shader_source::<f32>(n_balls),
+            Precision::F64 => shader_source::<f64>(n_balls),
+        };
+        let p = self.gpu.pipeline(&label, &source, &[("PAIRS", flag(pairs)), ("DENSE", flag(dense))])?;
         self.pipelines.borrow_mut().push((key, p.clone()));
         Ok(p)
     }
@@ -391,12 +386,10 @@ impl GpuEngine {
             off_force_sin: o[1],
             off_cage_cos: o[2],
             off_cage_sin: o[3],
-            off_ball_cos: o[4],
-            off_ball_sin: o[5],
             round_rev0,
             per_block,
             n_blocks,
-            _pad: [0; 3],
+            _pad: 0,
         };
         let gpu = &self.gpu;
         gpu.queue.write_buffer(&bufs.control, 0, bytemuck::bytes_of(&ctl));

@@ -3,6 +3,7 @@
 //! generated prelude (precision and the RK4 tableau from integrate::rk4).
 
 use crate::integrate::pairs::BLOCKS;
+use crate::model::equations::Balls;
 use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
 use crate::model::real::Scalar;
 use bytemuck::{Pod, Zeroable};
@@ -32,13 +33,11 @@ pub struct Control {
     pub off_force_sin: u32,
     pub off_cage_cos: u32,
     pub off_cage_sin: u32,
-    pub off_ball_cos: u32,
-    pub off_ball_sin: u32,
     /// Benettin pairs: the round's first revolution, periods per block, blocks in the round.
     pub round_rev0: u32,
     pub per_block: u32,
     pub n_blocks: u32,
-    pub _pad: [u32; 3],
+    pub _pad: u32,
 }
 
 /// Per-instance inputs (WGSL `Instance`): step h in s, unbalance acceleration e·ω² in m/s²,
@@ -134,10 +133,16 @@ impl GpuReal for f64 {
     }
 }
 
-/// The kernel source: a generated prelude (precision, workgroup size, RK4 tableau from
-/// integrate::rk4) + rk4.wgsl.
-pub fn shader_source<E: GpuReal>() -> String {
+/// The kernel source for `n_balls` balls per bearing: a generated prelude (precision, workgroup
+/// size, RK4 tableau from integrate::rk4, Benettin blocks, the ball count and directions) +
+/// rk4.wgsl.
+pub fn shader_source<E: GpuReal>(n_balls: u32) -> String {
     let mut p = format!("alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\nconst BLOCKS: u32 = {BLOCKS}u;\n", E::WGSL);
+    let balls = Balls::<f64>::new(n_balls);
+    let list = |v: &[f64]| v.iter().map(|x| format!("real({})", E::literal(*x))).collect::<Vec<_>>().join(", ");
+    p += &format!("const N_BALLS: u32 = {n_balls}u;\n");
+    p += &format!("const BALL_COS = array<real, {n_balls}>({});\n", list(&balls.cos[..balls.n]));
+    p += &format!("const BALL_SIN = array<real, {n_balls}>({});\n", list(&balls.sin[..balls.n]));
     for (i, a) in RK4_A.iter().enumerate() {
         p += &format!("const RK4_A{i}: real = real({});\n", E::literal(*a));
     }
@@ -170,12 +175,12 @@ mod tests {
 
     #[test]
     fn control_layout_is_pinned_and_matches_wgsl() {
-        assert_eq!(size_of::<Control>(), 80);
+        assert_eq!(size_of::<Control>(), 64);
         assert_eq!(offset_of!(Control, step_begin), 12);
         assert_eq!(offset_of!(Control, sample_rev_begin), 24);
-        assert_eq!(offset_of!(Control, off_ball_sin), 52);
-        assert_eq!(offset_of!(Control, n_blocks), 64);
-        for src in [shader_source::<f32>(), shader_source::<f64>()] {
+        assert_eq!(offset_of!(Control, off_cage_sin), 44);
+        assert_eq!(offset_of!(Control, n_blocks), 56);
+        for src in [shader_source::<f32>(8), shader_source::<f64>(8)] {
             let (members, span) = wgsl_layout(&src, "Control");
             assert_eq!(span as usize, size_of::<Control>());
             for (i, (name, off)) in members.iter().enumerate() {
@@ -211,7 +216,7 @@ mod tests {
             offset_of!(GpuInstance<f32>, scale_v),
             offset_of!(GpuInstance<f32>, d0),
         ];
-        for (src, e) in [(shader_source::<f32>(), 4usize), (shader_source::<f64>(), 8)] {
+        for (src, e) in [(shader_source::<f32>(8), 4usize), (shader_source::<f64>(8), 8)] {
             let (m, span) = wgsl_layout(&src, "Instance");
             assert_eq!(span as usize, 16 * e);
             let names: Vec<&str> = m.iter().map(|x| x.0.as_str()).collect();
@@ -228,7 +233,7 @@ mod tests {
         assert_eq!(offset_of!(GpuLoads<f64>, loaded_r), 64);
         assert_eq!(offset_of!(GpuLoads<f32>, unloaded_l), 44);
         let names = ["peak_f2_r", "peak_f2_l", "peak_q_r", "peak_q_l", "sum_fx_r", "sum_fx_l", "sum_fy_r", "sum_fy_l", "loaded_r", "loaded_l", "unloaded_r", "unloaded_l"];
-        for (src, e) in [(shader_source::<f32>(), 4u32), (shader_source::<f64>(), 8)] {
+        for (src, e) in [(shader_source::<f32>(8), 4u32), (shader_source::<f64>(8), 8)] {
             let (m, span) = wgsl_layout(&src, "Loads");
             assert_eq!(span, 8 * e + 16);
             assert_eq!(m.iter().map(|x| x.0.as_str()).collect::<Vec<_>>(), names);
@@ -239,7 +244,7 @@ mod tests {
 
     #[test]
     fn kernels_validate_and_call_no_transcendental_function() {
-        for src in [shader_source::<f32>(), shader_source::<f64>()] {
+        for src in [shader_source::<f32>(8), shader_source::<f64>(8)] {
             let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
             let mut v = wgpu::naga::valid::Validator::new(
                 wgpu::naga::valid::ValidationFlags::all(),
@@ -255,7 +260,7 @@ mod tests {
 
     #[test]
     fn the_kernels_workgroup_size_is_the_hosts() {
-        for src in [shader_source::<f32>(), shader_source::<f64>()] {
+        for src in [shader_source::<f32>(8), shader_source::<f64>(8)] {
             let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
             let ep = module.entry_points.iter().find(|e| e.name == "main").expect("main");
             assert_eq!(ep.workgroup_size, [WORKGROUP, 1, 1]);
