@@ -155,7 +155,13 @@ impl Gpu {
         for (src, so, dst, d_off, size) in copies {
             enc.copy_buffer_to_buffer(src, *so, dst, *d_off, *size);
         }
-        self.queue.submit([enc.finish()]);
+        let index = self.queue.submit([enc.finish()]);
+        self.map_after(index, staging)
+    }
+
+    /// Waits for submission `index` only (later ones keep the device busy), then maps the first
+    /// bytes of each of `staging` (MAP_READ buffers written by it) and returns their contents.
+    pub fn map_after(&self, index: wgpu::SubmissionIndex, staging: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
         let (tx, rx) = std::sync::mpsc::channel();
         for (k, (buf, size)) in staging.iter().enumerate() {
             let tx = tx.clone();
@@ -165,7 +171,7 @@ impl Gpu {
         }
         drop(tx);
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: None })
             .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
         for (_, r) in rx.iter() {
             r.map_err(|e| Error::Gpu(format!("map: {e}")))?;

@@ -127,8 +127,9 @@ enum Mode<'a> {
 struct Buffers {
     state: wgpu::Buffer,
     samples: wgpu::Buffer,
-    /// Where the samples are copied to be read, reused for every window.
-    sample_staging: wgpu::Buffer,
+    /// Where the samples are copied to be read: two, used by alternate windows, so that one is
+    /// read while the next window computes.
+    sample_staging: [wgpu::Buffer; 2],
     status: wgpu::Buffer,
     loads: wgpu::Buffer,
     control: wgpu::Buffer,
@@ -137,8 +138,9 @@ struct Buffers {
     /// Benettin pairs: the block products (a placeholder otherwise).
     blocks: wgpu::Buffer,
     bind: wgpu::BindGroup,
-    /// Timestamps before and after each dispatch, and where they resolve to (when supported).
-    timer: Option<(wgpu::QuerySet, wgpu::Buffer)>,
+    /// Timestamps before and after each dispatch, where they resolve to, and the two staging
+    /// buffers they are read from (when supported).
+    timer: Option<(wgpu::QuerySet, wgpu::Buffer, [wgpu::Buffer; 2])>,
 }
 
 impl Buffers {
@@ -174,7 +176,7 @@ impl Buffers {
         let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
         let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
         let samples = buffer("samples", sample_bytes.max(16), wgpu::BufferUsages::STORAGE | copy);
-        let sample_staging = gpu.staging(sample_bytes.max(16));
+        let sample_staging = [gpu.staging(sample_bytes.max(16)), gpu.staging(sample_bytes.max(16))];
         let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         let revs = buffer("revs", 2 * rev_slots * std::mem::size_of::<E>() as u64, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST);
         let layout = pipeline.get_bind_group_layout(0);
@@ -186,7 +188,7 @@ impl Buffers {
         let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("rk4"), layout: &layout, entries: &entries });
         let timer = gpu.has_timestamps.then(|| {
             let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
-            (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy))
+            (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy), [gpu.staging(16), gpu.staging(16)])
         });
         Buffers { state, samples, sample_staging, status, loads, control, revs, blocks, bind, timer }
     }
@@ -199,6 +201,17 @@ struct Finished<E> {
     finals: Vec<State<f64>>,
     /// With pairs: (m, e) per instance and block.
     blocks: Vec<E>,
+}
+
+/// A submitted window the host has not read yet.
+struct InFlight {
+    index: wgpu::SubmissionIndex,
+    /// Instance-revolutions it completes (progress, from dispatch boundaries).
+    revs: u64,
+    parity: usize,
+    /// Sample bytes copied to the staging buffer of `parity`, and the slots or steps they hold.
+    bytes: u64,
+    count: usize,
 }
 
 /// The global steps [g0, g1) one dispatch integrates and which revolutions it samples.
@@ -316,30 +329,35 @@ impl GpuEngine {
         let size = std::mem::size_of::<E>() as u64;
         let sample_bytes = if dense { n as u64 * window * size } else { n as u64 * slots * DIM as u64 * size };
         let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, sample_bytes, window / n_steps + 2, mode);
+        // Two windows in flight: window k + 1 is queued before the host waits for window k and
+        // reads what it wrote, so the device does not wait for the host between windows.
         let mut g0 = rev_begin * n_steps;
-        loop {
+        let mut in_flight: Option<InFlight> = None;
+        for k in 0.. {
             let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
             debug_assert!(w.sampled <= slots);
-            self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode)?;
-            if dense {
-                let steps = w.g1 - w.g0;
-                let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, steps * n as u64 * size)?;
-                sink(bytemuck::cast_slice(&data), steps as usize);
+            // Only what this window wrote: its steps (dense), or its slots, which lead the
+            // slot-major buffer.
+            let (bytes, count) = if dense {
+                ((w.g1 - w.g0) * n as u64 * size, (w.g1 - w.g0) as usize)
             } else if w.sampled > 0 && !resident {
-                // Only the slots this window wrote: they lead the slot-major buffer.
-                let bytes = w.sampled * (n * DIM * std::mem::size_of::<E>()) as u64;
-                let data = self.gpu.read_back_via(&bufs.samples, &bufs.sample_staging, bytes)?;
-                sink(bytemuck::cast_slice(&data), w.sampled as usize);
+                (w.sampled * n as u64 * DIM as u64 * size, w.sampled as usize)
             } else {
-                self.wait()?;
+                (0, 0)
+            };
+            let index = self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode, k % 2, bytes)?;
+            if let Some(prev) = in_flight.take() {
+                self.collect(&bufs, prev, progress, sink)?;
             }
-            self.time_dispatch(&bufs)?;
-            // Progress in instance-revolutions, from dispatch boundaries.
-            progress.fetch_add((w.g1 / n_steps - w.g0 / n_steps) * n as u64, Ordering::Relaxed);
+            let revs = (w.g1 / n_steps - w.g0 / n_steps) * n as u64;
+            in_flight = Some(InFlight { index, revs, parity: k % 2, bytes, count });
             if w.g1 == total * n_steps {
                 break;
             }
             g0 = w.g1;
+        }
+        if let Some(prev) = in_flight.take() {
+            self.collect(&bufs, prev, progress, sink)?;
         }
         let f = self.finish::<E>(&bufs, n, mode)?;
         Ok((f, bufs))
@@ -362,10 +380,23 @@ impl GpuEngine {
         (self.steps_per_dispatch / n as u64).clamp(1, cap)
     }
 
-    /// Writes the window's control block and revolution table, and submits one dispatch over
-    /// all instances.
+    /// Writes the window's control block and revolution table and submits one dispatch over all
+    /// instances, followed by the copies of its `bytes` of samples and its timestamps to the
+    /// staging buffers of `parity`.
     #[allow(clippy::too_many_arguments)]
-    fn dispatch<E: GpuReal>(&self, pipeline: &wgpu::ComputePipeline, bufs: &Buffers, tables: &Tables<E>, w: &Window, n: usize, total: u64, sched: &Schedule, mode: Mode) -> Result<()> {
+    fn dispatch<E: GpuReal>(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        bufs: &Buffers,
+        tables: &Tables<E>,
+        w: &Window,
+        n: usize,
+        total: u64,
+        sched: &Schedule,
+        mode: Mode,
+        parity: usize,
+        bytes: u64,
+    ) -> Result<wgpu::SubmissionIndex> {
         let o = tables.offsets;
         let n_steps = sched.steps_per_rev as u64;
         let rev_base = w.g0 / n_steps;
@@ -399,7 +430,7 @@ impl GpuEngine {
         let (gx, gy) = gpu.grid(n as u32);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         {
-            let timestamp_writes = bufs.timer.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
+            let timestamp_writes = bufs.timer.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                 query_set: set,
                 beginning_of_pass_write_index: Some(0),
                 end_of_pass_write_index: Some(1),
@@ -409,31 +440,39 @@ impl GpuEngine {
             pass.set_bind_group(0, &bufs.bind, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
-        if let Some((set, resolve)) = &bufs.timer {
-            enc.resolve_query_set(set, 0..2, resolve, 0);
+        if bytes > 0 {
+            enc.copy_buffer_to_buffer(&bufs.samples, 0, &bufs.sample_staging[parity], 0, bytes);
         }
-        gpu.queue.submit([enc.finish()]);
+        if let Some((set, resolve, staging)) = &bufs.timer {
+            enc.resolve_query_set(set, 0..2, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, &staging[parity], 0, 16);
+        }
+        let index = gpu.queue.submit([enc.finish()]);
         self.counts.borrow_mut().dispatches += 1;
-        Ok(())
+        Ok(index)
     }
 
-    /// Adds the last dispatch's device time to `busy_s` (after it has completed).
-    fn time_dispatch(&self, bufs: &Buffers) -> Result<()> {
-        if let Some((_, resolve)) = &bufs.timer {
-            let bytes = self.gpu.read_back(resolve, 16)?;
-            let t: &[u64] = bytemuck::cast_slice(&bytes);
+    /// Waits for a window, hands its samples to `sink`, adds its device time to `busy_s` and
+    /// its instance-revolutions to `progress`.
+    fn collect<E: GpuReal>(&self, bufs: &Buffers, f: InFlight, progress: &AtomicU64, sink: &mut dyn FnMut(&[E], usize)) -> Result<()> {
+        let mut maps: Vec<(&wgpu::Buffer, u64)> = Vec::new();
+        if f.bytes > 0 {
+            maps.push((&bufs.sample_staging[f.parity], f.bytes));
+        }
+        if let Some((_, _, staging)) = &bufs.timer {
+            maps.push((&staging[f.parity], 16));
+        }
+        let data = self.gpu.map_after(f.index, &maps)?;
+        if f.bytes > 0 {
+            sink(bytemuck::cast_slice(&data[0]), f.count);
+        }
+        if bufs.timer.is_some() {
+            let t: &[u64] = bytemuck::cast_slice(data.last().expect("timestamps mapped"));
             let ns = t[1].saturating_sub(t[0]) as f64 * self.gpu.queue.get_timestamp_period() as f64;
             self.busy_s.set(self.busy_s.get() + ns * 1e-9);
         }
+        progress.fetch_add(f.revs, Ordering::Relaxed);
         Ok(())
-    }
-
-    fn wait(&self) -> Result<()> {
-        self.gpu
-            .device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
-        self.gpu.check_errors()
     }
 
     /// Reads back what the run left on the device: statuses, final states, load totals and (with
