@@ -69,7 +69,7 @@ run() {
         sizes=1000,10000 work=4194304 speeds=1700:2500:20 basin=64
     fi
     step throughput 180 env GPUSWEEP_BENCH_SIZES=$sizes GPUSWEEP_BENCH_STEPS=$work "$BIN/throughput" --gpu-only
-    step main-sweep 120 /usr/bin/time -v "$BIN/gpusweep" --speeds $speeds --backend gpu --quiet --out "$out/main-sweep"
+    step main-sweep 120 /usr/bin/time -v "$BIN/gpusweep" --speeds $speeds --backend gpu --quiet --force --out "$out/main-sweep"
     step basin 120 "$BIN/throughput" --basin $basin gpu
     step gpu-tests 150 env CI=true "$BIN/gpu-tests" --nocapture --test-threads 1
     rm -f "$out/main-sweep/poincare.csv"

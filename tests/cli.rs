@@ -1,6 +1,7 @@
 //! The command line end to end: a small sweep's files, and every kind of bad input refused with
 //! a message naming it and no output file left behind.
 
+use gpusweep::report::atomic::MANIFEST;
 use std::path::Path;
 use std::process::Command;
 
@@ -9,9 +10,10 @@ fn gpusweep(args: &[&str]) -> (bool, String) {
     (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
+/// The files of `dir` a user sees: not the hidden manifest of what the run wrote.
 fn files_in(dir: &Path) -> Vec<String> {
     match std::fs::read_dir(dir) {
-        Ok(rd) => rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect(),
+        Ok(rd) => rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n != MANIFEST).collect(),
         Err(_) => vec![],
     }
 }
@@ -116,6 +118,33 @@ fn no_analysis_writes_only_samples_and_provenance() {
     let mut names = files_in(dir.path());
     names.sort();
     assert_eq!(names, ["poincare.csv", "run.json"]);
+    let mut listed: Vec<String> = std::fs::read_to_string(dir.path().join(MANIFEST)).unwrap().lines().map(str::to_string).collect();
+    listed.sort();
+    assert_eq!(listed, names, "the manifest lists what the run wrote");
+}
+
+#[test]
+fn a_folder_with_another_runs_files_is_refused_unless_forced() {
+    // A full run, then --no-analysis into the same folder: refused, naming the folder; with
+    // --force the old summary and report are gone and the user's own file stays.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = out.to_str().unwrap();
+    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--transient-revs", "10", "--record-revs", "4", "--lyapunov-revs", "20", "--backend", "cpu", "--quiet", "--out", o]);
+    assert!(ok, "{err}");
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let again = ["--speeds", "2000:2000:1", "--transient-revs", "3", "--record-revs", "2", "--no-analysis", "--backend", "cpu", "--quiet", "--out", o];
+    let (ok, err) = gpusweep(&again);
+    assert!(!ok, "a second run into the folder must be refused");
+    assert!(err.starts_with("gpusweep: --out:") && err.contains(o) && err.contains("--force"), "{err}");
+    assert!(out.join("summary.csv").exists(), "a refused run touches nothing");
+    let mut forced = again.to_vec();
+    forced.push("--force");
+    let (ok, err) = gpusweep(&forced);
+    assert!(ok, "{err}");
+    let mut names = files_in(&out);
+    names.sort();
+    assert_eq!(names, ["notes.txt", "poincare.csv", "run.json"]);
 }
 
 #[test]

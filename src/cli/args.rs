@@ -189,6 +189,10 @@ struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Replace another run's files in the output folder (only those: the user's own files stay)
+    /// instead of refusing it.
+    #[arg(long)]
+    force: bool,
     /// Displacement on the bifurcation diagram's vertical axis.
     #[arg(long, default_value = "x_p", value_parser = ["x_R", "y_R", "x_p", "y_p", "x_L", "y_L"])]
     diagram: String,
@@ -233,6 +237,7 @@ impl SweepArgs {
             params: parse_params(&self.params)?,
             engine,
             out: self.out.clone(),
+            force: self.force,
             quiet: self.quiet,
             lyapunov_revs: (!self.no_analysis).then_some(lyapunov_revs),
             lyapunov_max_revs,
@@ -263,6 +268,10 @@ struct BasinArgs {
     /// Output folder.
     #[arg(long, default_value = "out/basin")]
     out: PathBuf,
+    /// Replace another run's files in the output folder (only those: the user's own files stay)
+    /// instead of refusing it.
+    #[arg(long)]
+    force: bool,
     /// No progress bar or backend line on stderr.
     #[arg(long)]
     quiet: bool,
@@ -286,6 +295,10 @@ struct MapArgs {
     /// Output folder.
     #[arg(long, default_value = "out/map")]
     out: PathBuf,
+    /// Replace another run's files in the output folder (only those: the user's own files stay)
+    /// instead of refusing it.
+    #[arg(long)]
+    force: bool,
     /// No progress bar or backend line on stderr.
     #[arg(long)]
     quiet: bool,
@@ -307,6 +320,10 @@ struct OrbitArgs {
     /// Output folder.
     #[arg(long, default_value = "out/orbit")]
     out: PathBuf,
+    /// Replace another run's files in the output folder (only those: the user's own files stay)
+    /// instead of refusing it.
+    #[arg(long)]
+    force: bool,
     /// No summary lines on stderr.
     #[arg(long)]
     quiet: bool,
@@ -315,7 +332,7 @@ struct OrbitArgs {
 fn basin(a: BasinArgs) -> Result<()> {
     let (cfg, base, engine, (lyapunov_revs, lyapunov_max_revs)) = a.ensemble.load(BASIN_LENGTHS)?;
     let (x, y) = (parse_axis("--x", &a.x)?, parse_axis("--y", &a.y)?);
-    let sweep = SweepSpec::analysed(SpeedGrid::single(a.speed), vec![base], Vec::new(), engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet);
+    let sweep = SweepSpec { force: a.force, ..SweepSpec::analysed(SpeedGrid::single(a.speed), vec![base], Vec::new(), engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
     let r = run_basin(&cfg, &BasinSpec::new(sweep, x, y)?)?;
     if !a.quiet {
         for at in &r.attractors {
@@ -333,7 +350,7 @@ fn map(a: MapArgs) -> Result<()> {
         Some(spec) => parse_ics(spec, ic)?,
         None => vec![ic],
     };
-    let spec = SweepSpec { map: true, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    let spec = SweepSpec { map: true, force: a.force, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
     let r = run_map(&cfg, &spec, std::env::args().collect())?;
     if !a.quiet {
         eprintln!("gpusweep: {} cells in {:.1} s", r.cells, r.wall_time_s);
@@ -355,6 +372,7 @@ fn orbit(a: OrbitArgs) -> Result<()> {
         lyapunov_revs,
         lyapunov_max_revs,
         out: a.out,
+        force: a.force,
     };
     let r = run_orbit(&cfg, &spec)?;
     if !a.quiet {

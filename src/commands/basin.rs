@@ -117,7 +117,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     if !sw.quiet {
         eprintln!("gpusweep: backend {} ({})", info.adapter.clone().unwrap_or_else(|| "cpu".into()), info.reason);
     }
-    atomic::prepare_dir(&sw.out)?;
+    atomic::prepare_dir(&sw.out, sw.force)?;
     let started = Instant::now();
     let (omega, (nx, ny)) = (sw.speeds.lo, (spec.x.n, spec.y.n));
     let (_, labels, attractors) = label_grid(cfg, spec, engine.as_mut())?;

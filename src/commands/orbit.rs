@@ -29,6 +29,8 @@ pub struct OrbitSpec {
     /// Longest the Lyapunov run is extended to while its verdict is open.
     pub lyapunov_max_revs: u32,
     pub out: PathBuf,
+    /// Replace another run's files in `out` (--force) instead of refusing the folder.
+    pub force: bool,
 }
 
 impl OrbitSpec {
@@ -84,7 +86,7 @@ fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(InstanceResult, Summa
 /// Runs one instance on the CPU (f64 RK4) and writes its data and plots into `spec.out`.
 pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     spec.validate()?;
-    atomic::prepare_dir(&spec.out)?;
+    atomic::prepare_dir(&spec.out, spec.force)?;
     let inst = Instance::new(cfg, spec.omega, 0, spec.ic);
     let sched = spec.sched;
     let (res, summary) = integrate(spec, &inst)?;

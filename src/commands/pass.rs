@@ -170,7 +170,7 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     if !spec.quiet {
         eprintln!("gpusweep: backend {} ({})", info.describe(), info.reason);
     }
-    atomic::prepare_dir(&spec.out)?;
+    atomic::prepare_dir(&spec.out, spec.force)?;
     let started = Instant::now();
     let sched = spec.engine.sched;
     let (n, n_ic, per_speed) = (spec.instance_count(), spec.ics.len() as u64, spec.per_speed());

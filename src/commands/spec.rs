@@ -96,6 +96,8 @@ pub struct SweepSpec {
     pub params: Vec<ParamSweep>,
     pub engine: EngineSpec,
     pub out: PathBuf,
+    /// Replace another run's files in `out` (--force) instead of refusing the folder.
+    pub force: bool,
     pub quiet: bool,
     /// Revolutions of the Benettin run per instance; None skips the whole analysis.
     pub lyapunov_revs: Option<u32>,
@@ -122,6 +124,7 @@ impl SweepSpec {
             params,
             engine,
             out,
+            force: false,
             quiet,
             lyapunov_revs: Some(lyap.0),
             lyapunov_max_revs: lyap.1,

@@ -46,8 +46,46 @@ impl AtomicFile {
         let tmp = self.writer.into_inner().map_err(|e| Error::io(&dest, e.into_error()))?;
         tmp.as_file().sync_all().map_err(|e| Error::io(&dest, e))?;
         tmp.persist(&dest).map_err(|e| Error::io(&dest, e.error))?;
+        record(&dest)?;
         Ok(dest)
     }
+}
+
+/// The hidden list of what gpusweep has written into a folder, one name a line (a subfolder's
+/// name ends in `/`): how a later run tells another run's files from the user's own.
+pub const MANIFEST: &str = ".gpusweep-files";
+
+/// Folders this process has claimed for its run (prepare_dir), canonical paths.
+static CLAIMED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn claimed(dir: &Path) -> bool {
+    dir.canonicalize().is_ok_and(|c| CLAIMED.lock().unwrap().contains(&c))
+}
+
+/// Adds `path` (a file, or a folder with a trailing `/`) to its folder's manifest.
+fn record_name(dir: &Path, name: &str) -> Result<()> {
+    let manifest = dir.join(MANIFEST);
+    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&manifest).map_err(|e| Error::io(&manifest, e))?;
+    writeln!(f, "{name}").map_err(|e| Error::io(&manifest, e))
+}
+
+fn record(path: &Path) -> Result<()> {
+    match (path.parent(), path.file_name()) {
+        (Some(dir), Some(name)) => record_name(dir, &name.to_string_lossy()),
+        _ => Ok(()),
+    }
+}
+
+/// The manifest's entries of `dir` that still exist.
+fn listed(dir: &Path) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(dir.join(MANIFEST)) else { return Vec::new() };
+    let mut names: Vec<String> = Vec::new();
+    for n in text.lines().filter(|n| !n.is_empty()) {
+        if dir.join(n.trim_end_matches('/')).exists() && !names.iter().any(|m| m == n) {
+            names.push(n.to_string());
+        }
+    }
+    names
 }
 
 /// Writes `bytes` to `dir/name` atomically.
@@ -64,17 +102,47 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
     write_bytes(dir, name, text.as_bytes())
 }
 
-/// Makes sure `dir` exists and is writable, with a message naming it otherwise.
-pub fn prepare_dir(dir: &Path) -> Result<()> {
+/// Creates the output folder `dir` if needed, checks that it is writable, and claims it for
+/// this run. A folder that holds another run's files (its manifest lists files that are still
+/// there) is refused, naming it, unless `force`: then those files (and subfolders) are removed
+/// first, and the user's own files are left alone. A subfolder of a folder this run claimed is
+/// listed in the parent's manifest.
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::arg("--out", format!("cannot create output folder {}: {e}", dir.display())))?;
     let probe = dir.join(format!(".gpusweep-write-test-{}", std::process::id()));
-    match File::create(&probe) {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&probe);
-            Ok(())
-        }
-        Err(e) => Err(Error::arg("--out", format!("output folder {} is not writable: {e}", dir.display()))),
+    if let Err(e) = File::create(&probe) {
+        return Err(Error::arg("--out", format!("output folder {} is not writable: {e}", dir.display())));
     }
+    let _ = std::fs::remove_file(&probe);
+    if claimed(dir) {
+        return Ok(());
+    }
+    let old = listed(dir);
+    if !old.is_empty() && !force {
+        let shown: Vec<&str> = old.iter().take(4).map(|s| s.as_str()).collect();
+        let more = if old.len() > 4 { format!(" and {} more", old.len() - 4) } else { String::new() };
+        return Err(Error::arg(
+            "--out",
+            format!("{} holds another run's files ({}{more}); choose another folder, or add --force to replace them", dir.display(), shown.join(", ")),
+        ));
+    }
+    for name in &old {
+        let path = dir.join(name.trim_end_matches('/'));
+        let removed = if name.ends_with('/') { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        removed.map_err(|e| Error::io(&path, e))?;
+    }
+    let manifest = dir.join(MANIFEST);
+    if manifest.exists() {
+        std::fs::remove_file(&manifest).map_err(|e| Error::io(&manifest, e))?;
+    }
+    let canon = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+    if let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) {
+        if claimed(parent) {
+            record_name(parent, &format!("{}/", name.to_string_lossy()))?;
+        }
+    }
+    CLAIMED.lock().unwrap().push(canon);
+    Ok(())
 }
 
 #[cfg(test)]
@@ -96,12 +164,38 @@ mod tests {
         assert_eq!(listed.len(), 1);
         assert!(listed[0].starts_with(".a.csv.") && listed[0].ends_with(".partial"), "{listed:?}");
         assert_eq!(f.commit().unwrap(), dir.path().join("a.csv"));
-        assert_eq!(names(dir.path()), ["a.csv"]);
+        assert_eq!(names(dir.path()), [MANIFEST, "a.csv"]);
         assert_eq!(std::fs::read_to_string(dir.path().join("a.csv")).unwrap(), "x,y\n");
-        // Abandoned: nothing is left behind.
+        // Abandoned: nothing is left behind, and the manifest lists only what was committed.
         let mut g = AtomicFile::create(dir.path(), "b.csv").unwrap();
         g.write_str("half").unwrap();
         drop(g);
-        assert_eq!(names(dir.path()), ["a.csv"]);
+        assert_eq!(names(dir.path()), [MANIFEST, "a.csv"]);
+        assert_eq!(std::fs::read_to_string(dir.path().join(MANIFEST)).unwrap(), "a.csv\n");
+    }
+
+    #[test]
+    fn a_folder_with_another_runs_files_is_refused_unless_forced() {
+        let root = tempfile::tempdir().unwrap();
+        let dir = root.path().join("out");
+        // An earlier run (here: files written before this process claimed the folder), and a
+        // file of the user's own.
+        std::fs::create_dir_all(dir.join("basin-2400")).unwrap();
+        for name in ["summary.csv", "index.html"] {
+            write_bytes(&dir, name, b"old").unwrap();
+        }
+        record_name(&dir, "basin-2400/").unwrap();
+        std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+        let e = prepare_dir(&dir, false).unwrap_err().to_string();
+        assert!(e.contains("--out") && e.contains(&dir.display().to_string()) && e.contains("summary.csv") && e.contains("--force"), "{e}");
+        assert_eq!(names(&dir), [MANIFEST, "basin-2400", "index.html", "notes.txt", "summary.csv"], "a refusal touches nothing");
+        prepare_dir(&dir, true).unwrap();
+        assert_eq!(names(&dir), ["notes.txt"], "--force removes the other run's files only");
+        // The folder is this run's now: preparing it again, or a subfolder, is no refusal, and
+        // the subfolder is listed for the next run.
+        write_bytes(&dir, "run.json", b"{}").unwrap();
+        prepare_dir(&dir, false).unwrap();
+        prepare_dir(&dir.join("up"), false).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join(MANIFEST)).unwrap(), "run.json\nup/\n");
     }
 }
