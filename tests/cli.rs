@@ -319,3 +319,19 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     assert!(!ok && err.contains("--param") && err.contains("two --params"), "{err}");
     assert!(files_in(&bad).is_empty());
 }
+
+#[test]
+fn a_run_that_cannot_fit_is_refused_before_it_starts() {
+    // 4·10^9 recorded revolutions of one instance: about 416 GB of samples in memory (the figure
+    // names --record-revs); 800 001 instances × 2000 revolutions: about 480 GB of CSV, more
+    // than the disk (names --out). Neither creates its folder.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = out.to_str().unwrap();
+    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--record-revs", "4000000000", "--backend", "cpu", "--out", o]);
+    assert!(!ok && err.contains("gpusweep: estimate:") && err.contains("gpusweep: --record-revs:") && err.contains("of memory"), "{err}");
+    assert!(err.lines().next().unwrap().starts_with("gpusweep: estimate:"), "the estimate is the first line: {err}");
+    let (ok, err) = gpusweep(&["--speeds", "1700:2500:0.001", "--record-revs", "2000", "--no-analysis", "--backend", "cpu", "--out", o]);
+    assert!(!ok && err.contains("gpusweep: --out:") && err.contains("free"), "{err}");
+    assert!(!out.exists(), "a refused run creates nothing");
+}

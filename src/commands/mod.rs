@@ -4,6 +4,7 @@
 
 pub mod basin;
 pub mod continuation;
+pub mod estimate;
 pub mod map;
 pub mod orbit;
 pub mod pass;

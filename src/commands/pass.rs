@@ -167,9 +167,12 @@ impl Pass<'_> {
 pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction: Option<Direction>, engine: &mut dyn Engine) -> Result<SweepOutcome> {
     let info = engine.info();
     let precision = engine.precision();
+    let estimate = super::estimate::estimate(spec, engine);
     if !spec.quiet {
+        eprintln!("{}", estimate.line());
         eprintln!("gpusweep: backend {} ({})", info.describe(), info.reason);
     }
+    estimate.check(&spec.out)?;
     atomic::prepare_dir(&spec.out, spec.force)?;
     let started = Instant::now();
     let sched = spec.engine.sched;

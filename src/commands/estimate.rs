@@ -1,0 +1,140 @@
+//! Estimate, then run: a sweep's host memory, output size and time from its shape, before
+//! anything large is allocated; a run that cannot fit in memory or on the output disk is refused
+//! with the figure and the option to change, and the estimate is the first line on stderr.
+
+use super::spec::{SweepSpec, available_memory};
+use crate::analysis::summary::{DENSE_LIMIT, DENSE_REVS, Summary};
+use crate::engine::backend::{BackendInfo, Engine, Method};
+use crate::error::{Error, Result};
+use crate::integrate::ensemble::{Instance, Precision};
+use crate::model::equations::DIM;
+use std::path::Path;
+
+/// Bytes of poincare.csv per sample row, measured on the main sweep (95 MB for 320 200 rows in
+/// f64, 61 MB in f32), plus about 12 per varied-parameter column.
+const ROW_BYTES_F64: u64 = 300;
+const ROW_BYTES_F32: u64 = 190;
+
+/// Instance-steps per second per CPU thread, from docs/PERFORMANCE.md (2 threads: SIMD RK4 15.2
+/// M/s in f64 and 30.7 M/s in f32; lavapipe 11.4 and 17.4 M/s).
+const CPU_RATE: [f64; 2] = [7.6e6, 15.3e6];
+const CPU_DRIVER_RATE: [f64; 2] = [5.7e6, 8.7e6];
+
+/// What a run is expected to take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    pub instances: u64,
+    /// RK4 steps over all instances (integration, λ1 pairs and dense windows).
+    pub instance_steps: f64,
+    /// Peak host memory, bytes.
+    pub memory: u64,
+    /// Bytes written to the output folder.
+    pub output: u64,
+    /// Wall time, s, where this machine's figures give one (a GPU not yet benchmarked: None).
+    pub seconds: Option<f64>,
+}
+
+/// The estimate for `spec` on `engine`.
+pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
+    let n = spec.instance_count();
+    let s = spec.engine.sched;
+    let record = s.record_revs.max(1) as u64;
+    let analysed = spec.lyapunov_revs.is_some();
+    let batch = (engine.batch_size() as u64).min(n);
+    let chunk = (engine.chunk_size() as u64).min(n);
+    let per_result = record * (DIM as u64 * 8 + 8) + 300;
+    let mut memory = batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
+    if analysed {
+        // Summaries of every instance, and at most 2·10⁶ diagram points.
+        memory += n * std::mem::size_of::<Summary>() as u64 + (n * record).min(2_000_000) * 48;
+    }
+    let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
+    let samples = if spec.map { 0 } else { n * record * row };
+    let output = samples + if analysed { n * 700 } else { 0 };
+    let dense = if analysed && n <= DENSE_LIMIT && !spec.map { DENSE_REVS } else { 0 };
+    let revs = s.total_revs() + 2 * spec.lyapunov_revs.unwrap_or(0) as u64 + dense;
+    let instance_steps = n as f64 * revs as f64 * s.steps_per_rev as f64;
+    let seconds = rate(&engine.info(), engine.precision(), spec.engine.method).map(|r| instance_steps / r);
+    Estimate { instances: n, instance_steps, memory, output, seconds }
+}
+
+/// Instance-steps per second of this backend, where measured.
+fn rate(info: &BackendInfo, p: Precision, method: Method) -> Option<f64> {
+    if method == Method::Adaptive {
+        return None;
+    }
+    let k = usize::from(p == Precision::F32);
+    match info.device_type.as_deref() {
+        None => Some(CPU_RATE[k] * info.threads.unwrap_or(1) as f64),
+        Some("Cpu") => Some(CPU_DRIVER_RATE[k] * std::thread::available_parallelism().map_or(1, |v| v.get()) as f64),
+        Some(_) => None,
+    }
+}
+
+fn human(b: u64) -> String {
+    let b = b as f64;
+    if b >= 1e9 { format!("{:.1} GB", b / 1e9) } else if b >= 1e6 { format!("{:.0} MB", b / 1e6) } else { format!("{:.0} kB", b / 1e3) }
+}
+
+impl Estimate {
+    /// The estimate as one stderr line.
+    pub fn line(&self) -> String {
+        let time = match self.seconds {
+            Some(t) if t >= 120.0 => format!(", about {:.0} min", t / 60.0),
+            Some(t) => format!(", about {t:.0} s"),
+            None => ", time not estimated (no benchmark figure for this adapter yet)".into(),
+        };
+        format!(
+            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of output{time}",
+            self.instances,
+            self.instance_steps,
+            human(self.memory),
+            human(self.output)
+        )
+    }
+
+    /// Refuses a run whose memory exceeds what is available or whose output exceeds the free
+    /// space under `out`, naming the figure and the option to change.
+    pub fn check(&self, out: &Path) -> Result<()> {
+        if let Some(avail) = available_memory() {
+            if self.memory > avail {
+                return Err(Error::arg(
+                    "--record-revs",
+                    format!("the run needs about {} of memory, more than the {} available; record fewer revolutions or run fewer instances", human(self.memory), human(avail)),
+                ));
+            }
+        }
+        if let Some(free) = free_space(out) {
+            if self.output > free {
+                return Err(Error::arg(
+                    "--out",
+                    format!(
+                        "the run would write about {} into {}, which has {} free; choose another --out, or record fewer revolutions (--record-revs) or fewer instances",
+                        human(self.output),
+                        out.display(),
+                        human(free)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Free bytes on the file system that holds `dir` (or its nearest existing ancestor).
+fn free_space(dir: &Path) -> Option<u64> {
+    let mut d = dir;
+    while !d.exists() {
+        d = d.parent()?;
+        if d.as_os_str().is_empty() {
+            d = Path::new(".");
+        }
+    }
+    let c = std::ffi::CString::new(d.as_os_str().as_encoded_bytes()).ok()?;
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: `c` is a NUL-terminated path and `st` a properly sized, writable statvfs.
+    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some(st.f_bavail as u64 * st.f_frsize as u64)
+}
