@@ -20,6 +20,20 @@ const ROW_BYTES_F32: u64 = 190;
 const CPU_RATE: [f64; 2] = [7.6e6, 15.3e6];
 const CPU_DRIVER_RATE: [f64; 2] = [5.7e6, 8.7e6];
 
+/// Host thread-seconds of analysis per analysed instance (classification, the 0–1 test, pieces,
+/// plots, report), measured on the main sweep here: 74.5 s wall on 2 threads against 31 s of
+/// integration at the rates above.
+const ANALYSIS_THREAD_S: f64 = 0.054;
+
+/// Resident memory of the program itself before any ensemble (binary, allocator, plotting), and
+/// per bifurcation-diagram point while the diagram is drawn (SVG text and PNG raster), bytes,
+/// fitted to the CPU sweeps of 201 and 1601 speeds here (95 and 204 MB peak).
+const BASE_MEMORY: u64 = 70 << 20;
+/// What a CPU Vulkan driver adds (its device memory is host memory, and llvmpipe compiles the
+/// recording, pairs and dense pipelines: 215 MB peak for the 201-speed sweep).
+const CPU_DRIVER_MEMORY: u64 = 150 << 20;
+const BYTES_PER_DIAGRAM_POINT: u64 = 300;
+
 /// What a run is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
@@ -43,10 +57,12 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
     let batch = (engine.batch_size() as u64).min(n);
     let chunk = (engine.chunk_size() as u64).min(n);
     let per_result = record * (DIM as u64 * 8 + 8) + 300;
-    let mut memory = batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
+    let driver = if engine.info().device_type.as_deref() == Some("Cpu") { CPU_DRIVER_MEMORY } else { 0 };
+    let mut memory = BASE_MEMORY + driver + batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
     if analysed {
         // Summaries of every instance, and at most 2·10⁶ diagram points.
-        memory += n * std::mem::size_of::<Summary>() as u64 + (n * record).min(2_000_000) * 48;
+        let points = if spec.map { 0 } else { (n * record).min(2_000_000) };
+        memory += n * std::mem::size_of::<Summary>() as u64 + points * BYTES_PER_DIAGRAM_POINT;
     }
     let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
     let samples = if spec.map { 0 } else { n * record * row };
@@ -54,7 +70,9 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
     let dense = if analysed && n <= DENSE_LIMIT && !spec.map { DENSE_REVS } else { 0 };
     let revs = s.total_revs() + 2 * spec.lyapunov_revs.unwrap_or(0) as u64 + dense;
     let instance_steps = n as f64 * revs as f64 * s.steps_per_rev as f64;
-    let seconds = rate(&engine.info(), engine.precision(), spec.engine.method).map(|r| instance_steps / r);
+    let threads = rayon::current_num_threads() as f64;
+    let host = if analysed { n as f64 * ANALYSIS_THREAD_S / threads } else { 0.0 };
+    let seconds = rate(&engine.info(), engine.precision(), spec.engine.method).map(|r| instance_steps / r + host);
     Estimate { instances: n, instance_steps, memory, output, seconds }
 }
 
