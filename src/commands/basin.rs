@@ -114,9 +114,12 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     sw.validate()?;
     let mut engine = select_engine(&sw.engine)?;
     let info = engine.info();
+    let estimate = super::estimate::estimate_basin(sw, engine.as_ref(), (spec.x.n * spec.y.n) as u64);
     if !sw.quiet {
+        eprintln!("{}", estimate.line());
         eprintln!("gpusweep: backend {} ({})", info.adapter.clone().unwrap_or_else(|| "cpu".into()), info.reason);
     }
+    estimate.check(&sw.out)?;
     atomic::prepare_dir(&sw.out, sw.force)?;
     let started = Instant::now();
     let (omega, (nx, ny)) = (sw.speeds.lo, (spec.x.n, spec.y.n));

@@ -50,7 +50,18 @@ pub struct Estimate {
 
 /// The estimate for `spec` on `engine`.
 pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
-    let n = spec.instance_count();
+    estimate_for(spec, engine, spec.instance_count(), !spec.map)
+}
+
+/// The estimate for a basin of `points` initial conditions (no samples written: one basin.csv
+/// row and one summary each).
+pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64) -> Estimate {
+    estimate_for(spec, engine, points, false)
+}
+
+/// `n` instances of `spec`'s schedule on `engine`; a sweep (`sweep_outputs`) also writes
+/// poincare.csv, draws the diagram and integrates the dense windows, a map or basin does not.
+fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bool) -> Estimate {
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
     let analysed = spec.lyapunov_revs.is_some();
@@ -61,13 +72,13 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
     let mut memory = BASE_MEMORY + driver + batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
     if analysed {
         // Summaries of every instance, and at most 2·10⁶ diagram points.
-        let points = if spec.map { 0 } else { (n * record).min(2_000_000) };
+        let points = if sweep_outputs { (n * record).min(2_000_000) } else { 0 };
         memory += n * std::mem::size_of::<Summary>() as u64 + points * BYTES_PER_DIAGRAM_POINT;
     }
     let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
-    let samples = if spec.map { 0 } else { n * record * row };
+    let samples = if sweep_outputs { n * record * row } else { 0 };
     let output = samples + if analysed { n * 700 } else { 0 };
-    let dense = if analysed && n <= DENSE_LIMIT && !spec.map { DENSE_REVS } else { 0 };
+    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs { DENSE_REVS } else { 0 };
     let revs = s.total_revs() + 2 * spec.lyapunov_revs.unwrap_or(0) as u64 + dense;
     let instance_steps = n as f64 * revs as f64 * s.steps_per_rev as f64;
     let threads = rayon::current_num_threads() as f64;
