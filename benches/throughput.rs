@@ -135,7 +135,7 @@ fn basin_bench(n: usize, backend: &str) {
     let dir = std::env::temp_dir().join(format!("gpusweep-basin-bench-{}", std::process::id()));
     let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 32 };
     let choice = if backend == "gpu" { BackendChoice::Gpu } else { BackendChoice::Cpu };
-    let engine = EngineSpec { backend: choice, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None };
+    let engine = EngineSpec { backend: choice, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None, devices: None };
     let sweep = SweepSpec::analysed(SpeedGrid::single(2400.0), vec![[0.0; 12]], Vec::new(), engine, (20, 3200), dir.clone(), true);
     let x = parse_axis("--x", &format!("x_p=-80e-6..20e-6:{n}")).unwrap();
     let y = parse_axis("--y", &format!("y_p=-60e-6..40e-6:{n}")).unwrap();

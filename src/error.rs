@@ -20,6 +20,10 @@ pub enum Error {
     Plot(String),
     #[error("GPU: {0}")]
     Gpu(String),
+    /// A run stopped (by a signal or a failure) with its completed parts kept: what happened
+    /// and how to resume.
+    #[error("{0}")]
+    Stopped(String),
 }
 
 impl Error {

@@ -25,6 +25,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // SIGINT/SIGTERM stop a run at its next chunk boundary with its checkpoint kept.
+    if let Err(e) = gpusweep::commands::stop::install() {
+        eprintln!("gpusweep: warning: no SIGINT/SIGTERM handler ({e}): a signal ends the run at once (completed chunks are still kept)");
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

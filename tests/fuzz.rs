@@ -1,14 +1,14 @@
 //! Property tests of every parser of user input (the config file, --speeds, --param, --ic,
-//! --ics, the basin axes --x/--y): for arbitrary text and for text built from the grammar's own
+//! --ics, the basin axes --x/--y, --shard and a Slurm array's variables, --devices): for arbitrary text and for text built from the grammar's own
 //! pieces (numbers of every kind, known and unknown names), no input panics, and every error
 //! names its option or config field. Case counts per property are CASES (proptest's runner
 //! reports a failing input shrunk to its smallest form).
 
-use gpusweep::cli::values::{parse_axis, parse_ic, parse_ics, parse_param, parse_speeds};
+use gpusweep::cli::values::{parse_axis, parse_devices, parse_ic, parse_ics, parse_param, parse_shard, parse_speeds, shard_from_slurm};
 use gpusweep::model::config::{Config, PARAMS};
 use proptest::prelude::*;
 
-/// Cases per property: 12 properties × CASES inputs in all.
+/// Cases per property: 17 properties × CASES inputs in all.
 const CASES: u32 = 2000;
 
 fn config() -> ProptestConfig {
@@ -178,5 +178,46 @@ proptest! {
         }
         // A bad value names its field (`config field …`), bad syntax names the file.
         names(Config::from_overrides("fuzz.toml", &text), "config", &text);
+    }
+
+    #[test]
+    fn shard_from_any_text(text in "\\PC{0,20}") {
+        names(parse_shard(&text), "--shard", &text);
+    }
+
+    #[test]
+    fn shard_from_the_grammar(i in count(), n in count(), sep in prop::sample::select(vec!["/", "//", ":", ""])) {
+        let text = format!("{i}{sep}{n}");
+        let r = parse_shard(&text);
+        if let Ok(s) = &r {
+            prop_assert!(s.index < s.count, "{text} gave {s:?}");
+        }
+        names(r, "--shard", &text);
+    }
+
+    #[test]
+    fn shard_from_slurm_variables(id in prop::option::of(count()), min in prop::option::of(count()), n in prop::option::of(count())) {
+        let var = |k: &str| match k {
+            "SLURM_ARRAY_TASK_ID" => id.clone(),
+            "SLURM_ARRAY_TASK_MIN" => min.clone(),
+            "SLURM_ARRAY_TASK_COUNT" => n.clone(),
+            _ => None,
+        };
+        match shard_from_slurm(var) {
+            Ok(Some(s)) => prop_assert!(s.index < s.count),
+            Ok(None) => prop_assert!(id.is_none()),
+            Err(e) => prop_assert!(e.to_string().contains("SLURM_ARRAY_TASK_"), "{e}"),
+        }
+    }
+
+    #[test]
+    fn devices_from_any_text(text in "\\PC{0,30}") {
+        names(parse_devices(&text), "--devices", &text);
+    }
+
+    #[test]
+    fn devices_from_the_grammar(list in prop::collection::vec(count(), 0..20), all in any::<bool>()) {
+        let text = if all { "all".to_string() } else { list.join(",") };
+        names(parse_devices(&text), "--devices", &text);
     }
 }

@@ -235,7 +235,7 @@ fn basin_labels_on_gpu_match_cpu() {
     let dir = tempfile::tempdir().unwrap();
     let run = |backend: BackendChoice, sub: &str| {
         let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 32 };
-        let engine = EngineSpec { backend, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None };
+        let engine = EngineSpec { backend, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None, devices: None };
         let sweep = SweepSpec::analysed(SpeedGrid::single(2400.0), vec![[0.0; DIM]], Vec::new(), engine, (20, 3200), dir.path().join(sub), true);
         let x = parse_axis("--x", "x_p=-80e-6..20e-6:12").unwrap();
         let y = parse_axis("--y", "y_p=-60e-6..40e-6:12").unwrap();

@@ -92,6 +92,26 @@ fn max_gap(p: &[Vec<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// What the grouping uses of one set: SUBSAMPLE points to match, REP_POINTS points (None when
+/// the same) should it found a new attractor, and its extent over those.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Thinned {
+    pub pts: Vec<Vec<f64>>,
+    pub rep: Option<Vec<Vec<f64>>>,
+    pub ext: f64,
+}
+
+/// The set `s` as the grouping uses it (its first `comps` components).
+pub fn thinned<const D: usize>(s: &[[f64; D]], comps: usize) -> Thinned {
+    if s.is_empty() {
+        return Thinned { pts: Vec::new(), rep: None, ext: 0.0 };
+    }
+    let pts = thin(s, comps, SUBSAMPLE);
+    let rep = thin(s, comps, REP_POINTS);
+    let ext = extent(&rep);
+    Thinned { rep: (rep != pts).then_some(rep), pts, ext }
+}
+
 /// Groups sets one at a time (a basin arrives chunk by chunk), then assigns stable labels.
 pub struct Grouper {
     comps: usize,
@@ -107,10 +127,17 @@ impl Grouper {
 
     /// Adds the next set (scaled; the first `comps` components are compared) with its class.
     pub fn add<const D: usize>(&mut self, s: &[[f64; D]], m: Motion) {
+        let t = thinned(s, self.comps);
+        self.add_thinned(t, m);
+    }
+
+    /// Adds the next set as `thinned` reduced it: the same grouping as `add` of the set, from
+    /// what a checkpoint keeps of it.
+    pub fn add_thinned(&mut self, t: Thinned, m: Motion) {
         let i = self.count;
         self.count += 1;
         let comps = self.comps;
-        if m == Motion::Failed || s.is_empty() {
+        if m == Motion::Failed || t.pts.is_empty() {
             // All failed instances form one group: "diverged/failed".
             match self.reps.iter().position(|r| r.motion == Motion::Failed) {
                 Some(k) => self.reps[k].members.push(i),
@@ -118,8 +145,7 @@ impl Grouper {
             }
             return;
         }
-        let pts = thin(s, comps, SUBSAMPLE);
-        let ext = extent(&thin(s, comps, REP_POINTS));
+        let Thinned { pts, rep, ext } = t;
         let tol = self.tol;
         let cen = |p: &[Vec<f64>], c: usize| p.iter().map(|x| x[c]).sum::<f64>() / p.len() as f64;
         let found = self.reps.iter().position(|r| {
@@ -142,7 +168,7 @@ impl Grouper {
                 }
             }
             None => {
-                let rp = thin(s, comps, REP_POINTS);
+                let rp = rep.unwrap_or_else(|| pts.clone());
                 let gap = max_gap(&rp);
                 self.reps.push(Rep { motion: m, pts: rp, ext, gap, members: vec![i] })
             }

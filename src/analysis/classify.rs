@@ -16,7 +16,7 @@
 
 use super::lyapunov::LyapunovEstimate;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Motion {
     Periodic(u32),
     QuasiPeriodic,

@@ -9,7 +9,7 @@ use crate::integrate::ensemble::{Instance, InstanceResult};
 pub const COMPARED: usize = 6;
 
 /// One attractor found at one speed among a set of initial conditions.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct AttractorRow {
     pub omega_rad_s: f64,
     /// Parameter cell (0 unless the ensemble varies model parameters).

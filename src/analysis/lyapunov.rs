@@ -11,7 +11,7 @@
 use crate::integrate::pairs::{Pairs, Round};
 
 /// Estimate for one instance.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LyapunovEstimate {
     /// Largest exponent per forcing period (revolution), dimensionless.
     pub per_rev: f64,

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Settings of the per-instance analysis.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct AnalysisSettings {
     /// Forcing periods (revolutions) of the Benettin run; 0 skips the exponent.
     pub lyapunov_revs: u32,
@@ -38,7 +38,7 @@ impl AnalysisSettings {
 }
 
 /// Smallest, largest and mean value of one coordinate over the Poincaré set, m.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Extent {
     pub min: f64,
     pub max: f64,
@@ -63,7 +63,7 @@ impl Extent {
 pub type Line = (f64, f64);
 
 /// One row of summary.csv.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
     pub omega: f64,
     pub ic: u32,

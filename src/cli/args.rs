@@ -1,9 +1,10 @@
 //! The clap types: the command line, its subcommands and the argument groups they share (model,
 //! schedule, engine), turned into specs and handed to their `commands` module.
 
-use super::values::{parse_axis, parse_ic, parse_ics, parse_params, parse_speeds};
+use super::values::{parse_axis, parse_devices, parse_ic, parse_ics, parse_params, parse_shard, parse_speeds, shard_from_slurm};
 use crate::commands::basin::{BasinSpec, run_basin};
 use crate::commands::map::run_map;
+use crate::commands::merge::run_merge;
 use crate::commands::orbit::{OrbitSpec, run_orbit};
 use crate::commands::spec::{BasinRequest, Continuation, SpeedGrid, SweepSpec};
 use crate::commands::sweep::run_sweep;
@@ -40,6 +41,36 @@ enum Command {
     /// A regime map over speed × one parameter (or parameter × parameter at one speed): motion
     /// class, pieces, λ1, amplitude and bearing loads per cell in map.csv, and five maps.
     Map(MapArgs),
+    /// Combine the folders of a run's shards (each run with --shard I/N) into exactly the
+    /// files the whole run writes; run.json lists the shards.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// The shard folders, every shard of one run, in any order.
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<PathBuf>,
+    /// Output folder of the merged run.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace another run's files in the output folder instead of refusing it.
+    #[arg(long)]
+    force: bool,
+    /// No list of written files on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn merge(a: MergeArgs) -> Result<()> {
+    let files = run_merge(&a.dirs, &a.out, a.force, a.quiet, std::env::args().collect())?;
+    if !a.quiet {
+        eprintln!("gpusweep: merged {} shard folders into {}", a.dirs.len(), a.out.display());
+        for f in &files {
+            eprintln!("  wrote {}", f.display());
+        }
+    }
+    Ok(())
 }
 
 /// The model and the base initial state, shared by every command.
@@ -133,6 +164,10 @@ struct EngineArgs {
     /// 1024 and about 2^26 instance-steps per dispatch]. The results do not depend on it.
     #[arg(long)]
     dispatch_steps: Option<u32>,
+    /// GPU: split the run's chunks across these adapters, `all` or indices N,M,… (from 0, in
+    /// the order the backend line and --backend gpu probe them) [default: one adapter].
+    #[arg(long, value_name = "all|N,M,…")]
+    devices: Option<String>,
 }
 
 impl EngineArgs {
@@ -141,7 +176,8 @@ impl EngineArgs {
         if let Some(d) = self.dispatch_steps.filter(|d| !(1..=MAX_DISPATCH_STEPS).contains(d)) {
             return Err(Error::arg("--dispatch-steps", format!("must be 1..={MAX_DISPATCH_STEPS}, got {d}")));
         }
-        Ok(EngineSpec { backend: self.backend, method: self.method, precision: self.precision, sched, tol, dispatch_steps: self.dispatch_steps })
+        let devices = self.devices.as_deref().map(parse_devices).transpose()?;
+        Ok(EngineSpec { backend: self.backend, method: self.method, precision: self.precision, sched, tol, dispatch_steps: self.dispatch_steps, devices })
     }
 }
 
@@ -169,6 +205,43 @@ impl EnsembleArgs {
     }
 }
 
+/// How a long run uses its output folder: replacing another run, resuming its own checkpoint,
+/// one shard of several, the chunk (and checkpoint part) size.
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// Replace another run's files in the output folder (only those: the user's own files stay)
+    /// instead of refusing it.
+    #[arg(long)]
+    force: bool,
+    /// Continue the run whose checkpoint is in the output folder: the same command with
+    /// --resume. Every completed chunk is kept as the run goes; only the backend may change.
+    #[arg(long)]
+    resume: bool,
+    /// Compute only shard I of N (I from 0): disjoint, balanced parts, each speed's cell whole;
+    /// `gpusweep merge` combines the shard folders. Default in a Slurm array job: the task's
+    /// index from SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Instances per chunk, which is also a checkpoint part (rounded down to whole speed
+    /// cells) [default: what the engine integrates at once]. The results do not depend on it.
+    #[arg(long, value_name = "N")]
+    chunk: Option<u64>,
+}
+
+impl RunArgs {
+    /// Sets `spec`'s folder, resume, shard and chunk options.
+    fn apply(&self, spec: &mut SweepSpec) -> Result<()> {
+        spec.force = self.force;
+        spec.resume = self.resume;
+        spec.chunk = self.chunk;
+        spec.shard = match &self.shard {
+            Some(s) => Some(parse_shard(s)?),
+            None => shard_from_slurm(|k| std::env::var(k).ok())?,
+        };
+        Ok(())
+    }
+}
+
 /// The sweep (the command without a subcommand).
 #[derive(Args, Debug)]
 struct SweepArgs {
@@ -189,10 +262,8 @@ struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Replace another run's files in the output folder (only those: the user's own files stay)
-    /// instead of refusing it.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    run: RunArgs,
     /// Displacement on the bifurcation diagram's vertical axis.
     #[arg(long, default_value = "x_p", value_parser = ["x_R", "y_R", "x_p", "y_p", "x_L", "y_L"])]
     diagram: String,
@@ -231,13 +302,16 @@ impl SweepArgs {
             (Some(x), Some(y)) => Some((parse_axis("--basin-x", x)?, parse_axis("--basin-y", y)?)),
             _ => None,
         };
-        let spec = SweepSpec {
+        let mut spec = SweepSpec {
             speeds: parse_speeds(speeds)?,
             ics,
             params: parse_params(&self.params)?,
             engine,
             out: self.out.clone(),
-            force: self.force,
+            force: false,
+            resume: false,
+            shard: None,
+            chunk: None,
             quiet: self.quiet,
             lyapunov_revs: (!self.no_analysis).then_some(lyapunov_revs),
             lyapunov_max_revs,
@@ -246,6 +320,7 @@ impl SweepArgs {
             basins: BasinRequest { speeds: self.basin_speeds.clone(), axes },
             map: false,
         };
+        self.run.apply(&mut spec)?;
         Ok((cfg, spec))
     }
 }
@@ -268,10 +343,8 @@ struct BasinArgs {
     /// Output folder.
     #[arg(long, default_value = "out/basin")]
     out: PathBuf,
-    /// Replace another run's files in the output folder (only those: the user's own files stay)
-    /// instead of refusing it.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    run: RunArgs,
     /// No progress bar or backend line on stderr.
     #[arg(long)]
     quiet: bool,
@@ -295,10 +368,8 @@ struct MapArgs {
     /// Output folder.
     #[arg(long, default_value = "out/map")]
     out: PathBuf,
-    /// Replace another run's files in the output folder (only those: the user's own files stay)
-    /// instead of refusing it.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    run: RunArgs,
     /// No progress bar or backend line on stderr.
     #[arg(long)]
     quiet: bool,
@@ -332,9 +403,10 @@ struct OrbitArgs {
 fn basin(a: BasinArgs) -> Result<()> {
     let (cfg, base, engine, (lyapunov_revs, lyapunov_max_revs)) = a.ensemble.load(BASIN_LENGTHS)?;
     let (x, y) = (parse_axis("--x", &a.x)?, parse_axis("--y", &a.y)?);
-    let sweep = SweepSpec { force: a.force, ..SweepSpec::analysed(SpeedGrid::single(a.speed), vec![base], Vec::new(), engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    let mut sweep = SweepSpec::analysed(SpeedGrid::single(a.speed), vec![base], Vec::new(), engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet);
+    a.run.apply(&mut sweep)?;
     let r = run_basin(&cfg, &BasinSpec::new(sweep, x, y)?)?;
-    if !a.quiet {
+    if !a.quiet && !r.shard_only {
         for at in &r.attractors {
             eprintln!("gpusweep: A{} {}: {:.1} % of the grid", at.attractor, at.motion, 100.0 * at.share);
         }
@@ -350,9 +422,10 @@ fn map(a: MapArgs) -> Result<()> {
         Some(spec) => parse_ics(spec, ic)?,
         None => vec![ic],
     };
-    let spec = SweepSpec { map: true, force: a.force, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    let mut spec = SweepSpec { map: true, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    a.run.apply(&mut spec)?;
     let r = run_map(&cfg, &spec, std::env::args().collect())?;
-    if !a.quiet {
+    if !a.quiet && spec.shard.is_none_or(|s| s.count == 1) {
         eprintln!("gpusweep: {} cells in {:.1} s", r.cells, r.wall_time_s);
         for f in &r.files {
             eprintln!("  wrote {}", f.display());
@@ -388,7 +461,7 @@ fn orbit(a: OrbitArgs) -> Result<()> {
 fn sweep(a: SweepArgs) -> Result<()> {
     let (cfg, spec) = a.spec()?;
     let outcome = run_sweep(&cfg, &spec, std::env::args().collect())?;
-    if !a.quiet {
+    if !a.quiet && !outcome.shard_only {
         let r = &outcome.record;
         eprintln!("gpusweep: {} instances ({} failed), {} samples in {:.2} s", r.instances, r.instances_failed, r.samples_written, r.wall_time_s);
         for f in &outcome.files {
@@ -404,6 +477,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Orbit(a)) => orbit(a),
         Some(Command::Basin(a)) => basin(a),
         Some(Command::Map(a)) => map(a),
+        Some(Command::Merge(a)) => merge(a),
         None => sweep(cli.sweep),
     }
 }

@@ -1,7 +1,10 @@
 //! Parsing of user values into spec values, each error naming its option: speed grids, full
-//! initial states, grid axes and initial-condition sets (grid, seeded random, CSV file).
+//! initial states, grid axes, initial-condition sets (grid, seeded random, CSV file), shards
+//! (also from a Slurm array's variables) and GPU device lists.
 
 use crate::commands::spec::{MAX_INSTANCES, ParamSweep, SpeedGrid};
+use crate::engine::backend::{Devices, MAX_DEVICES};
+use crate::report::parts::Shard;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::Axis;
 use crate::model::config::PARAMS;
@@ -255,6 +258,55 @@ fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
     Ok(out)
 }
 
+/// Parses `--shard I/N`: shard I (from 0) of N.
+pub fn parse_shard(text: &str) -> Result<Shard> {
+    let bad = |m: String| Error::arg("--shard", m);
+    let (i, n) = text.split_once('/').ok_or_else(|| bad(format!("expected I/N (shard I of N, I from 0), got `{text}`")))?;
+    let i: u32 = i.trim().parse().map_err(|_| bad(format!("I `{i}` is not a whole number")))?;
+    let n: u32 = n.trim().parse().map_err(|_| bad(format!("N `{n}` is not a whole number")))?;
+    if n == 0 || i >= n {
+        return Err(bad(format!("needs 0 <= I < N, got {i}/{n}")));
+    }
+    Ok(Shard { index: i, count: n })
+}
+
+/// The shard of a Slurm array task: SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN of
+/// SLURM_ARRAY_TASK_COUNT, read through `var`; None outside an array job.
+pub fn shard_from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>> {
+    let Some(id) = var("SLURM_ARRAY_TASK_ID") else { return Ok(None) };
+    let num = |name: &str, v: Option<String>| -> Result<u32> {
+        let v = v.ok_or_else(|| Error::arg(name, "unset while SLURM_ARRAY_TASK_ID is set (an array job sets both)"))?;
+        v.trim().parse().map_err(|_| Error::arg(name, format!("`{v}` is not a whole number")))
+    };
+    let id = num("SLURM_ARRAY_TASK_ID", Some(id))?;
+    let min = num("SLURM_ARRAY_TASK_MIN", var("SLURM_ARRAY_TASK_MIN"))?;
+    let count = num("SLURM_ARRAY_TASK_COUNT", var("SLURM_ARRAY_TASK_COUNT"))?;
+    if id < min || id - min >= count {
+        return Err(Error::arg(
+            "SLURM_ARRAY_TASK_ID",
+            format!("{id} is outside the array's {count} tasks from {min} (gpusweep's shards need a contiguous array, e.g. --array=0-{})", count.saturating_sub(1)),
+        ));
+    }
+    Ok(Some(Shard { index: id - min, count }))
+}
+
+/// Parses `--devices all` or `--devices N,M,…` (adapter indices from 0, GPUs before CPU
+/// drivers; an index given twice opens that adapter as two devices).
+pub fn parse_devices(text: &str) -> Result<Devices> {
+    if text.trim() == "all" {
+        return Ok(Devices::All);
+    }
+    let mut v = Vec::new();
+    for t in text.split(',') {
+        let i: u8 = t.trim().parse().map_err(|_| Error::arg("--devices", format!("expected all or adapter indices N,M,… (0..255), got `{t}` in `{text}`")))?;
+        v.push(i);
+    }
+    if v.len() > MAX_DEVICES {
+        return Err(Error::arg("--devices", format!("at most {MAX_DEVICES} devices, got {}", v.len())));
+    }
+    Ok(Devices::list(&v))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -333,5 +385,34 @@ mod tests {
         assert!(parse_ic("0,0").unwrap_err().to_string().contains("12 comma-separated"));
         assert!(parse_ic("0,0,x,0,0,0,0,0,0,0,0,0").unwrap_err().to_string().contains("x_p_m"));
         assert!(parse_ic("0,0,0,0,0,0,0,0,0,0,0,nan").unwrap_err().to_string().contains("vy_L_m_s"));
+    }
+
+    #[test]
+    fn shards_from_the_option_and_from_a_slurm_array() {
+        assert_eq!(parse_shard("2/3").unwrap(), Shard { index: 2, count: 3 });
+        for bad in ["3/3", "0/0", "1", "a/2", "-1/2"] {
+            assert!(parse_shard(bad).unwrap_err().to_string().contains("--shard"), "{bad}");
+        }
+        let env = |id: &'static str, min: &'static str, n: &'static str| move |k: &str| match k {
+            "SLURM_ARRAY_TASK_ID" => Some(id.to_string()),
+            "SLURM_ARRAY_TASK_MIN" => Some(min.to_string()),
+            "SLURM_ARRAY_TASK_COUNT" => Some(n.to_string()),
+            _ => None,
+        };
+        assert_eq!(shard_from_slurm(env("12", "10", "3")).unwrap(), Some(Shard { index: 2, count: 3 }));
+        assert_eq!(shard_from_slurm(|_| None).unwrap(), None);
+        let e = shard_from_slurm(env("13", "10", "3")).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID") && e.contains("contiguous"), "{e}");
+        let e = shard_from_slurm(|k| (k == "SLURM_ARRAY_TASK_ID").then(|| "1".to_string())).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_MIN"), "{e}");
+    }
+
+    #[test]
+    fn devices_lists() {
+        assert_eq!(parse_devices("all").unwrap(), Devices::All);
+        assert_eq!(parse_devices("0,0,2").unwrap(), Devices::list(&[0, 0, 2]));
+        for bad in ["", "x", "1,,2", "256", "-1"] {
+            assert!(parse_devices(bad).unwrap_err().to_string().contains("--devices"), "{bad}");
+        }
     }
 }

@@ -2,20 +2,24 @@
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
 //! legend, the label grid, and how fractal the boundary is.
 
+use super::pass::{PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, failed_mid_run, finish_shard, part_backends, run_chunks};
 use super::progress::Progress;
 use super::spec::SweepSpec;
-use crate::analysis::attractors::{boundary_fraction, uncertainty_exponent};
-use crate::analysis::coexistence::{AttractorRow, attractor_rows, grouper};
+use crate::analysis::attractors::{Thinned, boundary_fraction, thinned, uncertainty_exponent};
+use crate::analysis::classify::Motion;
+use crate::analysis::coexistence::{AttractorRow, COMPARED, attractor_rows, grouper};
 use crate::analysis::summary::{AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk};
 use crate::engine::backend::{BackendInfo, Engine};
-use crate::engine::select::select_engine;
+use crate::engine::select::select_engines;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Axis, Instance};
 use crate::model::config::Config;
 use crate::model::equations::{STATE_COLUMNS, State};
 use crate::report::figures::{basin_svg, write_basin_map};
+use crate::report::parts::{Checkpoint, Header, Part};
 use crate::report::{atomic, csv};
 use std::ops::Range;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
@@ -66,64 +70,144 @@ pub struct BasinRecord {
     pub uncertainty_exponent: Option<f64>,
     pub wall_time_s: f64,
     pub config: Config,
+    /// A merged basin: the shards it was combined from.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub shards: Vec<ShardRecord>,
+    /// Grid points computed on each backend, when more than one computed the basin.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub computed_by: Vec<PartBackend>,
     #[serde(skip)]
     pub labels: Vec<usize>,
+    /// One shard of several: only its parts were written (merge writes the files).
+    #[serde(skip)]
+    pub shard_only: bool,
 }
 
-/// Integrates and analyses the grid chunk by chunk; returns the summary rows and every grid
-/// point's attractor label with the attractors.
-fn label_grid(cfg: &Config, spec: &BasinSpec, engine: &mut dyn Engine) -> Result<(Vec<Summary>, Vec<usize>, Vec<AttractorRow>)> {
-    let sw = &spec.sweep;
-    let total = spec.x.n * spec.y.n;
-    let set = AnalysisSettings { max_revs: sw.lyapunov_max_revs, ..AnalysisSettings::for_precision(engine.precision(), sw.lyapunov_revs.unwrap_or(100)) };
-    let progress = Arc::new(AtomicU64::new(0));
-    let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
-    let bar = Progress::start(total as u64 * per, sw.quiet, progress.clone());
-    let mut g = grouper();
-    let mut rows: Vec<Summary> = Vec::with_capacity(total);
-    // Device-sized chunks, results on the host one batch at a time (see commands::pass).
-    let (chunk, batch) = (engine.chunk_size().max(1), engine.batch_size().max(1));
-    let next = sw.engine.sched.total_revs();
-    for k0 in (0..total).step_by(chunk) {
-        let insts: Vec<Instance> = (k0..(k0 + chunk).min(total)).map(|k| spec.instance(cfg, k)).collect();
-        let mut pending = engine.integrate(&insts, &progress)?;
-        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
-        let mut inputs = Vec::with_capacity(insts.len());
-        for r in &batches {
-            inputs.extend(lyapunov_inputs(&insts[r.clone()], &pending.take(r.clone())?, &set));
-        }
-        let (lyap, more) = lyapunov_chunk(engine, &insts, &inputs, next, &set, &progress)?;
-        for r in batches {
-            let results = pending.take(r.clone())?;
-            let batch_rows = summarize_chunk(&insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], &set);
-            for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
-                g.add(&scaled(inst, &res.samples), row.motion);
-            }
-            rows.extend(batch_rows);
-        }
+/// Every setting that changes a basin's labels (see pass::RunKey).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct BasinKey {
+    run: RunKey,
+    x: Axis,
+    y: Axis,
+}
+
+/// What one completed part of a basin keeps: the summary rows of its grid points, and what the
+/// grouping uses of each point's final set.
+#[derive(Default, serde::Serialize, serde::Deserialize)]
+struct BasinPart {
+    rows: Vec<Summary>,
+    sets: Vec<(Motion, Thinned)>,
+}
+
+/// Integrates and analyses grid points `range` on `engine` (device-sized chunks, results on
+/// the host one batch at a time, as in commands::pass).
+fn compute(cfg: &Config, spec: &BasinSpec, engine: &mut dyn Engine, set: &AnalysisSettings, range: Range<u64>, progress: &AtomicU64) -> Result<BasinPart> {
+    let insts: Vec<Instance> = (range.start..range.end).map(|k| spec.instance(cfg, k as usize)).collect();
+    let next = spec.sweep.engine.sched.total_revs();
+    let batch = engine.batch_size().max(1);
+    let mut pending = engine.integrate(&insts, progress)?;
+    let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+    let mut inputs = Vec::with_capacity(insts.len());
+    for r in &batches {
+        inputs.extend(lyapunov_inputs(&insts[r.clone()], &pending.take(r.clone())?, set));
     }
-    bar.finish();
-    let (labels, atts) = g.finish();
-    let attractors = attractor_rows(&rows, &atts, total);
-    Ok((rows, labels, attractors))
+    let (lyap, more) = lyapunov_chunk(engine, &insts, &inputs, next, set, progress)?;
+    let mut part = BasinPart::default();
+    for r in batches {
+        let results = pending.take(r.clone())?;
+        let batch_rows = summarize_chunk(&insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], set);
+        for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
+            part.sets.push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
+        }
+        part.rows.extend(batch_rows);
+    }
+    Ok(part)
 }
 
-/// Runs the grid and writes basin.csv, basin_attractors.csv, basin.{svg,png} and basin.json.
+/// Runs the grid and writes basin.csv, basin_attractors.csv, basin.{svg,png} and basin.json;
+/// each chunk is a part of the checkpoint (see commands::pass), so a basin resumes, and splits
+/// into shards, as a sweep does.
 pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     let sw = &spec.sweep;
     sw.validate()?;
-    let mut engine = select_engine(&sw.engine)?;
-    let info = engine.info();
-    let estimate = super::estimate::estimate_basin(sw, engine.as_ref(), (spec.x.n * spec.y.n) as u64);
+    let mut engines = select_engines(&sw.engine)?;
+    let mut engines: Vec<&mut dyn Engine> = engines.iter_mut().map(|e| e.as_mut() as &mut dyn Engine).collect();
+    let info = engines[0].info();
+    let total = (spec.x.n * spec.y.n) as u64;
+    let estimate = super::estimate::estimate_basin(sw, &*engines[0], total);
     if !sw.quiet {
         eprintln!("{}", estimate.line());
         eprintln!("gpusweep: backend {} ({})", info.adapter.clone().unwrap_or_else(|| "cpu".into()), info.reason);
     }
     estimate.check(&sw.out)?;
-    atomic::prepare_dir(&sw.out, sw.force)?;
+    if sw.resume {
+        atomic::prepare_dir_resume(&sw.out)?;
+    } else {
+        atomic::prepare_dir(&sw.out, sw.force)?;
+    }
     let started = Instant::now();
+    let precision = engines[0].precision();
+    let set = AnalysisSettings { max_revs: sw.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, sw.lyapunov_revs.unwrap_or(100)) };
+    let key = BasinKey { run: RunKey::of(cfg, sw, precision, Some(set)), x: spec.x.clone(), y: spec.y.clone() };
+    let command: Vec<String> = std::env::args().collect();
+    let header = Header { kind: "basin".into(), key: serde_json::to_value(&key).expect("serialises"), instances: total, group: 1, shard: sw.shard, command: command.clone() };
+    let cp = Checkpoint::open(&sw.out, header, sw.resume)?;
+    let mine = sw.shard.map_or(0..total, |s| s.units(total));
+    let already = cp.done_in(&mine);
+    if already > 0 && !sw.quiet {
+        eprintln!("gpusweep: resuming: {already} of {} grid points are in the checkpoint", mine.end - mine.start);
+    }
+    let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
+    let progress = Arc::new(AtomicU64::new(already * per));
+    let bar = Progress::start((mine.end - mine.start) * per, sw.quiet, progress.clone());
+    let chunk = sw.chunk.unwrap_or(engines[0].chunk_size() as u64).max(1);
+    let backends = part_backends(&engines);
+    run_chunks(&mut engines, chunks(cp.missing(mine.clone()), chunk), &|engine, k, r| {
+        checkpoint_boundary(&cp, &mine, &command)?;
+        let part = compute(cfg, spec, engine, &set, r.clone(), &progress).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+        cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
+    })?;
+    bar.finish();
+    let info = engines[0].info();
+    if let Some(s) = sw.shard.filter(|s| s.count > 1) {
+        let record = finish_shard(&cp, s, sw, command, info.clone(), started, mine.end - mine.start)?;
+        let omega = sw.speeds.lo;
+        let (x, y) = (STATE_COLUMNS[spec.x.coord].into(), STATE_COLUMNS[spec.y.coord].into());
+        let (nx, ny) = (spec.x.n, spec.y.n);
+        let blank = Vec::new();
+        return Ok(BasinRecord { omega_rad_s: omega, x, y, nx, ny, backend: info, attractors: blank, boundary_fractions: Vec::new(), uncertainty_exponent: None, wall_time_s: record.wall_time_s, config: cfg.clone(), shards: Vec::new(), computed_by: Vec::new(), labels: Vec::new(), shard_only: true });
+    }
+    let record = finish(cfg, spec, &[&cp], info, Vec::new(), started)?;
+    cp.remove()?;
+    Ok(record)
+}
+
+/// Writes a basin's files from the parts of `cps` (one checkpoint, or every shard's in order).
+fn finish(cfg: &Config, spec: &BasinSpec, cps: &[&Checkpoint], info: BackendInfo, shards: Vec<ShardRecord>, started: Instant) -> Result<BasinRecord> {
+    let sw = &spec.sweep;
     let (omega, (nx, ny)) = (sw.speeds.lo, (spec.x.n, spec.y.n));
-    let (_, labels, attractors) = label_grid(cfg, spec, engine.as_mut())?;
+    let total = nx * ny;
+    let mut g = grouper();
+    let mut rows: Vec<Summary> = Vec::with_capacity(total);
+    let mut computed_by: Vec<PartBackend> = Vec::new();
+    for cp in cps {
+        for r in cp.done() {
+            let part: Part<BasinPart> = cp.part(&r)?;
+            match computed_by.iter_mut().find(|b| b.backend == part.backend) {
+                Some(b) => b.instances += r.end - r.start,
+                None => computed_by.push(PartBackend { backend: part.backend, instances: r.end - r.start }),
+            }
+            for (m, t) in part.data.sets {
+                g.add_thinned(t, m);
+            }
+            rows.extend(part.data.rows);
+        }
+    }
+    if computed_by.len() < 2 {
+        computed_by.clear();
+    }
+    let (labels, atts) = g.finish();
+    let attractors = attractor_rows(&rows, &atts, total);
     let unc = uncertainty_exponent(&labels, nx, ny);
     let fractions = match &unc {
         Some((_, pts)) => pts.clone(),
@@ -146,9 +230,12 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         uncertainty_exponent: unc.map(|u| u.0),
         wall_time_s: started.elapsed().as_secs_f64(),
         config: cfg.clone(),
+        shards,
+        computed_by,
         labels,
+        shard_only: false,
     };
-    atomic::write_json(&sw.out, "basin.json", &record)?;
+    files.push(atomic::write_json(&sw.out, "basin.json", &record)?);
     if !sw.quiet {
         for f in &files {
             eprintln!("  wrote {}", f.display());
@@ -160,4 +247,14 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         eprintln!("gpusweep: warning: {stray} attractors hold under 1 % of the grid each; they are probably unconverged transients: raise --transient-revs");
     }
     Ok(record)
+}
+
+/// Merges a basin's shards (merge has checked them) into `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn merge(key: &serde_json::Value, cps: &[&Checkpoint], out: &Path, force: bool, quiet: bool, info: BackendInfo, shards: Vec<ShardRecord>, started: Instant) -> Result<Vec<PathBuf>> {
+    let key: BasinKey = serde_json::from_value(key.clone()).map_err(|e| Error::arg("merge", format!("unreadable basin key: {e}")))?;
+    let sweep = key.run.spec(out.to_path_buf(), force, quiet);
+    let spec = BasinSpec::new(sweep, key.x, key.y)?;
+    finish(&key.run.config, &spec, cps, info, shards, started)?;
+    Ok(vec![out.join("basin.json")])
 }

@@ -23,7 +23,7 @@ pub fn run_continuation(cfg: &Config, spec: &SweepSpec, c: Continuation, command
     let mut outcomes = Vec::new();
     for d in dirs {
         let sub = SweepSpec { out: spec.out.join(d.name()), ..spec.clone() };
-        outcomes.push((d, run_pass(cfg, &sub, command.clone(), Some(d), engine)?));
+        outcomes.push((d, run_pass(cfg, &sub, command.clone(), Some(d), &mut [&mut *engine])?));
     }
     let jumps: Vec<_> = outcomes.iter().flat_map(|(d, o)| chain_jumps(d.name(), &o.summaries, spec.ics.len())).collect();
     let mut files = vec![write_jumps(&spec.out, &jumps)?];

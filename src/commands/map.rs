@@ -4,7 +4,8 @@
 
 use super::pass::{SweepOutcome, run_pass};
 use super::spec::SweepSpec;
-use crate::engine::select::select_engine;
+use crate::engine::backend::Engine;
+use crate::engine::select::select_engines;
 use crate::error::{Error, Result};
 use crate::integrate::loads::BearingLoad;
 use crate::model::config::Config;
@@ -71,12 +72,23 @@ pub fn run_map(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result<M
     if spec.lyapunov_revs.is_none() || spec.continuation.is_some() {
         return Err(Error::arg("map", "needs the analysis (no --no-analysis) and no --continuation"));
     }
-    let (x, y) = axes(spec)?;
+    axes(spec)?;
     spec.cells(cfg)?;
-    let mut engine = select_engine(&spec.engine)?;
-    let out = run_pass(cfg, spec, command, None, engine.as_mut())?;
+    let mut engines = select_engines(&spec.engine)?;
+    let mut refs: Vec<&mut dyn Engine> = engines.iter_mut().map(|e| e.as_mut() as &mut dyn Engine).collect();
+    let out = run_pass(cfg, spec, command, None, &mut refs)?;
+    if out.shard_only {
+        return Ok(MapOutcome { cells: 0, files: Vec::new(), wall_time_s: out.record.wall_time_s });
+    }
+    finish_map(spec, &out)
+}
+
+/// The map's own files from a finished pass (a run's or a merge's): map.csv, the maps and
+/// index.html.
+pub fn finish_map(spec: &SweepSpec, out: &SweepOutcome) -> Result<MapOutcome> {
+    let (x, y) = axes(spec)?;
     let (nx, ny) = (x.values.len(), y.values.len());
-    let map = RegimeMap { cells: cells(spec, &out, nx, ny), x, y, param_columns: spec.params.iter().map(|p| p.column()).collect() };
+    let map = RegimeMap { cells: cells(spec, out, nx, ny), x, y, param_columns: spec.params.iter().map(|p| p.column()).collect() };
     let mut files = out.files.clone();
     files.push(write_map_csv(&spec.out, &map)?);
     files.extend(write_map_plots(&spec.out, &map)?);

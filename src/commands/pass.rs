@@ -10,7 +10,7 @@ use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
 use crate::analysis::lyapunov::LyapunovEstimate;
 use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS};
 use crate::engine::backend::{BackendInfo, Engine, Method};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status};
 use crate::integrate::reference::Tolerances;
@@ -18,8 +18,9 @@ use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_plot};
 use crate::report::pages::{Report, write_regimes_md, write_report};
+use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,7 +28,7 @@ use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
 /// A failed instance, for run.json.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Failure {
     pub omega_rad_s: f64,
     pub ic: u32,
@@ -65,6 +66,13 @@ pub struct RunRecord {
     pub analysis: Option<AnalysisSettings>,
     pub regimes: Vec<Regime>,
     pub bifurcations: Vec<Transition>,
+    /// A merged run: the shards it was combined from.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub shards: Vec<ShardRecord>,
+    /// A run whose parts were computed on more than one backend (resumed elsewhere, merged):
+    /// how many instances each computed.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub computed_by: Vec<PartBackend>,
 }
 
 /// What a finished pass hands back to its caller.
@@ -78,6 +86,8 @@ pub struct SweepOutcome {
     pub attractors: Vec<AttractorRow>,
     /// The run description at the head of the report.
     pub context: Option<String>,
+    /// One shard of several: only its parts were written (merge writes the files).
+    pub shard_only: bool,
 }
 
 /// What the analysis gathers chunk by chunk.
@@ -86,19 +96,18 @@ struct Gathered {
     summaries: Vec<Summary>,
     diagram: Vec<DiagramPoint>,
     attractors: Vec<AttractorRow>,
-    /// Instances (with their final states) whose dense spectra make the waterfall.
-    picks: Vec<(Instance, State<f64>)>,
-    /// The picks' dense spectra, (ω, lines).
+    /// The dense spectra of the waterfall's picks, (ω, lines).
     waterfall: Vec<(f64, Vec<Line>)>,
     stats: StepStats,
     failures: Vec<Failure>,
 }
 
 /// The fixed facts of one pass.
-struct Pass<'a> {
+pub struct Pass<'a> {
     cfg: &'a Config,
     spec: &'a SweepSpec,
     direction: Option<Direction>,
+    precision: Precision,
     analysis: Option<AnalysisSettings>,
     /// The parameter cells, and their values as CSV columns.
     cells: Vec<Cell>,
@@ -113,7 +122,90 @@ struct Pass<'a> {
     stride: u64,
 }
 
-impl Pass<'_> {
+impl<'a> Pass<'a> {
+    pub fn new(cfg: &'a Config, spec: &'a SweepSpec, direction: Option<Direction>, precision: Precision) -> Result<Pass<'a>> {
+        let sched = spec.engine.sched;
+        let n = spec.instance_count();
+        let cells = spec.cells(cfg)?;
+        let columns = csv::ParamColumns { names: spec.params.iter().map(|p| p.column()).collect(), values: cells.iter().map(|c| c.values.clone()).collect() };
+        Ok(Pass {
+            cfg,
+            spec,
+            direction,
+            precision,
+            analysis: spec.lyapunov_revs.map(|l| AnalysisSettings { max_revs: spec.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, l) }),
+            cells,
+            columns,
+            n,
+            n_ic: spec.ics.len() as u64,
+            per_speed: spec.per_speed(),
+            thin: ((n * sched.record_revs as u64) / 2_000_000).max(1) as usize,
+            stride: spec.speeds.count.div_ceil(WATERFALL_SPEEDS).max(1) as u64,
+        })
+    }
+
+    /// Instance-revolutions of one instance, for the progress bar.
+    fn per_instance(&self) -> u64 {
+        self.spec.engine.sched.total_revs().max(1) + 2 * self.spec.lyapunov_revs.unwrap_or(0) as u64
+    }
+
+    /// Integrates and analyses instances `range` on `engine`: samples into a part of `cp`, the
+    /// rest returned. With a direction, `carried` holds the previous chunk's instances and
+    /// results and is replaced by this chunk's.
+    fn compute(&self, engine: &mut dyn Engine, range: Range<u64>, cp: &Checkpoint, progress: &AtomicU64, carried: &mut Option<(Vec<Instance>, Vec<InstanceResult>)>) -> Result<(PartData, SamplesWriter)> {
+        let sched = self.spec.engine.sched;
+        let mut insts = self.instances(range.start, range.end);
+        if let Some(prev) = carried.as_ref() {
+            self.carry(&mut insts, prev);
+        }
+        let mut samples = cp.samples_writer(&range)?;
+        let mut d = PartData::default();
+        let mut pending = engine.integrate(&insts, progress)?;
+        // Whole groups per batch (a batch is what is on the host at once: bounded memory).
+        let group = if self.direction.is_some() { self.per_speed } else { self.n_ic } as usize;
+        let batch = ((engine.batch_size() / group) * group).max(group);
+        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+        // First read: samples written, failures counted, what λ1 needs kept; the batch is dropped.
+        let mut inputs = Vec::new();
+        let mut kept = Vec::new();
+        for r in &batches {
+            let results = pending.take(r.clone())?;
+            for (inst, res) in insts[r.clone()].iter().zip(&results) {
+                d.stats += res.stats;
+                if !res.status.is_ok() {
+                    d.failures.push(Failure { omega_rad_s: inst.omega, ic: inst.ic, status: res.status });
+                }
+                if !self.spec.map {
+                    samples.write(inst.omega, inst.ic, inst.cell, &res.samples)?;
+                    d.samples += res.samples.len() as u64;
+                }
+            }
+            if let Some(set) = &self.analysis {
+                inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set));
+            }
+            if self.direction.is_some() {
+                kept.extend(results);
+            }
+        }
+        // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
+        // of each batch for the classes.
+        if let Some(set) = &self.analysis {
+            let (lyap, more) = summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, progress)?;
+            let mut picks = Vec::new();
+            for r in &batches {
+                let results = pending.take(r.clone())?;
+                self.analyze(engine, set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], range.start + r.start as u64, &mut d, &mut picks)?;
+            }
+            if !self.spec.map {
+                d.waterfall = summary::waterfall_spectra(engine, &picks, sched.total_revs(), DENSE_REVS, sched.steps_per_rev)?;
+            }
+        }
+        if self.direction.is_some() {
+            *carried = Some((insts, kept));
+        }
+        Ok((d, samples))
+    }
+
     /// Instances [start, end) in the order this pass visits them (a down pass from the top).
     fn instances(&self, start: u64, end: u64) -> Vec<Instance> {
         let (n, m) = (self.n, self.per_speed);
@@ -140,7 +232,7 @@ impl Pass<'_> {
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
     /// each and its continued x_p, into `g`.
     #[allow(clippy::too_many_arguments)]
-    fn analyze(&self, engine: &mut dyn Engine, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut Gathered) -> Result<()> {
+    fn analyze(&self, engine: &mut dyn Engine, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut PartData, picks: &mut Vec<(Instance, State<f64>)>) -> Result<()> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
         if self.n <= DENSE_LIMIT && !self.spec.map {
@@ -150,7 +242,7 @@ impl Pass<'_> {
         for (k, (r, res)) in rows.iter().zip(results).enumerate() {
             let idx = start + k as u64;
             if idx % self.per_speed == 0 && (idx / self.per_speed) % self.stride == 0 && res.status.is_ok() {
-                g.picks.push((insts[k].clone(), *res.samples.last().expect("ok has samples")));
+                picks.push((insts[k].clone(), *res.samples.last().expect("ok has samples")));
             }
             let label = if self.n_ic > 1 { format!("A{} {}", r.attractor, r.motion.label()) } else { r.motion.label() };
             if !self.spec.map {
@@ -162,105 +254,311 @@ impl Pass<'_> {
     }
 }
 
+/// What one completed part of a pass keeps for the final files (its samples are beside it).
+#[derive(Default, Serialize, Deserialize)]
+pub struct PartData {
+    summaries: Vec<Summary>,
+    diagram: Vec<DiagramPoint>,
+    attractors: Vec<AttractorRow>,
+    /// The dense spectra of this part's waterfall picks, (ω, lines).
+    waterfall: Vec<(f64, Vec<Line>)>,
+    stats: StepStats,
+    failures: Vec<Failure>,
+    samples: u64,
+}
+
+/// Every setting that changes a pass's results: what a checkpoint and a shard belong to, so
+/// that resume and merge refuse another run's parts, naming the field that differs. The
+/// backend is not in it: parts computed on different backends may be combined (and are listed
+/// in run.json's `computed_by`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunKey {
+    pub config: Config,
+    pub method: Method,
+    pub precision: Precision,
+    pub schedule: Schedule,
+    pub tolerances: Option<Tolerances>,
+    pub speeds: SpeedGrid,
+    pub parameters: Vec<ParamSweep>,
+    pub initial_conditions: Vec<State<f64>>,
+    pub analysis: Option<AnalysisSettings>,
+    pub diagram: usize,
+    pub map: bool,
+}
+
+impl RunKey {
+    pub fn of(cfg: &Config, spec: &SweepSpec, precision: Precision, analysis: Option<AnalysisSettings>) -> RunKey {
+        RunKey {
+            config: cfg.clone(),
+            method: spec.engine.method,
+            precision,
+            schedule: spec.engine.sched,
+            tolerances: (spec.engine.method == Method::Adaptive).then_some(spec.engine.tol),
+            speeds: spec.speeds.clone(),
+            parameters: spec.params.clone(),
+            initial_conditions: spec.ics.clone(),
+            analysis,
+            diagram: spec.diagram,
+            map: spec.map,
+        }
+    }
+
+    /// The run as a spec (for merge): its engine settings are the key's, its output `out`.
+    pub fn spec(&self, out: PathBuf, force: bool, quiet: bool) -> SweepSpec {
+        let engine = crate::engine::backend::EngineSpec {
+            backend: crate::engine::backend::BackendChoice::Cpu,
+            method: self.method,
+            precision: Some(self.precision),
+            sched: self.schedule,
+            tol: self.tolerances.unwrap_or(Tolerances::DEFAULT),
+            dispatch_steps: None,
+            devices: None,
+        };
+        let lyap = self.analysis.map_or((0, 0), |a| (a.lyapunov_revs, a.max_revs));
+        let mut spec = SweepSpec::analysed(self.speeds.clone(), self.initial_conditions.clone(), self.parameters.clone(), engine, lyap, out, quiet);
+        spec.lyapunov_revs = self.analysis.map(|a| a.lyapunov_revs);
+        spec.diagram = self.diagram;
+        spec.map = self.map;
+        spec.force = force;
+        spec
+    }
+}
+
+/// One shard of a merged run, for run.json.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ShardRecord {
+    pub shard: Shard,
+    pub folder: PathBuf,
+    pub command: Vec<String>,
+    pub backend: BackendInfo,
+    pub wall_time_s: f64,
+}
+
+/// Instances computed on one backend, for run.json when more than one computed the run.
+#[derive(Clone, Debug, Serialize)]
+pub struct PartBackend {
+    pub backend: String,
+    pub instances: u64,
+}
+
+/// What a shard leaves beside its parts for merge: how it ran.
+const SHARD_RECORD: &str = "shard.json";
+
+/// The command line as a shell would read it back, with --resume added.
+fn resume_command(command: &[String]) -> String {
+    let quote = |a: &String| if a.chars().all(|c| c.is_ascii_alphanumeric() || "-_=:.,/+@".contains(c)) { a.clone() } else { format!("'{}'", a.replace('\'', "'\\''")) };
+    let mut words: Vec<String> = command.iter().map(quote).collect();
+    if !command.iter().any(|a| a == "--resume") {
+        words.push("--resume".into());
+    }
+    words.join(" ")
+}
+
 /// Runs one pass of `spec` on `engine` and writes its files into `spec.out`. With a direction,
-/// each speed starts from the previous speed's final state.
-pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction: Option<Direction>, engine: &mut dyn Engine) -> Result<SweepOutcome> {
-    let info = engine.info();
-    let precision = engine.precision();
-    let estimate = super::estimate::estimate(spec, engine);
+/// each speed starts from the previous speed's final state. Each completed chunk is a part of
+/// the checkpoint in `spec.out` (report::parts); with `spec.resume` the parts already there are
+/// kept, and with a shard of several only this shard's parts are computed (merge writes the
+/// files). The final files are assembled from the parts, then the checkpoint is removed.
+pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction: Option<Direction>, engines: &mut [&mut dyn Engine]) -> Result<SweepOutcome> {
+    let info = engines[0].info();
+    let precision = engines[0].precision();
+    let estimate = super::estimate::estimate(spec, &*engines[0]);
     if !spec.quiet {
         eprintln!("{}", estimate.line());
         eprintln!("gpusweep: backend {} ({})", info.describe(), info.reason);
     }
     estimate.check(&spec.out)?;
-    atomic::prepare_dir(&spec.out, spec.force)?;
-    let started = Instant::now();
-    let sched = spec.engine.sched;
-    let (n, n_ic, per_speed) = (spec.instance_count(), spec.ics.len() as u64, spec.per_speed());
-    let cells = spec.cells(cfg)?;
-    let columns = csv::ParamColumns { names: spec.params.iter().map(|p| p.column()).collect(), values: cells.iter().map(|c| c.values.clone()).collect() };
-    let pass = Pass {
-        cfg,
-        spec,
-        direction,
-        analysis: spec.lyapunov_revs.map(|l| AnalysisSettings { max_revs: spec.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, l) }),
-        cells,
-        columns,
-        n,
-        n_ic,
-        per_speed,
-        thin: ((n * sched.record_revs as u64) / 2_000_000).max(1) as usize,
-        stride: spec.speeds.count.div_ceil(WATERFALL_SPEEDS).max(1) as u64,
-    };
-    let mut writer = if spec.map { None } else { Some(PoincareWriter::create(&spec.out, precision, pass.columns.clone())?) };
-    let progress = Arc::new(AtomicU64::new(0));
-    let per_instance = sched.total_revs().max(1) + 2 * spec.lyapunov_revs.unwrap_or(0) as u64;
-    let bar = Progress::start(n * per_instance, spec.quiet, progress.clone());
-    // Whole speeds per chunk and per batch, so that a speed's initial conditions are grouped
-    // together; one speed per chunk when each speed continues from the last. A chunk is what the
-    // engine integrates at once (on a GPU: sized to the device); a batch is what is on the host
-    // at once (bounded host memory whatever the chunk).
-    let whole = |k: usize| ((k as u64 / per_speed) * per_speed).max(per_speed);
-    let chunk = if direction.is_some() { per_speed } else { whole(engine.chunk_size()) };
-    let batch = whole(engine.batch_size()).min(chunk) as usize;
-    let mut g = Gathered::default();
-    let mut carried: Option<(Vec<Instance>, Vec<InstanceResult>)> = None;
-    let mut start = 0u64;
-    while start < n {
-        let end = (start + chunk).min(n);
-        let mut insts = pass.instances(start, end);
-        if let Some(prev) = &carried {
-            pass.carry(&mut insts, prev);
-        }
-        let mut pending = engine.integrate(&insts, &progress)?;
-        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
-        // First read: samples written, failures counted, what λ1 needs kept; the batch is dropped.
-        let mut inputs = Vec::new();
-        let mut kept = Vec::new();
-        for r in &batches {
-            let results = pending.take(r.clone())?;
-            for (inst, res) in insts[r.clone()].iter().zip(&results) {
-                g.stats += res.stats;
-                if !res.status.is_ok() {
-                    g.failures.push(Failure { omega_rad_s: inst.omega, ic: inst.ic, status: res.status });
-                }
-            }
-            if let Some(w) = &mut writer {
-                w.write_chunk(&insts[r.clone()], &results, &sched)?;
-            }
-            if let Some(set) = &pass.analysis {
-                inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set));
-            }
-            if direction.is_some() {
-                kept.extend(results);
-            }
-        }
-        // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
-        // of each batch for the classes.
-        if let Some(set) = &pass.analysis {
-            let (lyap, more) = summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, &progress)?;
-            for r in &batches {
-                let results = pending.take(r.clone())?;
-                pass.analyze(engine, set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], start + r.start as u64, &mut g)?;
-            }
-        }
-        if direction.is_some() {
-            carried = Some((insts, kept));
-        }
-        start = end;
+    if spec.resume {
+        atomic::prepare_dir_resume(&spec.out)?;
+    } else {
+        atomic::prepare_dir(&spec.out, spec.force)?;
     }
-    if pass.analysis.is_some() && !spec.map {
-        g.waterfall = summary::waterfall_spectra(engine, &g.picks, sched.total_revs(), DENSE_REVS, sched.steps_per_rev)?;
+    let started = Instant::now();
+    let pass = Pass::new(cfg, spec, direction, precision)?;
+    let (n, per_speed) = (pass.n, pass.per_speed);
+    // A unit is never split: a speed's cell with all its ICs (attractor grouping), or a whole
+    // speed when each speed continues from the last.
+    let group = if direction.is_some() { per_speed } else { pass.n_ic };
+    let kind = if spec.map { "map" } else { "sweep" };
+    let key = serde_json::to_value(RunKey::of(cfg, spec, precision, pass.analysis)).expect("the key serialises");
+    let header = Header { kind: kind.into(), key, instances: n, group, shard: spec.shard, command: command.clone() };
+    let cp = Checkpoint::open(&spec.out, header, spec.resume)?;
+    let units = n / group;
+    let mine = spec.shard.map_or(0..units, |s| s.units(units));
+    let mine = mine.start * group..mine.end * group;
+    let already = cp.done_in(&mine);
+    if already > 0 && !spec.quiet {
+        eprintln!("gpusweep: resuming: {already} of {} instances are in the checkpoint", mine.end - mine.start);
+    }
+    let progress = Arc::new(AtomicU64::new(already * pass.per_instance()));
+    let bar = Progress::start((mine.end - mine.start) * pass.per_instance(), spec.quiet, progress.clone());
+    // A chunk is what the engine integrates at once (on a GPU: sized to the device), and one
+    // part of the checkpoint; one speed per chunk when each speed continues from the last.
+    let whole = |k: u64| ((k / group) * group).max(group);
+    let chunk = if direction.is_some() { per_speed } else { whole(spec.chunk.unwrap_or(engines[0].chunk_size() as u64)) };
+    let todo = chunks(cp.missing(mine.clone()), chunk);
+    let backends = part_backends(engines);
+    if direction.is_some() {
+        // Each speed continues from the last: in order, on one engine.
+        let mut carried: Option<(Vec<Instance>, Vec<InstanceResult>)> = None;
+        for r in todo {
+            checkpoint_boundary(&cp, &mine, &command)?;
+            let (data, samples) = pass.compute(&mut *engines[0], r.clone(), &cp, &progress, &mut carried).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            cp.commit(r, &backends[0], &data, samples)?;
+        }
+    } else {
+        run_chunks(engines, todo, &|engine, k, r| {
+            checkpoint_boundary(&cp, &mine, &command)?;
+            let (data, samples) = pass.compute(engine, r.clone(), &cp, &progress, &mut None).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            cp.commit(r, &backends[k], &data, samples)
+        })?;
     }
     bar.finish();
     // Taken again at the end: a GPU's device-busy time has accumulated by now.
-    let info = engine.info();
-    let samples_written = writer.as_ref().map_or(0, |w| w.rows);
+    let info = engines[0].info();
+    if let Some(s) = spec.shard.filter(|s| s.count > 1) {
+        finish_shard(&cp, s, spec, command.clone(), info.clone(), started, mine.end - mine.start)?;
+        return Ok(SweepOutcome { record: pass.record(info, command, started), files: Vec::new(), summaries: Vec::new(), diagram: Vec::new(), attractors: Vec::new(), context: None, shard_only: true });
+    }
+    let outcome = assemble(&pass, &[&cp], info, command, Vec::new(), started)?;
+    cp.remove()?;
+    Ok(outcome)
+}
+
+/// What each engine's parts record as their backend (with several devices, which device).
+pub fn part_backends(engines: &[&mut dyn Engine]) -> Vec<String> {
+    let several = engines.len() > 1;
+    engines.iter().enumerate().map(|(k, e)| if several { format!("{} [device {k}]", e.info().describe()) } else { e.info().describe() }).collect()
+}
+
+/// What is done with one chunk: (the engine, its index, the chunk's instances).
+pub type ChunkWork<'a> = dyn Fn(&mut dyn Engine, usize, Range<u64>) -> Result<()> + Sync + 'a;
+
+/// Runs `work(engine, k, chunk)` over the chunks `todo`: in order on one engine, or on a
+/// thread per engine, each taking the next chunk from a shared queue (--devices); the first
+/// error stops every engine before its next chunk and is returned.
+pub fn run_chunks(engines: &mut [&mut dyn Engine], todo: Vec<Range<u64>>, work: &ChunkWork) -> Result<()> {
+    if let [engine] = engines {
+        return todo.into_iter().try_for_each(|r| work(&mut **engine, 0, r));
+    }
+    let queue = std::sync::Mutex::new(todo.into_iter());
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = engines
+            .iter_mut()
+            .enumerate()
+            .map(|(k, engine)| {
+                let (queue, failed) = (&queue, &failed);
+                sc.spawn(move || -> Result<()> {
+                    while !failed.load(std::sync::atomic::Ordering::Relaxed) {
+                        let Some(r) = queue.lock().unwrap().next() else { break };
+                        if let Err(e) = work(&mut **engine, k, r) {
+                            failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                            return Err(e);
+                        }
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        let mut first = Ok(());
+        for h in handles {
+            let r = h.join().expect("a device's worker thread panicked");
+            if first.is_ok() {
+                first = r;
+            }
+        }
+        first
+    })
+}
+
+/// `missing` cut into chunks of at most `chunk` instances (a multiple of the unit).
+pub fn chunks(missing: Vec<Range<u64>>, chunk: u64) -> Vec<Range<u64>> {
+    missing.into_iter().flat_map(|r| (r.start..r.end).step_by(chunk as usize).map(move |a| a..(a + chunk).min(r.end))).collect()
+}
+
+/// The error of a run that stops with `cp` kept: why, how much is kept, how to resume.
+fn stopped(why: String, cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Error {
+    let done = cp.done_in(mine);
+    Error::Stopped(format!("{why}\n  {done} of {} instances are kept in the checkpoint {}; finish the run with:\n  {}", mine.end - mine.start, cp.dir.display(), resume_command(command)))
+}
+
+/// Between chunks: a SIGINT or SIGTERM stops the run here, with every completed part kept.
+pub fn checkpoint_boundary(cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Result<()> {
+    match super::stop::requested() {
+        Some(signal) => Err(stopped(format!("stopped by {signal} at a chunk boundary"), cp, mine, command)),
+        None => Ok(()),
+    }
+}
+
+/// A chunk that failed (a device lost, a map error): the error, with the checkpoint kept.
+pub fn failed_mid_run(e: Error, info: &BackendInfo, cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Error {
+    let hint = if info.kind == "gpu" { " (add --backend cpu to finish on the CPU)" } else { "" };
+    stopped(format!("{e}{hint}"), cp, mine, command)
+}
+
+/// Records a finished shard beside its parts (what merge reads) and says how to merge.
+pub fn finish_shard(cp: &Checkpoint, s: Shard, spec: &SweepSpec, command: Vec<String>, backend: BackendInfo, started: Instant, instances: u64) -> Result<ShardRecord> {
+    let record = ShardRecord { shard: s, folder: spec.out.clone(), command, backend, wall_time_s: started.elapsed().as_secs_f64() };
+    let text = serde_json::to_string_pretty(&record).expect("serialises") + "\n";
+    let mut f = atomic::AtomicFile::create(&cp.dir, SHARD_RECORD)?;
+    f.write_str(&text)?;
+    f.commit_unlisted()?;
+    if !spec.quiet {
+        eprintln!("gpusweep: shard {} done ({instances} instances); combine the shards with: gpusweep merge SHARD_FOLDERS… --out DIR", s.label());
+    }
+    Ok(record)
+}
+
+/// Reads a shard's record (merge).
+pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
+    let path = cp.dir.join(SHARD_RECORD);
+    let text = std::fs::read_to_string(&path).map_err(|_| {
+        Error::arg("merge", format!("{} is not a finished shard (no {SHARD_RECORD}): finish it with its command and --resume", cp.dir.parent().unwrap_or(&cp.dir).display()))
+    })?;
+    serde_json::from_str(&text).map_err(|e| Error::arg(path.display().to_string(), format!("unreadable: {e}")))
+}
+
+/// Writes the final files of a pass from the parts of `cps` (one checkpoint, or every shard's
+/// in shard order), which together cover every instance.
+pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Vec<String>, shards: Vec<ShardRecord>, started: Instant) -> Result<SweepOutcome> {
+    let spec = pass.spec;
+    let sched = spec.engine.sched;
+    let mut writer = if spec.map { None } else { Some(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?) };
+    let mut g = Gathered::default();
+    let mut backends: Vec<PartBackend> = Vec::new();
+    let mut samples_written = 0;
+    for cp in cps {
+        for r in cp.done() {
+            if let Some(w) = &mut writer {
+                for s in cp.samples(&r)? {
+                    let s = s?;
+                    w.write_instance(s.omega, s.ic, s.cell, &s.samples, &sched)?;
+                }
+            }
+            let part: Part<PartData> = cp.part(&r)?;
+            match backends.iter_mut().find(|b| b.backend == part.backend) {
+                Some(b) => b.instances += r.end - r.start,
+                None => backends.push(PartBackend { backend: part.backend, instances: r.end - r.start }),
+            }
+            let d = part.data;
+            g.summaries.extend(d.summaries);
+            g.diagram.extend(d.diagram);
+            g.attractors.extend(d.attractors);
+            g.waterfall.extend(d.waterfall);
+            g.stats += d.stats;
+            g.failures.extend(d.failures);
+            samples_written += d.samples;
+        }
+    }
     let files = match writer {
         Some(w) => vec![w.commit()?],
         None => Vec::new(),
     };
-    finish_pass(&pass, g, info, precision, command, samples_written, started, files)
+    if backends.len() < 2 {
+        backends.clear();
+    }
+    finish_pass(pass, g, info, command, samples_written, started, files, shards, backends)
 }
 
 /// The run description at the head of regimes.md and index.html.
@@ -299,51 +597,66 @@ fn write_analysis(pass: &Pass, g: &Gathered, context: &str, files: &mut Vec<Path
 #[allow(clippy::too_many_arguments)]
 fn finish_pass(
     pass: &Pass,
-    g: Gathered,
+    mut g: Gathered,
     info: BackendInfo,
-    precision: Precision,
     command: Vec<String>,
     samples_written: u64,
     started: Instant,
     mut files: Vec<PathBuf>,
+    shards: Vec<ShardRecord>,
+    computed_by: Vec<PartBackend>,
 ) -> Result<SweepOutcome> {
     let spec = pass.spec;
-    let context = pass.analysis.map(|_| context_line(spec, &info, precision));
+    let context = pass.analysis.map(|_| context_line(spec, &info, pass.precision));
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
         Some(c) => write_analysis(pass, &g, c, &mut files)?,
         None => (Vec::new(), Vec::new()),
     };
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let device_busy_share = info.device_busy_s.map(|b| b / wall_time_s);
-    let record = RunRecord {
-        program: "gpusweep",
-        version: env!("CARGO_PKG_VERSION"),
-        git_commit: Some(env!("GPUSWEEP_GIT_COMMIT")).filter(|s| !s.is_empty()),
-        command,
-        config: pass.cfg.clone(),
-        method: spec.engine.method,
-        precision,
-        backend: info,
-        schedule: spec.engine.sched,
-        tolerances: (spec.engine.method == Method::Adaptive).then_some(spec.engine.tol),
-        speeds: spec.speeds.clone(),
-        parameters: spec.params.clone(),
-        initial_conditions: spec.ics.clone(),
-        instances: pass.n,
-        instances_failed: g.failures.len() as u64,
-        samples_written,
-        step_stats: g.stats,
-        wall_time_s,
-        device_busy_share,
-        failures: g.failures,
-        analysis: pass.analysis,
-        regimes,
-        bifurcations,
-    };
+    let mut record = pass.record(info, command, started);
+    record.instances_failed = g.failures.len() as u64;
+    record.samples_written = samples_written;
+    record.step_stats = g.stats;
+    record.failures = std::mem::take(&mut g.failures);
+    (record.regimes, record.bifurcations, record.shards, record.computed_by) = (regimes, bifurcations, shards, computed_by);
     files.push(atomic::write_json(&spec.out, "run.json", &record)?);
     if let Some(context) = context.as_ref().filter(|_| !spec.map) {
         let report = Report { context, regimes: &record.regimes, transitions: &record.bifurcations, attractors: &g.attractors, basins: &[], files: &files };
         files.push(write_report(&spec.out, &report)?);
     }
-    Ok(SweepOutcome { record, files, summaries: g.summaries, diagram: g.diagram, attractors: g.attractors, context })
+    Ok(SweepOutcome { record, files, summaries: g.summaries, diagram: g.diagram, attractors: g.attractors, context, shard_only: false })
+}
+
+impl Pass<'_> {
+    /// run.json's provenance and settings, with no results yet.
+    fn record(&self, info: BackendInfo, command: Vec<String>, started: Instant) -> RunRecord {
+        let spec = self.spec;
+        let wall_time_s = started.elapsed().as_secs_f64();
+        RunRecord {
+            program: "gpusweep",
+            version: env!("CARGO_PKG_VERSION"),
+            git_commit: Some(env!("GPUSWEEP_GIT_COMMIT")).filter(|s| !s.is_empty()),
+            command,
+            config: self.cfg.clone(),
+            method: spec.engine.method,
+            precision: self.precision,
+            device_busy_share: info.device_busy_s.map(|b| b / wall_time_s),
+            backend: info,
+            schedule: spec.engine.sched,
+            tolerances: (spec.engine.method == Method::Adaptive).then_some(spec.engine.tol),
+            speeds: spec.speeds.clone(),
+            parameters: spec.params.clone(),
+            initial_conditions: spec.ics.clone(),
+            instances: self.n,
+            instances_failed: 0,
+            samples_written: 0,
+            step_stats: StepStats::default(),
+            wall_time_s,
+            failures: Vec::new(),
+            analysis: self.analysis,
+            regimes: Vec::new(),
+            bifurcations: Vec::new(),
+            shards: Vec::new(),
+            computed_by: Vec::new(),
+        }
+    }
 }

@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Axis, Instance, Precision};
 use crate::model::config::{Config, ModelParams, PARAMS};
 use crate::model::equations::State;
+use crate::report::parts::Shard;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -13,7 +14,7 @@ use std::path::PathBuf;
 pub const MAX_INSTANCES: u64 = u32::MAX as u64;
 
 /// An inclusive speed grid LO, LO+STEP, … ≤ HI (rad/s).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SpeedGrid {
     pub lo: f64,
     pub hi: f64,
@@ -43,7 +44,7 @@ pub enum Continuation {
 }
 
 /// One direction of a continuation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     Up,
@@ -60,7 +61,7 @@ impl Direction {
 }
 
 /// One model parameter varied across the ensemble: its config key and its values (SI).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ParamSweep {
     pub key: String,
     pub values: Vec<f64>,
@@ -98,6 +99,13 @@ pub struct SweepSpec {
     pub out: PathBuf,
     /// Replace another run's files in `out` (--force) instead of refusing the folder.
     pub force: bool,
+    /// Continue from the checkpoint in `out` (--resume).
+    pub resume: bool,
+    /// Compute only this shard's instances (--shard I/N or a Slurm array task); merge writes
+    /// the files.
+    pub shard: Option<Shard>,
+    /// Instances per chunk, which is also a checkpoint part (--chunk); None: the engine's.
+    pub chunk: Option<u64>,
     pub quiet: bool,
     /// Revolutions of the Benettin run per instance; None skips the whole analysis.
     pub lyapunov_revs: Option<u32>,
@@ -125,6 +133,9 @@ impl SweepSpec {
             engine,
             out,
             force: false,
+            resume: false,
+            shard: None,
+            chunk: None,
             quiet,
             lyapunov_revs: Some(lyap.0),
             lyapunov_max_revs: lyap.1,
@@ -204,6 +215,22 @@ impl SweepSpec {
             if l < 20 || l % 10 != 0 {
                 return Err(Error::arg("--lyapunov-revs", format!("must be a multiple of 10 and >= 20 (10 equal blocks for the error estimate), got {l}")));
             }
+        }
+        if self.continuation.is_some() && (self.shard.is_some_and(|s| s.count > 1) || self.resume) {
+            let opt = if self.resume { "--resume" } else { "--shard" };
+            return Err(Error::arg(opt, "a continuation is one chain per initial condition through every speed in turn, so it is neither split into shards nor checkpointed"));
+        }
+        if !self.basins.speeds.is_empty() && self.shard.is_some_and(|s| s.count > 1) {
+            return Err(Error::arg("--shard", "cannot be combined with --basin-speeds: map those basins with `gpusweep basin --shard` and merge them on their own"));
+        }
+        if self.continuation.is_some() && e.devices.is_some() {
+            return Err(Error::arg("--devices", "a continuation follows its chains speed by speed on one device"));
+        }
+        if self.chunk == Some(0) {
+            return Err(Error::arg("--chunk", "must be >= 1 instance"));
+        }
+        if self.resume && self.force {
+            return Err(Error::arg("--resume", "cannot be combined with --force (which would clear the checkpoint)"));
         }
         if e.sched.record_revs == 0 {
             return Err(Error::arg("--record-revs", "must be >= 1"));

@@ -5,7 +5,8 @@ use super::basin::{BasinSpec, run_basin};
 use super::continuation::run_continuation;
 use super::pass::{SweepOutcome, run_pass};
 use super::spec::{SpeedGrid, SweepSpec};
-use crate::engine::select::select_engine;
+use crate::engine::backend::Engine;
+use crate::engine::select::select_engines;
 use crate::error::Result;
 use crate::model::config::Config;
 use crate::report::pages::{Report, write_report};
@@ -16,17 +17,22 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
     spec.validate()?;
     // Every parameter value is checked before any file is touched.
     spec.cells(cfg)?;
-    let mut engine = select_engine(&spec.engine)?;
+    let mut engines = select_engines(&spec.engine)?;
     if let Some(c) = spec.continuation {
-        return run_continuation(cfg, spec, c, command, engine.as_mut());
+        return run_continuation(cfg, spec, c, command, engines[0].as_mut());
     }
-    let out = run_pass(cfg, spec, command, None, engine.as_mut())?;
+    let mut refs: Vec<&mut dyn Engine> = engines.iter_mut().map(|e| e.as_mut() as &mut dyn Engine).collect();
+    let out = run_pass(cfg, spec, command, None, &mut refs)?;
+    drop(refs);
+    if out.shard_only {
+        return Ok(out);
+    }
     if let (Some((x, y)), Some(_)) = (&spec.basins.axes, spec.lyapunov_revs) {
-        drop(engine);
+        drop(engines);
         let mut linked = Vec::new();
         for &w in &spec.basins.speeds {
             let folder = format!("basin-{w}");
-            let sweep = SweepSpec { out: spec.out.join(&folder), ics: vec![spec.ics[0]], params: Vec::new(), speeds: SpeedGrid::single(w), ..spec.clone() };
+            let sweep = SweepSpec { out: spec.out.join(&folder), ics: vec![spec.ics[0]], params: Vec::new(), speeds: SpeedGrid::single(w), resume: false, ..spec.clone() };
             run_basin(cfg, &BasinSpec::new(sweep, x.clone(), y.clone())?)?;
             linked.push((w, folder));
         }

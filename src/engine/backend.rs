@@ -9,7 +9,7 @@ use crate::model::equations::{DIM, State, XP};
 use serde::Serialize;
 use std::sync::atomic::AtomicU64;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Fixed-step classical RK4, integer steps per revolution.
@@ -38,10 +38,34 @@ pub struct EngineSpec {
     pub tol: Tolerances,
     /// RK4 steps each GPU invocation takes per dispatch; None: automatic (see GpuEngine).
     pub dispatch_steps: Option<u32>,
+    /// GPU adapters to split a run's chunks across (--devices); None: one.
+    pub devices: Option<Devices>,
+}
+
+/// Which GPU adapters a run uses (--devices all|N,M,…): indices into the adapter list in the
+/// order `Gpu::adapters` gives (GPUs before CPU drivers). An index may repeat: the adapter is
+/// then opened as that many devices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Devices {
+    /// Every GPU adapter (CPU drivers only when there is nothing else).
+    All,
+    /// The first `n` of `idx`.
+    List { n: u8, idx: [u8; MAX_DEVICES] },
+}
+
+/// Most devices one run opens.
+pub const MAX_DEVICES: usize = 16;
+
+impl Devices {
+    pub fn list(v: &[u8]) -> Devices {
+        let mut idx = [0u8; MAX_DEVICES];
+        idx[..v.len()].copy_from_slice(v);
+        Devices::List { n: v.len() as u8, idx }
+    }
 }
 
 /// Which machine did the integration.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct BackendInfo {
     /// "cpu" or "gpu".
     pub kind: String,
@@ -114,8 +138,9 @@ impl Pending for Ready {
     }
 }
 
-/// Something that integrates chunks of an ensemble.
-pub trait Engine {
+/// Something that integrates chunks of an ensemble (Send: with --devices each engine runs its
+/// chunks on a thread of its own).
+pub trait Engine: Send {
     fn info(&self) -> BackendInfo;
     fn precision(&self) -> Precision;
     /// Instances integrated per chunk.

@@ -1,7 +1,8 @@
 //! Choosing the engine: `gpu` without a usable adapter is an error; `auto` takes a real GPU when
-//! Vulkan offers one and otherwise the CPU, and says why.
+//! Vulkan offers one and otherwise the CPU, and says why; `--devices` opens one GPU engine per
+//! listed device.
 
-use super::backend::{BackendChoice, Engine, EngineSpec, Method};
+use super::backend::{BackendChoice, Devices, Engine, EngineSpec, Method};
 use super::cpu::CpuEngine;
 use super::gpu::device::Gpu;
 use super::gpu::engine::GpuEngine;
@@ -50,4 +51,42 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
             }
         }
     }
+}
+
+/// The engines `spec` asks for: the one of `select_engine`, or with --devices one GPU engine
+/// per listed device (an adapter listed twice is opened as two devices).
+pub fn select_engines(spec: &EngineSpec) -> Result<Vec<Box<dyn Engine>>> {
+    let Some(devices) = spec.devices else { return Ok(vec![select_engine(spec)?]) };
+    if spec.backend == BackendChoice::Cpu || spec.method == Method::Adaptive {
+        return Err(Error::arg("--devices", "splits a run across GPU adapters: it needs --backend gpu (or auto) and --method rk4"));
+    }
+    let adapters = Gpu::adapters();
+    let names: Vec<String> = adapters.iter().enumerate().map(|(i, a)| format!("{i}: {} ({:?})", a.get_info().name, a.get_info().device_type)).collect();
+    let picks: Vec<usize> = match devices {
+        Devices::All => {
+            let gpus: Vec<usize> = (0..adapters.len()).filter(|&i| adapters[i].get_info().device_type != wgpu::DeviceType::Cpu).collect();
+            if gpus.is_empty() { (0..adapters.len()).collect() } else { gpus }
+        }
+        Devices::List { n, idx } => idx[..n as usize].iter().map(|&i| i as usize).collect(),
+    };
+    if adapters.is_empty() {
+        return Err(Error::arg("--devices", "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)"));
+    }
+    if let Some(bad) = picks.iter().find(|&&i| i >= adapters.len()) {
+        return Err(Error::arg("--devices", format!("adapter {bad} does not exist; the adapters are {}", names.join(", "))));
+    }
+    let precision = spec.precision.unwrap_or(Precision::F32);
+    let mut engines: Vec<Box<dyn Engine>> = Vec::new();
+    for (k, &i) in picks.iter().enumerate() {
+        let adapter = adapters[i].clone();
+        if precision == Precision::F64 && !adapter.features().contains(wgpu::Features::SHADER_F64) {
+            return Err(Error::arg("--devices", format!("adapter {} has no SHADER_F64 (use --precision f32)", names[i])));
+        }
+        let g = Gpu::open_adapter(adapter).map_err(|r| Error::arg("--devices", r))?;
+        let reason = format!("--devices: adapter {i} as device {k} of {}: {}", picks.len(), g.describe());
+        let mut e = GpuEngine::new(g, precision, spec.sched, reason)?;
+        e.dispatch_steps = spec.dispatch_steps;
+        engines.push(Box::new(e));
+    }
+    Ok(engines)
 }

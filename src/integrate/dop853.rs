@@ -2,7 +2,7 @@
 //! integrator of the reference every other path is held against.
 
 /// Step statistics of an adaptive run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepStats {
     pub accepted: u64,
     pub rejected: u64,

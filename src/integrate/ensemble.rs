@@ -46,7 +46,7 @@ pub fn table_groups(insts: &[Instance]) -> Vec<std::ops::Range<usize>> {
 
 /// One axis of an initial-condition grid over state coordinate `coord` (a state index): N evenly
 /// spaced values LO … HI (SI), both ends included.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Axis {
     pub coord: usize,
     pub lo: f64,
@@ -61,7 +61,7 @@ impl Axis {
 }
 
 /// When to sample: integer steps per revolution, revolutions of transient, then record.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Schedule {
     /// Fixed-step RK4 steps per shaft revolution; the adaptive integrator evaluates the bearing
     /// loads at as many instants per revolution (from its dense output).
@@ -89,7 +89,7 @@ pub fn is_sane(s: impl IntoIterator<Item = f64>) -> bool {
 }
 
 /// Outcome of one instance.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 #[serde(tag = "status")]
 pub enum Status {
     Ok,
@@ -139,7 +139,7 @@ impl InstanceResult {
 }
 
 /// Numeric precision of an integration path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     F64,

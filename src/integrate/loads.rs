@@ -11,7 +11,7 @@ use crate::model::real::{Lanes, Real, Scalar};
 use serde::Serialize;
 
 /// Load statistics of one bearing over the record window.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct BearingLoad {
     /// Largest resultant contact force on the journal, N.
     pub peak_force_n: f64,
@@ -27,7 +27,7 @@ pub struct BearingLoad {
 }
 
 /// Both bearings, right (R) then left (L), over `instants` equally spaced instants.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Loads {
     pub bearings: [BearingLoad; 2],
     pub instants: u64,

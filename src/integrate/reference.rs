@@ -10,7 +10,7 @@ use std::f64::consts::TAU;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Tolerances and limits of the reference integrator.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Tolerances {
     pub rtol: f64,
     pub atol: f64,

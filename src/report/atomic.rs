@@ -40,13 +40,20 @@ impl AtomicFile {
         self.writer.write_all(text.as_bytes()).map_err(|e| Error::io(&self.dest, e))
     }
 
-    /// Flushes, syncs and renames into place.
+    /// Flushes, syncs and renames into place, listing the file in its folder's manifest.
     pub fn commit(self) -> Result<PathBuf> {
+        let dest = self.commit_unlisted()?;
+        record(&dest)?;
+        Ok(dest)
+    }
+
+    /// Flushes, syncs and renames into place, unlisted: for files inside a folder that its
+    /// parent's manifest lists as a whole (the checkpoint).
+    pub fn commit_unlisted(self) -> Result<PathBuf> {
         let dest = self.dest;
         let tmp = self.writer.into_inner().map_err(|e| Error::io(&dest, e.into_error()))?;
         tmp.as_file().sync_all().map_err(|e| Error::io(&dest, e))?;
         tmp.persist(&dest).map_err(|e| Error::io(&dest, e.error))?;
-        record(&dest)?;
         Ok(dest)
     }
 }
@@ -67,6 +74,22 @@ fn record_name(dir: &Path, name: &str) -> Result<()> {
     let manifest = dir.join(MANIFEST);
     let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&manifest).map_err(|e| Error::io(&manifest, e))?;
     writeln!(f, "{name}").map_err(|e| Error::io(&manifest, e))
+}
+
+/// Lists the subfolder `dir/name` in `dir`'s manifest (so that --force clears it).
+pub fn record_subdir(dir: &Path, name: &str) -> Result<()> {
+    if listed(dir).iter().any(|n| n.trim_end_matches('/') == name) {
+        return Ok(());
+    }
+    record_name(dir, &format!("{name}/"))
+}
+
+/// Drops the subfolder `dir/name` from `dir`'s manifest (it has been removed).
+pub fn unrecord_subdir(dir: &Path, name: &str) -> Result<()> {
+    let manifest = dir.join(MANIFEST);
+    let Ok(text) = std::fs::read_to_string(&manifest) else { return Ok(()) };
+    let kept: String = text.lines().filter(|n| n.trim_end_matches('/') != name).map(|n| format!("{n}\n")).collect();
+    std::fs::write(&manifest, kept).map_err(|e| Error::io(&manifest, e))
 }
 
 fn record(path: &Path) -> Result<()> {
@@ -102,6 +125,28 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
     write_bytes(dir, name, text.as_bytes())
 }
 
+/// Claims the output folder `dir` of a resumed run: it must hold a checkpoint; nothing is
+/// removed (the final files are rewritten when the run completes).
+pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
+    if !dir.join(super::parts::DIR).join("key.json").exists() {
+        return Err(Error::arg("--resume", format!("{} holds no checkpoint to resume (it is made as a run goes and removed when it completes)", dir.display())));
+    }
+    writable(dir)?;
+    if !claimed(dir) {
+        CLAIMED.lock().unwrap().push(dir.canonicalize().map_err(|e| Error::io(dir, e))?);
+    }
+    Ok(())
+}
+
+fn writable(dir: &Path) -> Result<()> {
+    let probe = dir.join(format!(".gpusweep-write-test-{}", std::process::id()));
+    if let Err(e) = File::create(&probe) {
+        return Err(Error::arg("--out", format!("output folder {} is not writable: {e}", dir.display())));
+    }
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
 /// Creates the output folder `dir` if needed, checks that it is writable, and claims it for
 /// this run. A folder that holds another run's files (its manifest lists files that are still
 /// there) is refused, naming it, unless `force`: then those files (and subfolders) are removed
@@ -109,11 +154,7 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
 /// listed in the parent's manifest.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::arg("--out", format!("cannot create output folder {}: {e}", dir.display())))?;
-    let probe = dir.join(format!(".gpusweep-write-test-{}", std::process::id()));
-    if let Err(e) = File::create(&probe) {
-        return Err(Error::arg("--out", format!("output folder {} is not writable: {e}", dir.display())));
-    }
-    let _ = std::fs::remove_file(&probe);
+    writable(dir)?;
     if claimed(dir) {
         return Ok(());
     }
@@ -121,9 +162,10 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if !old.is_empty() && !force {
         let shown: Vec<&str> = old.iter().take(4).map(|s| s.as_str()).collect();
         let more = if old.len() > 4 { format!(" and {} more", old.len() - 4) } else { String::new() };
+        let resume = if dir.join(super::parts::DIR).is_dir() { ", or add --resume to continue the run whose checkpoint it holds" } else { "" };
         return Err(Error::arg(
             "--out",
-            format!("{} holds another run's files ({}{more}); choose another folder, or add --force to replace them", dir.display(), shown.join(", ")),
+            format!("{} holds another run's files ({}{more}); choose another folder, or add --force to replace them{resume}", dir.display(), shown.join(", ")),
         ));
     }
     for name in &old {

@@ -1,4 +1,4 @@
-//! Everything that writes files: atomic output, the sample stream, CSV and JSON, tables rendered
+//! Everything that writes files: atomic output, the checkpoint's parts, the sample stream, CSV and JSON, tables rendered
 //! to Markdown and HTML, plots, and the pages (index.html, regimes.md, continuation.md).
 
 pub mod atomic;
@@ -6,6 +6,7 @@ pub mod csv;
 pub mod figures;
 pub mod maps;
 pub mod pages;
+pub mod parts;
 pub mod plot;
 pub mod samples;
 pub mod table;

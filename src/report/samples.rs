@@ -5,7 +5,7 @@ use super::atomic::AtomicFile;
 use super::csv::ParamColumns;
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
-use crate::model::equations::STATE_COLUMNS;
+use crate::model::equations::{STATE_COLUMNS, State};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -34,22 +34,28 @@ impl PoincareWriter {
     }
 
     pub fn write_chunk(&mut self, insts: &[Instance], results: &[InstanceResult], sched: &Schedule) -> Result<()> {
+        for (inst, res) in insts.iter().zip(results) {
+            self.write_instance(inst.omega, inst.ic, inst.cell, &res.samples, sched)?;
+        }
+        Ok(())
+    }
+
+    /// The rows of one instance (speed rad/s, IC, parameter cell) with samples `samples`.
+    pub fn write_instance(&mut self, omega: f64, ic: u32, cell: u32, samples: &[State<f64>], sched: &Schedule) -> Result<()> {
         let f32p = self.precision == Precision::F32;
         let mut line = String::with_capacity(512);
-        for (inst, res) in insts.iter().zip(results) {
-            for (n, s) in res.samples.iter().enumerate() {
-                use std::fmt::Write as _;
-                line.clear();
-                let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / inst.omega;
-                write!(line, "{},{}{},{},{}", inst.omega, inst.ic, self.cols.fields(inst.cell), n, t).unwrap();
-                for v in s {
-                    // Shortest round-trip text of the value in the precision it was computed in.
-                    if f32p { write!(line, ",{:e}", *v as f32).unwrap() } else { write!(line, ",{v:e}").unwrap() }
-                }
-                line.push('\n');
-                self.file.writer().write_all(line.as_bytes()).map_err(|e| self.file.error(e))?;
-                self.rows += 1;
+        for (n, s) in samples.iter().enumerate() {
+            use std::fmt::Write as _;
+            line.clear();
+            let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega;
+            write!(line, "{},{}{},{},{}", omega, ic, self.cols.fields(cell), n, t).unwrap();
+            for v in s {
+                // Shortest round-trip text of the value in the precision it was computed in.
+                if f32p { write!(line, ",{:e}", *v as f32).unwrap() } else { write!(line, ",{v:e}").unwrap() }
             }
+            line.push('\n');
+            self.file.writer().write_all(line.as_bytes()).map_err(|e| self.file.error(e))?;
+            self.rows += 1;
         }
         Ok(())
     }

@@ -29,17 +29,24 @@ fn type_rank(t: wgpu::DeviceType) -> u32 {
 }
 
 impl Gpu {
-    /// Opens the best Vulkan adapter: a discrete or integrated GPU first, a CPU driver (lavapipe)
-    /// otherwise. Err says why none could be used.
-    pub fn open(need_f64: bool) -> std::result::Result<Gpu, String> {
+    /// The Vulkan adapters, GPUs first (discrete, integrated, virtual), CPU drivers last: the
+    /// order --devices indexes.
+    pub fn adapters() -> Vec<wgpu::Adapter> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = wgpu::Backends::VULKAN;
         let instance = wgpu::Instance::new(desc);
         let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN));
+        adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
+        adapters
+    }
+
+    /// Opens the best Vulkan adapter: a discrete or integrated GPU first, a CPU driver (lavapipe)
+    /// otherwise. Err says why none could be used.
+    pub fn open(need_f64: bool) -> std::result::Result<Gpu, String> {
+        let adapters = Gpu::adapters();
         if adapters.is_empty() {
             return Err("no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)".into());
         }
-        adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
         let adapter = if need_f64 {
             adapters
                 .into_iter()
@@ -48,6 +55,12 @@ impl Gpu {
         } else {
             adapters.into_iter().next().expect("non-empty")
         };
+        Gpu::open_adapter(adapter)
+    }
+
+    /// Opens `adapter` as a device of its own (with SHADER_F64 and TIMESTAMP_QUERY where it
+    /// offers them); one adapter may be opened several times.
+    pub fn open_adapter(adapter: wgpu::Adapter) -> std::result::Result<Gpu, String> {
         let info = adapter.get_info();
         let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
         let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
@@ -162,6 +175,7 @@ impl Gpu {
     /// Waits for submission `index` only (later ones keep the device busy), then maps the first
     /// bytes of each of `staging` (MAP_READ buffers written by it) and returns their contents.
     pub fn map_after(&self, index: wgpu::SubmissionIndex, staging: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
+        super::fault::check(super::fault::Site::Map)?;
         let (tx, rx) = std::sync::mpsc::channel();
         for (k, (buf, size)) in staging.iter().enumerate() {
             let tx = tx.clone();

@@ -697,6 +697,7 @@ impl Engine for GpuEngine {
         Ok(out)
     }
     fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
+        super::fault::check(super::fault::Site::Chunk)?;
         // One table group per kernel run: the phase and ball tables are shared by a dispatch.
         let mut parts: Vec<Box<dyn Part>> = Vec::new();
         for g in table_groups(insts) {

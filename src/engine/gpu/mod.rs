@@ -1,6 +1,7 @@
 //! The GPU backend's host side: the device, the kernel's struct mirrors and source, and the
-//! engine that runs shaders/rk4.wgsl over chunks of an ensemble.
+//! engine that runs shaders/rk4.wgsl over chunks of an ensemble, and a fault hook for tests.
 
 pub mod device;
 pub mod engine;
+pub mod fault;
 pub mod kernel;

@@ -1,0 +1,350 @@
+//! The checkpoint of a run: every completed part (a range of whole instance groups) as files in
+//! `<out>/.gpusweep-parts/`, beside the key of the run they belong to. A resumed run continues
+//! from it, a shard's folder is one, and `merge` assembles a single run's files from several.
+//!
+//! A part is two files: `part-A-B.samples` (the stroboscopic samples of instances A..B, binary,
+//! little-endian f64) and `part-A-B.mp` (its analysis, MessagePack, every f64 bit for bit). Both
+//! are written under temporary names and renamed; the `.mp` is renamed last, so a part whose
+//! `.mp` exists is complete, and a kill at any instant leaves only complete parts.
+
+use super::atomic::{self, AtomicFile};
+use crate::error::{Error, Result};
+use crate::model::equations::{DIM, State};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::io::{BufReader, Read, Write};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// The checkpoint folder inside a run's output folder.
+pub const DIR: &str = ".gpusweep-parts";
+const HEADER: &str = "key.json";
+
+/// One shard of a run: `index` of `count`, from 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Shard {
+    /// The units (instance groups) of `units` this shard takes: consecutive, and balanced to
+    /// within one unit.
+    pub fn units(&self, units: u64) -> Range<u64> {
+        let (i, n) = (self.index as u64, self.count as u64);
+        (units * i / n)..(units * (i + 1) / n)
+    }
+
+    pub fn label(&self) -> String {
+        format!("{}/{}", self.index, self.count)
+    }
+}
+
+/// What a checkpoint's parts belong to: the run's key (every setting that changes a result, as
+/// JSON), the ensemble's size and grouping, and the shard. Written as key.json.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Header {
+    /// "sweep", "map" or "basin".
+    pub kind: String,
+    pub key: serde_json::Value,
+    pub instances: u64,
+    /// Instances per unit: a unit is never split between parts or shards.
+    pub group: u64,
+    pub shard: Option<Shard>,
+    /// The command line of the run that created the checkpoint.
+    pub command: Vec<String>,
+}
+
+/// The dotted paths (two levels deep) where two keys differ.
+pub fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> {
+    use serde_json::Value::Object;
+    let mut out = Vec::new();
+    if let (Object(x), Object(y)) = (a, b) {
+        let mut names: Vec<&String> = x.keys().chain(y.keys()).collect();
+        names.sort();
+        names.dedup();
+        for n in names {
+            match (x.get(n), y.get(n)) {
+                (Some(Object(p)), Some(Object(q))) => {
+                    let mut inner: Vec<&String> = p.keys().chain(q.keys()).collect();
+                    inner.sort();
+                    inner.dedup();
+                    out.extend(inner.into_iter().filter(|m| p.get(*m) != q.get(*m)).map(|m| format!("{n}.{m}")));
+                }
+                (u, v) if u != v => out.push(n.clone()),
+                _ => {}
+            }
+        }
+    } else if a != b {
+        out.push("key".into());
+    }
+    out
+}
+
+/// A completed part as read back: its instance range, the backend that computed it and its
+/// analysis payload.
+#[derive(Serialize, Deserialize)]
+pub struct Part<T> {
+    pub start: u64,
+    pub end: u64,
+    pub backend: String,
+    pub data: T,
+}
+
+fn name(r: &Range<u64>, ext: &str) -> String {
+    format!("part-{:012}-{:012}.{ext}", r.start, r.end)
+}
+
+/// A run's checkpoint folder, opened for writing parts or reading them.
+pub struct Checkpoint {
+    pub dir: PathBuf,
+    pub header: Header,
+    done: std::sync::Mutex<Vec<Range<u64>>>,
+}
+
+impl Checkpoint {
+    /// Opens `out`'s checkpoint for the run `header`. With `resume`, an existing checkpoint must
+    /// belong to the same run (the error names every differing field) and its parts are kept;
+    /// without, any old checkpoint is removed (prepare_dir has already refused another run's
+    /// folder unless --force).
+    pub fn open(out: &Path, header: Header, resume: bool) -> Result<Checkpoint> {
+        let dir = out.join(DIR);
+        if resume && dir.join(HEADER).exists() {
+            let old = Checkpoint::read(&dir)?;
+            let diff = differences(&old.header.key, &header.key);
+            if !diff.is_empty() {
+                return Err(Error::arg(
+                    "--resume",
+                    format!("the checkpoint in {} is of a different run: {} changed (a resumed run must repeat the command; only the backend may change)", dir.display(), diff.join(", ")),
+                ));
+            }
+            if old.header.shard != header.shard || old.header.kind != header.kind || old.header.instances != header.instances {
+                let shown = |h: &Header| format!("{} of {} instances, shard {}", h.kind, h.instances, h.shard.map_or("none".into(), |s| s.label()));
+                return Err(Error::arg("--resume", format!("the checkpoint in {} is of {}, this run is {}", dir.display(), shown(&old.header), shown(&header))));
+            }
+            return Ok(Checkpoint { header, ..old });
+        }
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        }
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        atomic::record_subdir(out, DIR)?;
+        let text = serde_json::to_string_pretty(&header).map_err(|e| Error::io(dir.join(HEADER), e.into()))? + "\n";
+        let mut f = AtomicFile::create(&dir, HEADER)?;
+        f.write_str(&text)?;
+        f.commit_unlisted()?;
+        Ok(Checkpoint { dir, header, done: Default::default() })
+    }
+
+    /// Reads the checkpoint folder `dir` (a shard's, for merge): its header and complete parts.
+    pub fn read(dir: &Path) -> Result<Checkpoint> {
+        let path = dir.join(HEADER);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let header: Header = serde_json::from_str(&text).map_err(|e| Error::arg(path.display().to_string(), format!("not a gpusweep checkpoint: {e}")))?;
+        let mut done = Vec::new();
+        for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+            let n = entry.map_err(|e| Error::io(dir, e))?.file_name().to_string_lossy().into_owned();
+            let Some(mid) = n.strip_prefix("part-").and_then(|m| m.strip_suffix(".mp")) else { continue };
+            let mut it = mid.split('-').map(|v| v.parse::<u64>());
+            if let (Some(Ok(a)), Some(Ok(b)), None) = (it.next(), it.next(), it.next()) {
+                done.push(a..b);
+            }
+        }
+        done.sort_by_key(|r| r.start);
+        Ok(Checkpoint { dir: dir.to_path_buf(), header, done: std::sync::Mutex::new(done) })
+    }
+
+    /// The complete parts, in instance order.
+    pub fn done(&self) -> Vec<Range<u64>> {
+        let mut d = self.done.lock().unwrap().clone();
+        d.sort_by_key(|r| r.start);
+        d
+    }
+
+    /// Instances completed within `within`.
+    pub fn done_in(&self, within: &Range<u64>) -> u64 {
+        self.done().iter().map(|r| r.end.min(within.end).saturating_sub(r.start.max(within.start))).sum()
+    }
+
+    /// The ranges of `within` that no complete part covers, in order.
+    pub fn missing(&self, within: Range<u64>) -> Vec<Range<u64>> {
+        let mut out = Vec::new();
+        let mut at = within.start;
+        for r in self.done() {
+            if r.end <= at || r.start >= within.end {
+                continue;
+            }
+            if r.start > at {
+                out.push(at..r.start);
+            }
+            at = at.max(r.end);
+        }
+        if at < within.end {
+            out.push(at..within.end);
+        }
+        out
+    }
+
+    /// A writer of part `r`'s samples, to be passed back to `commit`.
+    pub fn samples_writer(&self, r: &Range<u64>) -> Result<SamplesWriter> {
+        Ok(SamplesWriter { file: AtomicFile::create(&self.dir, &name(r, "samples"))?, bytes: 0 })
+    }
+
+    /// Records part `r` as complete: its samples first, then its analysis.
+    pub fn commit<T: Serialize>(&self, r: Range<u64>, backend: &str, data: &T, samples: SamplesWriter) -> Result<()> {
+        samples.file.commit_unlisted()?;
+        let part = Part { start: r.start, end: r.end, backend: backend.to_string(), data };
+        let path = self.dir.join(name(&r, "mp"));
+        let bytes = rmp_serde::to_vec_named(&part).map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+        let mut f = AtomicFile::create(&self.dir, &name(&r, "mp"))?;
+        f.writer().write_all(&bytes).map_err(|e| f.error(e))?;
+        f.commit_unlisted()?;
+        self.done.lock().unwrap().push(r);
+        Ok(())
+    }
+
+    /// Reads part `r`'s analysis.
+    pub fn part<T: DeserializeOwned>(&self, r: &Range<u64>) -> Result<Part<T>> {
+        let path = self.dir.join(name(r, "mp"));
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        rmp_serde::from_slice(&bytes).map_err(|e| Error::io(&path, std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+    }
+
+    /// Reads part `r`'s samples, instance by instance.
+    pub fn samples(&self, r: &Range<u64>) -> Result<SamplesReader> {
+        let path = self.dir.join(name(r, "samples"));
+        let f = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+        Ok(SamplesReader { path, reader: BufReader::with_capacity(1 << 20, f) })
+    }
+
+    /// Bytes of every part file (what a merge or the final assembly reads).
+    pub fn bytes(&self) -> u64 {
+        std::fs::read_dir(&self.dir).map(|d| d.filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).sum()).unwrap_or(0)
+    }
+
+    /// Deletes the checkpoint (after the final files are in place).
+    pub fn remove(self) -> Result<()> {
+        std::fs::remove_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        match self.dir.parent() {
+            Some(out) => atomic::unrecord_subdir(out, DIR),
+            None => Ok(()),
+        }
+    }
+}
+
+/// One instance's samples in a part: its speed (rad/s), IC, parameter cell and states (SI).
+pub struct InstanceSamples {
+    pub omega: f64,
+    pub ic: u32,
+    pub cell: u32,
+    pub samples: Vec<State<f64>>,
+}
+
+/// Appends instances' samples to a part's samples file.
+pub struct SamplesWriter {
+    file: AtomicFile,
+    pub bytes: u64,
+}
+
+impl SamplesWriter {
+    pub fn write(&mut self, omega: f64, ic: u32, cell: u32, samples: &[State<f64>]) -> Result<()> {
+        let mut buf = Vec::with_capacity(20 + samples.len() * DIM * 8);
+        buf.extend(omega.to_le_bytes());
+        buf.extend(ic.to_le_bytes());
+        buf.extend(cell.to_le_bytes());
+        buf.extend((samples.len() as u32).to_le_bytes());
+        for s in samples {
+            for v in s {
+                buf.extend(v.to_le_bytes());
+            }
+        }
+        self.bytes += buf.len() as u64;
+        self.file.writer().write_all(&buf).map_err(|e| self.file.error(e))
+    }
+}
+
+/// Reads a part's samples file back, one instance at a time.
+pub struct SamplesReader {
+    path: PathBuf,
+    reader: BufReader<std::fs::File>,
+}
+
+impl Iterator for SamplesReader {
+    type Item = Result<InstanceSamples>;
+
+    fn next(&mut self) -> Option<Result<InstanceSamples>> {
+        let mut head = [0u8; 20];
+        match self.reader.read_exact(&mut head[..1]) {
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return None,
+            Err(e) => return Some(Err(Error::io(&self.path, e))),
+            Ok(()) => {}
+        }
+        let mut read = || -> std::io::Result<InstanceSamples> {
+            self.reader.read_exact(&mut head[1..])?;
+            let omega = f64::from_le_bytes(head[0..8].try_into().unwrap());
+            let ic = u32::from_le_bytes(head[8..12].try_into().unwrap());
+            let cell = u32::from_le_bytes(head[12..16].try_into().unwrap());
+            let n = u32::from_le_bytes(head[16..20].try_into().unwrap()) as usize;
+            let mut body = vec![0u8; n * DIM * 8];
+            self.reader.read_exact(&mut body)?;
+            let samples = body.chunks_exact(DIM * 8).map(|s| std::array::from_fn(|c| f64::from_le_bytes(s[c * 8..c * 8 + 8].try_into().unwrap()))).collect();
+            Ok(InstanceSamples { omega, ic, cell, samples })
+        };
+        Some(read().map_err(|e| Error::io(&self.path, e)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_cover_every_unit_once_and_balance() {
+        for units in [1u64, 2, 7, 100, 1601] {
+            for count in 1..=9u32 {
+                let ranges: Vec<_> = (0..count).map(|index| Shard { index, count }.units(units)).collect();
+                assert_eq!(ranges[0].start, 0);
+                assert_eq!(ranges.last().unwrap().end, units);
+                for w in ranges.windows(2) {
+                    assert_eq!(w[0].end, w[1].start);
+                }
+                let sizes: Vec<u64> = ranges.iter().map(|r| r.end - r.start).collect();
+                assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1, "{units} units in {count}: {sizes:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn key_differences_name_the_field() {
+        let a = serde_json::json!({"schedule": {"record_revs": 200, "steps_per_rev": 256}, "method": "rk4"});
+        let b = serde_json::json!({"schedule": {"record_revs": 100, "steps_per_rev": 256}, "method": "adaptive"});
+        assert_eq!(differences(&a, &b), vec!["method".to_string(), "schedule.record_revs".to_string()]);
+        assert!(differences(&a, &a).is_empty());
+    }
+
+    #[test]
+    fn parts_round_trip_and_missing_ranges() {
+        let out = tempfile::tempdir().unwrap();
+        let header = Header { kind: "sweep".into(), key: serde_json::json!({"a": 1}), instances: 10, group: 1, shard: None, command: vec![] };
+        let cp = Checkpoint::open(out.path(), header.clone(), false).unwrap();
+        let mut w = cp.samples_writer(&(2..5)).unwrap();
+        let s: State<f64> = std::array::from_fn(|c| c as f64 * 1e-7 - 3e-7);
+        w.write(2000.5, 3, 1, &[s, s]).unwrap();
+        w.write(2001.0, 4, 0, &[]).unwrap();
+        cp.commit(2..5, "cpu", &vec![f64::NAN, 1.5e-300], w).unwrap();
+        assert_eq!(cp.missing(0..10), vec![0..2, 5..10]);
+        assert_eq!(cp.done_in(&(0..4)), 2);
+        // Reopened for resume: the same part, read back bit for bit.
+        let again = Checkpoint::open(out.path(), header.clone(), true).unwrap();
+        assert_eq!(again.done(), vec![2..5]);
+        let p: Part<Vec<f64>> = again.part(&(2..5)).unwrap();
+        assert!(p.data[0].is_nan() && p.data[1] == 1.5e-300 && p.backend == "cpu");
+        let back: Vec<InstanceSamples> = again.samples(&(2..5)).unwrap().collect::<Result<_>>().unwrap();
+        assert_eq!((back[0].omega, back[0].ic, back[0].cell, back[0].samples.clone()), (2000.5, 3, 1, vec![s, s]));
+        assert!(back[1].samples.is_empty());
+        // A different run is refused on resume, naming the field.
+        let other = Header { key: serde_json::json!({"a": 2}), ..header };
+        let e = Checkpoint::open(out.path(), other, true).err().unwrap().to_string();
+        assert!(e.contains("a changed"), "{e}");
+    }
+}
