@@ -58,6 +58,9 @@ impl AtomicFile {
     }
 }
 
+/// The checkpoint folder inside a run's output folder (report::parts writes it).
+pub const CHECKPOINT_DIR: &str = ".gpusweep-parts";
+
 /// The hidden list of what gpusweep has written into a folder, one name a line (a subfolder's
 /// name ends in `/`): how a later run tells another run's files from the user's own.
 pub const MANIFEST: &str = ".gpusweep-files";
@@ -128,7 +131,7 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
 /// Claims the output folder `dir` of a resumed run: it must hold a checkpoint; nothing is
 /// removed (the final files are rewritten when the run completes).
 pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
-    if !dir.join(super::parts::DIR).join("key.json").exists() {
+    if !dir.join(CHECKPOINT_DIR).join("key.json").exists() {
         return Err(Error::arg("--resume", format!("{} holds no checkpoint to resume (it is made as a run goes and removed when it completes)", dir.display())));
     }
     writable(dir)?;
@@ -162,7 +165,7 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if !old.is_empty() && !force {
         let shown: Vec<&str> = old.iter().take(4).map(|s| s.as_str()).collect();
         let more = if old.len() > 4 { format!(" and {} more", old.len() - 4) } else { String::new() };
-        let resume = if dir.join(super::parts::DIR).is_dir() { ", or add --resume to continue the run whose checkpoint it holds" } else { "" };
+        let resume = if dir.join(CHECKPOINT_DIR).is_dir() { ", or add --resume to continue the run whose checkpoint it holds" } else { "" };
         return Err(Error::arg(
             "--out",
             format!("{} holds another run's files ({}{more}); choose another folder, or add --force to replace them{resume}", dir.display(), shown.join(", ")),

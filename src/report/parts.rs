@@ -17,7 +17,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// The checkpoint folder inside a run's output folder.
-pub const DIR: &str = ".gpusweep-parts";
+pub const DIR: &str = atomic::CHECKPOINT_DIR;
 const HEADER: &str = "key.json";
 
 /// One shard of a run: `index` of `count`, from 0.
