@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command: installs what the tests need when it is missing, then runs every test.
+# The test command: installs what the tests need when it is missing (lavapipe; slurm-wlm and
+# munge for tests/slurm.sh), then runs every test.
 # GPU tests run on the first Vulkan adapter found; on a machine without a GPU that is Mesa's
 # lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is present.
 set -euo pipefail
@@ -28,3 +29,8 @@ fi
 # Mesa probes window systems and complains when this is unset on a headless machine.
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 cargo test --release --locked "$@"
+# The whole suite (no test filter given) also proves the shards on a real Slurm: a localhost
+# slurmctld and slurmd, a 3-task array, merged (tests/slurm.sh; root only, skips otherwise).
+if [ $# = 0 ]; then
+    bash tests/slurm.sh
+fi
