@@ -269,3 +269,72 @@ fn two_devices_on_one_adapter_give_the_files_of_one_device() {
     let e = failed(&run(&[args, &["--devices", "9"]].concat(), &t.path().join("bad")));
     assert!(e.contains("--devices") && e.contains("adapter 9 does not exist"), "{e}");
 }
+
+/// Every row of a Parquet file as its fields.
+fn parquet_rows(path: &Path) -> (Vec<String>, Vec<Vec<parquet::record::Field>>) {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let r = SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
+    let names = r.metadata().file_metadata().schema_descr().columns().iter().map(|c| c.name().to_string()).collect();
+    let rows = r.get_row_iter(None).unwrap().map(|row| row.unwrap().get_column_iter().map(|(_, f)| f.clone()).collect()).collect();
+    (names, rows)
+}
+
+/// The Parquet table `pq` holds `csv`'s columns and, field by field, its values: the same
+/// number (f32 for an f32 run's states, else f64, bit for bit), integer, flag or text, and a
+/// null where the CSV field is empty.
+fn same_table(csv: &Path, pq: &Path) {
+    use parquet::record::Field;
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let (names, rows) = parquet_rows(pq);
+    assert_eq!(header, names, "{} and {} have different columns", csv.display(), pq.display());
+    let csv_rows: Vec<&str> = lines.collect();
+    assert_eq!(csv_rows.len(), rows.len(), "row counts of {}", pq.display());
+    for (k, (line, row)) in csv_rows.iter().zip(&rows).enumerate() {
+        for ((field, value), name) in line.split(',').zip(row).zip(&header) {
+            let same = match value {
+                Field::Null => field.is_empty(),
+                Field::Long(v) => field.parse::<i64>() == Ok(*v),
+                Field::Double(v) => field.parse::<f64>().map(f64::to_bits) == Ok(v.to_bits()),
+                Field::Float(v) => field.parse::<f32>().map(f32::to_bits) == Ok(v.to_bits()),
+                Field::Bool(v) => field == &v.to_string(),
+                Field::Str(v) => field == v,
+                other => panic!("unexpected Parquet field {other:?} in {name}"),
+            };
+            assert!(same, "{} row {k} column {name}: CSV `{field}`, Parquet {value:?}", pq.display());
+        }
+    }
+}
+
+#[test]
+fn parquet_tables_hold_the_values_of_the_csv_tables() {
+    let t = tempfile::tempdir().unwrap();
+    for precision in ["f64", "f32"] {
+        let args = [SWEEP, &["--precision", precision]].concat();
+        let (csv, pq) = (t.path().join(format!("csv-{precision}")), t.path().join(format!("pq-{precision}")));
+        ok(&run(&[&args[..], &["--format", "csv"]].concat(), &csv));
+        ok(&run(&[&args[..], &["--format", "parquet"]].concat(), &pq));
+        for table in ["poincare", "summary"] {
+            same_table(&csv.join(format!("{table}.csv")), &pq.join(format!("{table}.parquet")));
+        }
+        // Every other file is the CSV run's.
+        for n in names(&csv).iter().filter(|n| !n.starts_with("poincare") && !n.starts_with("summary") && *n != "run.json" && *n != "index.html") {
+            assert!(std::fs::read(csv.join(n)).unwrap() == std::fs::read(pq.join(n)).unwrap(), "{n} differs with --format parquet");
+        }
+    }
+    // A map's table, and a merge that writes Parquet from shards.
+    let map: &[&str] = &["map", "--speeds", "2000:2030:10", "--param", "gamma=5e-6,1e-5", "--transient-revs", "60", "--record-revs", "30", "--lyapunov-revs", "20", "--backend", "cpu", "--quiet"];
+    let (mc, mp) = (t.path().join("map-csv"), t.path().join("map-pq"));
+    ok(&run(map, &mc));
+    ok(&run(&[map, &["--format", "parquet"]].concat(), &mp));
+    same_table(&mc.join("map.csv"), &mp.join("map.parquet"));
+    let shards: Vec<PathBuf> = (0..2).map(|i| t.path().join(format!("pq-s{i}"))).collect();
+    for (i, s) in shards.iter().enumerate() {
+        ok(&run(&[SWEEP, &["--shard", &format!("{i}/2")]].concat(), s));
+    }
+    let merged = t.path().join("pq-merged");
+    ok(&bin().arg("merge").args(&shards).args(["--format", "parquet", "--quiet", "--out"]).arg(&merged).output().unwrap());
+    same_table(&t.path().join("csv-f64").join("poincare.csv"), &merged.join("poincare.parquet"));
+    same_table(&t.path().join("csv-f64").join("summary.csv"), &merged.join("summary.parquet"));
+}

@@ -9,6 +9,7 @@ use crate::commands::orbit::{OrbitSpec, run_orbit};
 use crate::commands::spec::{BasinRequest, Continuation, SpeedGrid, SweepSpec};
 use crate::commands::sweep::run_sweep;
 use crate::engine::backend::{BackendChoice, EngineSpec, Method};
+use crate::report::columnar::Format;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Precision, Schedule};
 use crate::integrate::reference::Tolerances;
@@ -57,13 +58,17 @@ struct MergeArgs {
     /// Replace another run's files in the output folder instead of refusing it.
     #[arg(long)]
     force: bool,
+    /// Format of the sample, summary and map tables [auto: Parquet when the samples would
+    /// exceed 1 GiB as CSV].
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     /// No list of written files on stderr.
     #[arg(long)]
     quiet: bool,
 }
 
 fn merge(a: MergeArgs) -> Result<()> {
-    let files = run_merge(&a.dirs, &a.out, a.force, a.quiet, std::env::args().collect())?;
+    let files = run_merge(&a.dirs, &a.out, a.force, a.quiet, a.format, std::env::args().collect())?;
     if !a.quiet {
         eprintln!("gpusweep: merged {} shard folders into {}", a.dirs.len(), a.out.display());
         for f in &files {
@@ -280,6 +285,11 @@ struct SweepArgs {
     /// Vertical axis of those basins, COORD=LO..HI:N.
     #[arg(long, allow_hyphen_values = true)]
     basin_y: Option<String>,
+    /// Format of the sample and summary tables: csv, parquet (poincare.parquet,
+    /// summary.parquet: the same columns and values), or auto: Parquet when the samples would
+    /// exceed 1 GiB as CSV.
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     /// Write only poincare.csv and run.json: no classification, regimes or plots.
     #[arg(long)]
     no_analysis: bool,
@@ -312,6 +322,7 @@ impl SweepArgs {
             resume: false,
             shard: None,
             chunk: None,
+            format: self.format,
             quiet: self.quiet,
             lyapunov_revs: (!self.no_analysis).then_some(lyapunov_revs),
             lyapunov_max_revs,
@@ -365,6 +376,9 @@ struct MapArgs {
     ics: Option<String>,
     #[command(flatten)]
     ensemble: EnsembleArgs,
+    /// Format of map.csv (map.parquet: the same columns and values).
+    #[arg(long, value_enum, default_value_t = Format::Auto)]
+    format: Format,
     /// Output folder.
     #[arg(long, default_value = "out/map")]
     out: PathBuf,
@@ -422,7 +436,7 @@ fn map(a: MapArgs) -> Result<()> {
         Some(spec) => parse_ics(spec, ic)?,
         None => vec![ic],
     };
-    let mut spec = SweepSpec { map: true, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    let mut spec = SweepSpec { map: true, format: a.format, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
     a.run.apply(&mut spec)?;
     let r = run_map(&cfg, &spec, std::env::args().collect())?;
     if !a.quiet && spec.shard.is_none_or(|s| s.count == 1) {

@@ -90,7 +90,7 @@ pub fn finish_map(spec: &SweepSpec, out: &SweepOutcome) -> Result<MapOutcome> {
     let (nx, ny) = (x.values.len(), y.values.len());
     let map = RegimeMap { cells: cells(spec, out, nx, ny), x, y, param_columns: spec.params.iter().map(|p| p.column()).collect() };
     let mut files = out.files.clone();
-    files.push(write_map_csv(&spec.out, &map)?);
+    files.push(write_map_csv(&spec.out, &map, out.record.format)?);
     files.extend(write_map_plots(&spec.out, &map)?);
     let context = format!("{} ({nx} × {ny} cells, {} initial condition(s) each)", out.context.clone().unwrap_or_default(), spec.ics.len());
     files.push(write_map_report(&spec.out, &context, &files)?);

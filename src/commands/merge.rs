@@ -7,6 +7,7 @@ use super::map::finish_map;
 use super::pass::{Pass, RunKey, ShardRecord, assemble, read_shard_record};
 use crate::error::{Error, Result};
 use crate::report::atomic;
+use crate::report::columnar::Format;
 use crate::report::parts::{self, Checkpoint, differences};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -69,7 +70,7 @@ fn check(dirs: &[PathBuf], cps: Vec<Checkpoint>) -> Result<Vec<(Checkpoint, Shar
 }
 
 /// Merges the shard folders `dirs` into `out`; returns the files written.
-pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, command: Vec<String>) -> Result<Vec<PathBuf>> {
+pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, format: Format, command: Vec<String>) -> Result<Vec<PathBuf>> {
     if dirs.is_empty() {
         return Err(Error::arg("merge", "needs the shard folders to combine"));
     }
@@ -87,7 +88,9 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, command
         _ => {
             let key: RunKey = serde_json::from_value(key).map_err(|e| Error::arg("merge", format!("unreadable run key: {e}")))?;
             let spec = key.spec(out.to_path_buf(), force, quiet);
-            let pass = Pass::new(&key.config, &spec, None, key.precision)?;
+            // auto: by the CSV the samples would make (about 3 bytes of text per byte of part).
+            let format = format.resolve(3 * refs.iter().map(|c| c.bytes()).sum::<u64>());
+            let pass = Pass::new(&key.config, &spec, None, key.precision, format)?;
             let outcome = assemble(&pass, &refs, info, command, records, started)?;
             if kind == "map" { finish_map(&spec, &outcome)?.files } else { outcome.files }
         }

@@ -18,6 +18,7 @@ use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_plot};
 use crate::report::pages::{Report, write_regimes_md, write_report};
+use crate::report::columnar::{Format, SamplesParquet};
 use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,8 @@ pub struct RunRecord {
     pub schedule: Schedule,
     pub tolerances: Option<Tolerances>,
     pub speeds: SpeedGrid,
+    /// Format of the sample and summary tables (csv or parquet).
+    pub format: Format,
     /// Model parameters varied per instance (their values are columns of the CSV files).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub parameters: Vec<ParamSweep>,
@@ -108,6 +111,8 @@ pub struct Pass<'a> {
     spec: &'a SweepSpec,
     direction: Option<Direction>,
     precision: Precision,
+    /// Csv or Parquet (auto resolved).
+    pub format: Format,
     analysis: Option<AnalysisSettings>,
     /// The parameter cells, and their values as CSV columns.
     cells: Vec<Cell>,
@@ -123,7 +128,7 @@ pub struct Pass<'a> {
 }
 
 impl<'a> Pass<'a> {
-    pub fn new(cfg: &'a Config, spec: &'a SweepSpec, direction: Option<Direction>, precision: Precision) -> Result<Pass<'a>> {
+    pub fn new(cfg: &'a Config, spec: &'a SweepSpec, direction: Option<Direction>, precision: Precision, format: Format) -> Result<Pass<'a>> {
         let sched = spec.engine.sched;
         let n = spec.instance_count();
         let cells = spec.cells(cfg)?;
@@ -133,6 +138,7 @@ impl<'a> Pass<'a> {
             spec,
             direction,
             precision,
+            format,
             analysis: spec.lyapunov_revs.map(|l| AnalysisSettings { max_revs: spec.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, l) }),
             cells,
             columns,
@@ -374,7 +380,11 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
         atomic::prepare_dir(&spec.out, spec.force)?;
     }
     let started = Instant::now();
-    let pass = Pass::new(cfg, spec, direction, precision)?;
+    let format = spec.format.resolve(estimate.output);
+    if format != spec.format && format == Format::Parquet && !spec.quiet {
+        eprintln!("gpusweep: the samples would take {:.1} GB as CSV: writing Parquet (--format csv to keep CSV)", estimate.output as f64 / 1e9);
+    }
+    let pass = Pass::new(cfg, spec, direction, precision, format)?;
     let (n, per_speed) = (pass.n, pass.per_speed);
     // A unit is never split: a speed's cell with all its ICs (attractor grouping), or a whole
     // speed when each speed continues from the last.
@@ -510,6 +520,28 @@ pub fn finish_shard(cp: &Checkpoint, s: Shard, spec: &SweepSpec, command: Vec<St
     Ok(record)
 }
 
+/// The sample table being assembled: poincare.csv or poincare.parquet.
+enum SampleTable {
+    Csv(PoincareWriter),
+    Parquet(SamplesParquet),
+}
+
+impl SampleTable {
+    fn write_instance(&mut self, omega: f64, ic: u32, cell: u32, samples: &[State<f64>], sched: &Schedule) -> Result<()> {
+        match self {
+            SampleTable::Csv(w) => w.write_instance(omega, ic, cell, samples, sched),
+            SampleTable::Parquet(w) => w.write_instance(omega, ic, cell, samples, sched),
+        }
+    }
+
+    fn commit(self) -> Result<PathBuf> {
+        match self {
+            SampleTable::Csv(w) => w.commit(),
+            SampleTable::Parquet(w) => w.commit(),
+        }
+    }
+}
+
 /// Reads a shard's record (merge).
 pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
     let path = cp.dir.join(SHARD_RECORD);
@@ -524,7 +556,11 @@ pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
 pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Vec<String>, shards: Vec<ShardRecord>, started: Instant) -> Result<SweepOutcome> {
     let spec = pass.spec;
     let sched = spec.engine.sched;
-    let mut writer = if spec.map { None } else { Some(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?) };
+    let mut writer = match (spec.map, pass.format) {
+        (true, _) => None,
+        (false, Format::Parquet) => Some(SampleTable::Parquet(SamplesParquet::create(&spec.out, pass.precision, pass.columns.clone())?)),
+        (false, _) => Some(SampleTable::Csv(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?)),
+    };
     let mut g = Gathered::default();
     let mut backends: Vec<PartBackend> = Vec::new();
     let mut samples_written = 0;
@@ -583,7 +619,7 @@ fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> S
 /// Writes the analysis outputs of a pass: summary, attractors, regimes, diagram, waterfall.
 fn write_analysis(pass: &Pass, g: &Gathered, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
     let (cfg, out) = (pass.cfg, &pass.spec.out);
-    files.push(csv::write_summary(out, &g.summaries, &pass.columns)?);
+    files.push(csv::write_summary(out, &g.summaries, &pass.columns, pass.format)?);
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
     let (reg, tr) = regimes(&points_of(&g.summaries));
     files.push(csv::write_regimes(out, &reg)?);
@@ -644,6 +680,7 @@ impl Pass<'_> {
             schedule: spec.engine.sched,
             tolerances: (spec.engine.method == Method::Adaptive).then_some(spec.engine.tol),
             speeds: spec.speeds.clone(),
+            format: self.format,
             parameters: spec.params.clone(),
             initial_conditions: spec.ics.clone(),
             instances: self.n,

@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Axis, Instance, Precision};
 use crate::model::config::{Config, ModelParams, PARAMS};
 use crate::model::equations::State;
+use crate::report::columnar::Format;
 use crate::report::parts::Shard;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -106,6 +107,8 @@ pub struct SweepSpec {
     pub shard: Option<Shard>,
     /// Instances per chunk, which is also a checkpoint part (--chunk); None: the engine's.
     pub chunk: Option<u64>,
+    /// Format of the sample, summary and map tables (--format).
+    pub format: Format,
     pub quiet: bool,
     /// Revolutions of the Benettin run per instance; None skips the whole analysis.
     pub lyapunov_revs: Option<u32>,
@@ -136,6 +139,7 @@ impl SweepSpec {
             resume: false,
             shard: None,
             chunk: None,
+            format: Format::Auto,
             quiet,
             lyapunov_revs: Some(lyap.0),
             lyapunov_max_revs: lyap.1,

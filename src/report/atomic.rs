@@ -61,6 +61,15 @@ impl AtomicFile {
 /// The checkpoint folder inside a run's output folder (report::parts writes it).
 pub const CHECKPOINT_DIR: &str = ".gpusweep-parts";
 
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.writer.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.writer.flush()
+    }
+}
+
 /// The hidden list of what gpusweep has written into a folder, one name a line (a subfolder's
 /// name ends in `/`): how a later run tells another run's files from the user's own.
 pub const MANIFEST: &str = ".gpusweep-files";

@@ -2,7 +2,8 @@
 //! contact-loss maps as SVG and PNG, over speed × parameter or parameter × parameter.
 
 use super::atomic::write_bytes;
-use super::csv::{num, write_csv};
+use super::columnar::Format;
+use super::csv::{num, write_table};
 use super::plot::svg_to_png;
 use crate::analysis::classify::Motion;
 use crate::error::{Error, Result};
@@ -110,7 +111,7 @@ fn sequential(t: f64) -> RGBColor {
 const GREY: RGBColor = RGBColor(160, 160, 160);
 
 /// map.csv: one row per cell, SI.
-pub fn write_map_csv(dir: &Path, m: &RegimeMap) -> Result<PathBuf> {
+pub fn write_map_csv(dir: &Path, m: &RegimeMap, format: Format) -> Result<PathBuf> {
     let with_ics = m.cells.first().is_some_and(|c| c.attractors.is_some());
     let mut header = String::from("omega_rad_s");
     for c in &m.param_columns {
@@ -129,7 +130,7 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap) -> Result<PathBuf> {
         }
         line
     });
-    write_csv(dir, "map.csv", &header, rows)
+    write_table(dir, "map", format, &header, rows)
 }
 
 /// The five maps, each as SVG and PNG.
