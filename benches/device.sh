@@ -10,7 +10,8 @@
 #   1. the throughput benchmark, f32 and f64, at 10^3, 10^4, 10^5 and 10^6 instances;
 #   2. the main sweep with analysis (--speeds 1700:2500:0.5 --backend gpu);
 #   3. a 512 x 512 basin (the benchmark's --basin 512 gpu);
-#   4. the GPU accuracy tests (tests/gpu.rs, CI=true: a missing adapter or f64 fails).
+#   4. the main sweep on every GPU (--devices all), and a device fault then --resume;
+#   5. the GPU accuracy tests (tests/gpu.rs, CI=true: a missing adapter or f64 fails).
 # It writes OUT/device.json (OUT defaults to $OUT, else ./device-out) with every figure printed,
 # each step's wall time and exit status, and the logs beside it. Budget: under 8 minutes on an
 # H100. Record what it printed in docs/PERFORMANCE.md. DEVICE_QUICK=1 shrinks every step (a dry
@@ -71,8 +72,12 @@ run() {
     step throughput 180 env GPUSWEEP_BENCH_SIZES=$sizes GPUSWEEP_BENCH_STEPS=$work "$BIN/throughput" --gpu-only
     step main-sweep 120 /usr/bin/time -v "$BIN/gpusweep" --speeds $speeds --backend gpu --quiet --force --out "$out/main-sweep"
     step basin 120 "$BIN/throughput" --basin $basin gpu
+    # Every GPU of the node on one run (issue 11): the chunks split across the adapters.
+    step devices 120 /usr/bin/time -v "$BIN/gpusweep" --speeds $speeds --backend gpu --devices all --quiet --force --out "$out/devices"
+    # A device lost mid-run keeps the checkpoint; the same command with --resume finishes it.
+    step fault-resume 180 bash -c "GPUSWEEP_FAULT=device-lost:3 $BIN/gpusweep --speeds $speeds --backend gpu --chunk 200 --quiet --force --out $out/fault; echo exit \$?; $BIN/gpusweep --speeds $speeds --backend gpu --chunk 200 --quiet --out $out/fault --resume && echo resumed && cmp $out/fault/summary.csv $out/main-sweep/summary.csv && echo summary.csv identical to the main sweep's"
     step gpu-tests 150 env CI=true "$BIN/gpu-tests" --nocapture --test-threads 1
-    rm -f "$out/main-sweep/poincare.csv"
+    rm -f "$out/main-sweep/poincare.csv" "$out/devices/poincare.csv" "$out/fault/poincare.csv"
     {
         echo "{"
         echo "  \"commit\": \"$(cat "$BIN/commit" 2>/dev/null || echo unknown)\","

@@ -44,6 +44,9 @@ pub struct Estimate {
     pub memory: u64,
     /// Bytes written to the output folder.
     pub output: u64,
+    /// Bytes of the checkpoint, which holds every completed chunk until the final files are
+    /// written (a shard keeps it for merge).
+    pub checkpoint: u64,
     /// Wall time, s, where this machine's figures give one (a GPU not yet benchmarked: None).
     pub seconds: Option<f64>,
 }
@@ -78,13 +81,17 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
     let samples = if sweep_outputs { n * record * row } else { 0 };
     let output = samples + if analysed { n * 700 } else { 0 };
+    // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
+    // analysis as MessagePack (about 1 kB; a basin's grouping sets up to 3 kB more).
+    let part_samples = if sweep_outputs { n * (record * DIM as u64 * 8 + 20) } else { 0 };
+    let checkpoint = part_samples + if analysed { n * if sweep_outputs || spec.map { 1000 } else { 4000 } } else { 0 };
     let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs { DENSE_REVS } else { 0 };
     let revs = s.total_revs() + 2 * spec.lyapunov_revs.unwrap_or(0) as u64 + dense;
     let instance_steps = n as f64 * revs as f64 * s.steps_per_rev as f64;
     let threads = rayon::current_num_threads() as f64;
     let host = if analysed { n as f64 * ANALYSIS_THREAD_S / threads } else { 0.0 };
     let seconds = rate(&engine.info(), engine.precision(), spec.engine.method).map(|r| instance_steps / r + host);
-    Estimate { instances: n, instance_steps, memory, output, seconds }
+    Estimate { instances: n, instance_steps, memory, output, checkpoint, seconds }
 }
 
 /// Instance-steps per second of this backend, where measured.
@@ -114,11 +121,12 @@ impl Estimate {
             None => ", time not estimated (no benchmark figure for this adapter yet)".into(),
         };
         format!(
-            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of output{time}",
+            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of output (+{} of checkpoint while it runs){time}",
             self.instances,
             self.instance_steps,
             human(self.memory),
-            human(self.output)
+            human(self.output),
+            human(self.checkpoint)
         )
     }
 
@@ -134,12 +142,12 @@ impl Estimate {
             }
         }
         if let Some(free) = free_space(out) {
-            if self.output > free {
+            if self.output + self.checkpoint > free {
                 return Err(Error::arg(
                     "--out",
                     format!(
-                        "the run would write about {} into {}, which has {} free; choose another --out, or record fewer revolutions (--record-revs) or fewer instances",
-                        human(self.output),
+                        "the run would write about {} into {} (its files and checkpoint), which has {} free; choose another --out, or record fewer revolutions (--record-revs) or fewer instances",
+                        human(self.output + self.checkpoint),
                         out.display(),
                         human(free)
                     ),

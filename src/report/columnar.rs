@@ -180,9 +180,14 @@ enum Kind {
     Text,
 }
 
-fn kind_of(fields: &[&str]) -> Kind {
+/// Columns that hold counts and labels: INT64. Every other numeric column is DOUBLE even when
+/// its values happen to be whole (a speed grid 2000:2100:5 prints `2000`), so that a column
+/// has one type in every run.
+const INTEGER_COLUMNS: [&str; 7] = ["ic", "n", "period", "pieces", "lyapunov_revs", "attractor", "attractors"];
+
+fn kind_of(name: &str, fields: &[&str]) -> Kind {
     let present: Vec<&&str> = fields.iter().filter(|f| !f.is_empty()).collect();
-    if present.iter().all(|f| f.parse::<i64>().is_ok()) {
+    if INTEGER_COLUMNS.contains(&name) && present.iter().all(|f| f.parse::<i64>().is_ok()) {
         Kind::Int
     } else if present.iter().all(|f| f.parse::<f64>().is_ok()) {
         Kind::Number
@@ -199,7 +204,7 @@ pub fn write_table(dir: &Path, stem: &str, header: &str, rows: &[String]) -> Res
     let names: Vec<&str> = header.split(',').collect();
     let cells: Vec<Vec<&str>> = rows.iter().map(|r| r.split(',').collect()).collect();
     let column = |c: usize| -> Vec<&str> { cells.iter().map(|r| r.get(c).copied().unwrap_or("")).collect() };
-    let kinds: Vec<Kind> = (0..names.len()).map(|c| kind_of(&column(c))).collect();
+    let kinds: Vec<Kind> = (0..names.len()).map(|c| kind_of(names[c], &column(c))).collect();
     let fields: Vec<String> = names
         .iter()
         .zip(&kinds)
@@ -254,11 +259,12 @@ mod tests {
     #[test]
     fn a_table_keeps_its_columns_values_and_nulls() {
         let dir = tempfile::tempdir().unwrap();
-        let rows = vec!["2000,0,period-2,1e-7,true,".to_string(), "2000.5,1,quasi-periodic,,false,3".to_string()];
-        let p = write_table(dir.path(), "t", "omega_rad_s,ic,motion,a_m,agree,count", &rows).unwrap();
+        // A whole-number speed column stays DOUBLE; only the count columns are INT64.
+        let rows = vec!["2000,0,period-2,1e-7,true,".to_string(), "2005,1,quasi-periodic,,false,3".to_string()];
+        let p = write_table(dir.path(), "t", "omega_rad_s,ic,motion,a_m,agree,attractors", &rows).unwrap();
         let got = read(&p);
         assert_eq!(got[0], vec![Field::Double(2000.0), Field::Long(0), Field::Str("period-2".into()), Field::Double(1e-7), Field::Bool(true), Field::Null]);
-        assert_eq!(got[1], vec![Field::Double(2000.5), Field::Long(1), Field::Str("quasi-periodic".into()), Field::Null, Field::Bool(false), Field::Long(3)]);
+        assert_eq!(got[1], vec![Field::Double(2005.0), Field::Long(1), Field::Str("quasi-periodic".into()), Field::Null, Field::Bool(false), Field::Long(3)]);
     }
 
     #[test]
