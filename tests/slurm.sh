@@ -27,10 +27,20 @@ bin=$repo/target/release/gpusweep
 work=$(mktemp -d /tmp/gpusweep-slurm.XXXXXX)
 chmod 755 "$work"
 host=$(hostname -s)
+pids=()
 cleanup() {
-    scontrol shutdown >/dev/null 2>&1 || true
-    [ -f "$work/munged.pid" ] && kill "$(cat "$work/munged.pid")" 2>/dev/null || true
-    sleep 1
+    # The daemons this script started, by the pids they wrote, then their folder.
+    for f in "$work/slurmctld.pid" "$work/slurmd.pid" "$work/munged.pid"; do
+        [ -f "$f" ] && pids+=("$(cat "$f")")
+    done
+    [ ${#pids[@]} -gt 0 ] && kill "${pids[@]}" 2>/dev/null || true
+    for _ in $(seq 1 20); do
+        alive=0
+        for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+        [ $alive = 0 ] && break
+        sleep 0.5
+    done
+    rm -rf "$work"
 }
 trap cleanup EXIT
 
@@ -84,7 +94,7 @@ for _ in $(seq 1 60); do
 done
 sbatch --version
 sinfo
-[ "$state" = idle ] || { echo "slurmd never became idle (state '$state')"; tail -20 "$work/slurmctld.log" "$work/slurmd.log"; exit 1; }
+[ "$state" = idle ] || { echo "slurmd never became idle (state '$state')"; tail -n 20 "$work/slurmctld.log" "$work/slurmd.log"; exit 1; }
 
 args="--speeds 2000:2060:5 --ics random:2:seed=4:box=x_p=-2e-5..2e-5 --transient-revs 60 --record-revs 30 --lyapunov-revs 20 --lyapunov-max-revs 20 --backend cpu"
 echo "== sbatch --wait --array=0-2 docs/slurm/gpusweep-array.sbatch"
@@ -118,4 +128,3 @@ assert a == b, "run.json differs beyond its timing fields"
 print(f"run.json: equal but for timing; merged from shards {shards}")
 PY
 echo "slurm: 3 array tasks merged into the files of one run: $(cd "$work/merged" && ls | wc -l) files identical"
-rm -rf "$work"

@@ -29,5 +29,6 @@ resume=()
 if [ -f "$dir/.gpusweep-parts/key.json" ]; then
     resume=(--resume)
 fi
+echo "gpusweep-array: task $SLURM_ARRAY_TASK_ID of ${SLURM_ARRAY_TASK_COUNT:-?} (job ${SLURM_ARRAY_JOB_ID:-?}) on $(hostname) into $dir${resume[*]:+, resuming its checkpoint}"
 # shellcheck disable=SC2086 # ARGS is a list of options
 exec "$GPUSWEEP" $ARGS --out "$dir" --quiet "${resume[@]}"
