@@ -109,6 +109,10 @@ fn sharded_sweep_merges_into_the_files_of_one_run() {
     assert!(e.contains("different runs") && e.contains("schedule.record_revs"), "{e}");
     let e = failed(&bin().arg("merge").args([whole.clone()]).arg("--out").arg(&m2).output().unwrap());
     assert!(e.contains("holds no shard"), "{e}");
+    // Never into a shard's own folder, even with --force (it would delete the parts it reads).
+    let e = failed(&bin().arg("merge").args([shard(0), shard(1), shard(2)]).arg("--force").arg("--out").arg(shard(1)).output().unwrap());
+    assert!(e.contains("one of the shard folders"), "{e}");
+    assert!(shard(1).join(PARTS).join("key.json").exists());
 }
 
 #[test]

@@ -75,6 +75,11 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, format:
         return Err(Error::arg("merge", "needs the shard folders to combine"));
     }
     let started = Instant::now();
+    // Merging into a shard's own folder would replace (with --force: delete) the parts it reads.
+    let canon = |p: &Path| p.canonicalize().ok();
+    if let Some(d) = dirs.iter().find(|d| canon(d).is_some() && canon(d) == canon(out)) {
+        return Err(Error::arg("--out", format!("{} is one of the shard folders: merge into a folder of its own", d.display())));
+    }
     let cps = dirs.iter().map(|d| open(d)).collect::<Result<Vec<_>>>()?;
     let shards = check(dirs, cps)?;
     let kind = shards[0].0.header.kind.clone();

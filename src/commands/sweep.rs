@@ -32,7 +32,7 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         let mut linked = Vec::new();
         for &w in &spec.basins.speeds {
             let folder = format!("basin-{w}");
-            let sweep = SweepSpec { out: spec.out.join(&folder), ics: vec![spec.ics[0]], params: Vec::new(), speeds: SpeedGrid::single(w), resume: false, ..spec.clone() };
+            let sweep = SweepSpec { out: spec.out.join(&folder), ics: vec![spec.ics[0]], params: Vec::new(), speeds: SpeedGrid::single(w), resume: false, force: spec.force || spec.resume, ..spec.clone() };
             run_basin(cfg, &BasinSpec::new(sweep, x.clone(), y.clone())?)?;
             linked.push((w, folder));
         }
