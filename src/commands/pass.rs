@@ -93,18 +93,6 @@ pub struct SweepOutcome {
     pub shard_only: bool,
 }
 
-/// What the analysis gathers chunk by chunk.
-#[derive(Default)]
-struct Gathered {
-    summaries: Vec<Summary>,
-    diagram: Vec<DiagramPoint>,
-    attractors: Vec<AttractorRow>,
-    /// The dense spectra of the waterfall's picks, (ω, lines).
-    waterfall: Vec<(f64, Vec<Line>)>,
-    stats: StepStats,
-    failures: Vec<Failure>,
-}
-
 /// The fixed facts of one pass.
 pub struct Pass<'a> {
     cfg: &'a Config,
@@ -260,7 +248,8 @@ impl<'a> Pass<'a> {
     }
 }
 
-/// What one completed part of a pass keeps for the final files (its samples are beside it).
+/// What one completed part of a pass keeps for the final files (its samples are beside it),
+/// and what the assembly gathers from all of them.
 #[derive(Default, Serialize, Deserialize)]
 pub struct PartData {
     summaries: Vec<Summary>,
@@ -271,6 +260,19 @@ pub struct PartData {
     stats: StepStats,
     failures: Vec<Failure>,
     samples: u64,
+}
+
+impl PartData {
+    /// Appends the next part's (in instance order).
+    fn extend(&mut self, d: PartData) {
+        self.summaries.extend(d.summaries);
+        self.diagram.extend(d.diagram);
+        self.attractors.extend(d.attractors);
+        self.waterfall.extend(d.waterfall);
+        self.stats += d.stats;
+        self.failures.extend(d.failures);
+        self.samples += d.samples;
+    }
 }
 
 /// Every setting that changes a pass's results: what a checkpoint and a shard belong to, so
@@ -570,9 +572,8 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
         (false, Format::Parquet) => Some(SampleTable::Parquet(SamplesParquet::create(&spec.out, pass.precision, pass.columns.clone())?)),
         (false, _) => Some(SampleTable::Csv(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?)),
     };
-    let mut g = Gathered::default();
+    let mut g = PartData::default();
     let mut backends: Vec<PartBackend> = Vec::new();
-    let mut samples_written = 0;
     for cp in cps {
         for r in cp.done() {
             if let Some(w) = &mut writer {
@@ -586,14 +587,7 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
                 Some(b) => b.instances += r.end - r.start,
                 None => backends.push(PartBackend { backend: part.backend, instances: r.end - r.start }),
             }
-            let d = part.data;
-            g.summaries.extend(d.summaries);
-            g.diagram.extend(d.diagram);
-            g.attractors.extend(d.attractors);
-            g.waterfall.extend(d.waterfall);
-            g.stats += d.stats;
-            g.failures.extend(d.failures);
-            samples_written += d.samples;
+            g.extend(part.data);
         }
     }
     let files = match writer {
@@ -603,7 +597,7 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
     if backends.len() < 2 {
         backends.clear();
     }
-    finish_pass(pass, g, info, command, samples_written, started, files, shards, backends)
+    finish_pass(pass, g, info, command, started, files, shards, backends)
 }
 
 /// The run description at the head of regimes.md and index.html.
@@ -626,7 +620,7 @@ fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> S
 }
 
 /// Writes the analysis outputs of a pass: summary, attractors, regimes, diagram, waterfall.
-fn write_analysis(pass: &Pass, g: &Gathered, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
+fn write_analysis(pass: &Pass, g: &PartData, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
     let (cfg, out) = (pass.cfg, &pass.spec.out);
     files.push(csv::write_summary(out, &g.summaries, &pass.columns, pass.format)?);
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
@@ -642,10 +636,9 @@ fn write_analysis(pass: &Pass, g: &Gathered, context: &str, files: &mut Vec<Path
 #[allow(clippy::too_many_arguments)]
 fn finish_pass(
     pass: &Pass,
-    mut g: Gathered,
+    mut g: PartData,
     info: BackendInfo,
     command: Vec<String>,
-    samples_written: u64,
     started: Instant,
     mut files: Vec<PathBuf>,
     shards: Vec<ShardRecord>,
@@ -659,7 +652,7 @@ fn finish_pass(
     };
     let mut record = pass.record(info, command, started);
     record.instances_failed = g.failures.len() as u64;
-    record.samples_written = samples_written;
+    record.samples_written = g.samples;
     record.step_stats = g.stats;
     record.failures = std::mem::take(&mut g.failures);
     (record.regimes, record.bifurcations, record.shards, record.computed_by) = (regimes, bifurcations, shards, computed_by);
