@@ -169,8 +169,9 @@ struct EngineArgs {
     /// 1024 and about 2^26 instance-steps per dispatch]. The results do not depend on it.
     #[arg(long)]
     dispatch_steps: Option<u32>,
-    /// GPU: split the run's chunks across these adapters, `all` or indices N,M,… (from 0, in
-    /// the order the backend line and --backend gpu probe them) [default: one adapter].
+    /// GPU: split the run's chunks across these adapters, `all` (every GPU) or indices N,M,…
+    /// (from 0, GPUs first, CPU drivers last; an index twice opens that adapter as two
+    /// devices) [default: one adapter].
     #[arg(long, value_name = "all|N,M,…")]
     devices: Option<String>,
 }
@@ -228,7 +229,8 @@ struct RunArgs {
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// Instances per chunk, which is also a checkpoint part (rounded down to whole speed
-    /// cells) [default: what the engine integrates at once]. The results do not depend on it.
+    /// cells) [default: on a GPU what it integrates at once; on the CPU a sixteenth of the
+    /// run, at least 256]. The results do not depend on it.
     #[arg(long, value_name = "N")]
     chunk: Option<u64>,
 }

@@ -21,7 +21,7 @@ use std::sync::Arc;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Format {
-    /// CSV, or Parquet when the samples would take more than AUTO_PARQUET_BYTES as CSV.
+    /// CSV, or Parquet when the samples would take more than 1 GiB as CSV.
     Auto,
     Csv,
     Parquet,
