@@ -18,7 +18,7 @@ use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_plot};
 use crate::report::pages::{Report, write_regimes_md, write_report};
-use crate::report::columnar::{Format, SamplesParquet};
+use crate::report::columnar::{self, Format, SamplesParquet};
 use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
 use serde::{Deserialize, Serialize};
@@ -622,7 +622,8 @@ fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> S
 /// Writes the analysis outputs of a pass: summary, attractors, regimes, diagram, waterfall.
 fn write_analysis(pass: &Pass, g: &PartData, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
     let (cfg, out) = (pass.cfg, &pass.spec.out);
-    files.push(csv::write_summary(out, &g.summaries, &pass.columns, pass.format)?);
+    let (header, rows) = csv::summary_table(&g.summaries, &pass.columns);
+    files.push(columnar::write_as(out, "summary", pass.format, &header, rows)?);
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
     let (reg, tr) = regimes(&points_of(&g.summaries));
     files.push(csv::write_regimes(out, &reg)?);

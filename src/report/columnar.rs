@@ -171,6 +171,14 @@ impl SamplesParquet {
     }
 }
 
+/// Writes table `stem` as `stem.csv`, or as `stem.parquet` with the same columns and values.
+pub fn write_as(dir: &Path, stem: &str, format: Format, header: &str, rows: impl IntoIterator<Item = String>) -> Result<PathBuf> {
+    match format {
+        Format::Parquet => write_table(dir, stem, header, &rows.into_iter().collect::<Vec<_>>()),
+        _ => super::csv::write_csv(dir, &format!("{stem}.csv"), header, rows),
+    }
+}
+
 /// A column's type, from its CSV fields.
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Kind {

@@ -3,7 +3,6 @@
 //! not exist.
 
 use super::atomic::AtomicFile;
-use super::columnar::Format;
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::continuation::ChainJump;
 use crate::analysis::regimes::Regime;
@@ -89,16 +88,9 @@ fn load_fields(loads: Option<&Loads>) -> String {
     pairs.iter().map(|(x, y)| format!(",{},{}", num(*x), num(*y))).collect()
 }
 
-pub fn write_summary(dir: &Path, rows: &[Summary], cols: &ParamColumns, format: Format) -> Result<PathBuf> {
-    write_table(dir, "summary", format, &cols.insert(SUMMARY_HEADER, 2), rows.iter().map(|r| summary_line(r, cols)))
-}
-
-/// Writes table `stem` as `stem.csv`, or as `stem.parquet` with the same columns and values.
-pub fn write_table(dir: &Path, stem: &str, format: Format, header: &str, rows: impl IntoIterator<Item = String>) -> Result<PathBuf> {
-    match format {
-        Format::Parquet => super::columnar::write_table(dir, stem, header, &rows.into_iter().collect::<Vec<_>>()),
-        _ => write_csv(dir, &format!("{stem}.csv"), header, rows),
-    }
+/// summary.csv's header and rows (report::columnar writes them as CSV or Parquet).
+pub fn summary_table<'a>(rows: &'a [Summary], cols: &'a ParamColumns) -> (String, impl Iterator<Item = String> + 'a) {
+    (cols.insert(SUMMARY_HEADER, 2), rows.iter().map(|r| summary_line(r, cols)))
 }
 
 /// One attractor's row; `omega` adds its speed and parameter values in front (attractors.csv,

@@ -2,8 +2,8 @@
 //! contact-loss maps as SVG and PNG, over speed × parameter or parameter × parameter.
 
 use super::atomic::write_bytes;
-use super::columnar::Format;
-use super::csv::{num, write_table};
+use super::columnar::{Format, write_as};
+use super::csv::num;
 use super::plot::svg_to_png;
 use crate::analysis::classify::Motion;
 use crate::error::{Error, Result};
@@ -130,7 +130,7 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap, format: Format) -> Result<PathBu
         }
         line
     });
-    write_table(dir, "map", format, &header, rows)
+    write_as(dir, "map", format, &header, rows)
 }
 
 /// The five maps, each as SVG and PNG.
