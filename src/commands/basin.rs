@@ -2,7 +2,7 @@
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
 //! legend, the label grid, and how fractal the boundary is.
 
-use super::pass::{PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, default_chunk, failed_mid_run, finish_shard, part_backends, run_chunks};
+use super::pass::{PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, failed_mid_run, finish_shard, part_backends, run_chunks};
 use super::progress::Progress;
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{Thinned, boundary_fraction, thinned, uncertainty_exponent};
@@ -160,7 +160,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
     let progress = Arc::new(AtomicU64::new(already * per));
     let bar = Progress::start((mine.end - mine.start) * per, sw.quiet, progress.clone());
-    let chunk = sw.chunk.unwrap_or_else(|| default_chunk(&*engines[0], mine.end - mine.start)).max(1);
+    let chunk = sw.chunk.unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start)).max(1);
     let backends = part_backends(&engines);
     run_chunks(&mut engines, chunks(cp.missing(mine.clone()), chunk), &|engine, k, r| {
         checkpoint_boundary(&cp, &mine, &command)?;

@@ -25,14 +25,16 @@ const CPU_DRIVER_RATE: [f64; 2] = [5.7e6, 8.7e6];
 /// integration at the rates above.
 const ANALYSIS_THREAD_S: f64 = 0.054;
 
-/// Resident memory of the program itself before any ensemble (binary, allocator, plotting), and
-/// per bifurcation-diagram point while the diagram is drawn (SVG text and PNG raster), bytes,
-/// fitted to the CPU sweeps of 201 and 1601 speeds here (95 and 204 MB peak).
-const BASE_MEMORY: u64 = 70 << 20;
+/// Resident memory of the program itself before any ensemble (binary, allocator, threads): a
+/// one-instance sweep peaks at 77 MB here. Drawing the bifurcation diagram and waterfall adds a
+/// fixed PLOT_MEMORY and BYTES_PER_DIAGRAM_POINT per point: fitted to the CPU sweeps of 201 and
+/// 1601 speeds in 256-instance chunks (101 and 116 MB peak).
+const BASE_MEMORY: u64 = 77_000_000;
+const PLOT_MEMORY: u64 = 17_000_000;
 /// What a CPU Vulkan driver adds (its device memory is host memory, and llvmpipe compiles the
 /// recording, pairs and dense pipelines: 215 MB peak for the 201-speed sweep).
 const CPU_DRIVER_MEMORY: u64 = 150 << 20;
-const BYTES_PER_DIAGRAM_POINT: u64 = 300;
+const BYTES_PER_DIAGRAM_POINT: u64 = 50;
 
 /// What a run is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,6 +51,15 @@ pub struct Estimate {
     pub checkpoint: u64,
     /// Wall time, s, where this machine's figures give one (a GPU not yet benchmarked: None).
     pub seconds: Option<f64>,
+}
+
+/// Instances per chunk when --chunk does not say: what a GPU integrates at once (it needs the
+/// whole device filled); on the CPU, which is as fast on a few hundred instances as on
+/// thousands, a sixteenth of the run (at least 256 instances), so that even a run of one chunk's
+/// size is checkpointed in parts and a signal stops it within a sixteenth of its time.
+pub fn default_chunk(engine: &dyn Engine, instances: u64) -> u64 {
+    let most = engine.chunk_size() as u64;
+    if engine.info().kind == "cpu" { (instances / 16).clamp(256, most.max(256)) } else { most }
 }
 
 /// The estimate for `spec` on `engine`.
@@ -68,15 +79,16 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
     let analysed = spec.lyapunov_revs.is_some();
-    let batch = (engine.batch_size() as u64).min(n);
-    let chunk = (engine.chunk_size() as u64).min(n);
+    let chunk = spec.chunk.unwrap_or_else(|| default_chunk(engine, n)).min(n);
+    let batch = (engine.batch_size() as u64).min(chunk);
     let per_result = record * (DIM as u64 * 8 + 8) + 300;
     let driver = if engine.info().device_type.as_deref() == Some("Cpu") { CPU_DRIVER_MEMORY } else { 0 };
     let mut memory = BASE_MEMORY + driver + batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
     if analysed {
         // Summaries of every instance, and at most 2·10⁶ diagram points.
         let points = if sweep_outputs { (n * record).min(2_000_000) } else { 0 };
-        memory += n * std::mem::size_of::<Summary>() as u64 + points * BYTES_PER_DIAGRAM_POINT;
+        let plots = if sweep_outputs { PLOT_MEMORY } else { 0 };
+        memory += n * std::mem::size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
     }
     let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
     let samples = if sweep_outputs { n * record * row } else { 0 };

@@ -407,7 +407,7 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     // A chunk is what the engine integrates at once (on a GPU: sized to the device), and one
     // part of the checkpoint; one speed per chunk when each speed continues from the last.
     let whole = |k: u64| ((k / group) * group).max(group);
-    let chunk = if direction.is_some() { per_speed } else { whole(spec.chunk.unwrap_or_else(|| default_chunk(&*engines[0], mine.end - mine.start))) };
+    let chunk = if direction.is_some() { per_speed } else { whole(spec.chunk.unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start))) };
     let todo = chunks(cp.missing(mine.clone()), chunk);
     let backends = part_backends(engines);
     if direction.is_some() {
@@ -435,15 +435,6 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     let outcome = assemble(&pass, &[&cp], info, command, Vec::new(), started)?;
     cp.remove()?;
     Ok(outcome)
-}
-
-/// Instances per chunk when --chunk does not say: what a GPU integrates at once (it needs the
-/// whole device filled); on the CPU, which is as fast on a few hundred instances as on
-/// thousands, a sixteenth of the run (at least 256 instances), so that even a run of one chunk's
-/// size is checkpointed in parts and a signal stops it within a sixteenth of its time.
-pub fn default_chunk(engine: &dyn Engine, instances: u64) -> u64 {
-    let most = engine.chunk_size() as u64;
-    if engine.info().kind == "cpu" { (instances / 16).clamp(256, most.max(256)) } else { most }
 }
 
 /// What each engine's parts record as their backend (with several devices, which device).
