@@ -1,6 +1,7 @@
 //! Long and large runs end to end through the binary: shards merged into exactly the files of
 //! one run (sweep, map, basin), a run killed with SIGKILL and resumed into identical files,
-//! SIGTERM stopping at a chunk boundary, resume and merge refusing another run's parts by the
+//! SIGTERM stopping a sweep and a basin at a chunk boundary, two devices equal to one, Parquet
+//! tables equal to the CSV ones, resume and merge refusing another run's parts by the
 //! field that differs, and a GPU fault that keeps the checkpoint for `--resume --backend cpu`.
 
 use std::path::{Path, PathBuf};
@@ -341,4 +342,20 @@ fn parquet_tables_hold_the_values_of_the_csv_tables() {
     ok(&bin().arg("merge").args(&shards).args(["--format", "parquet", "--quiet", "--out"]).arg(&merged).output().unwrap());
     same_table(&t.path().join("csv-f64").join("poincare.csv"), &merged.join("poincare.parquet"));
     same_table(&t.path().join("csv-f64").join("summary.csv"), &merged.join("summary.parquet"));
+}
+
+#[test]
+fn a_stopped_basin_resumes_into_the_files_of_an_uninterrupted_one() {
+    let t = tempfile::tempdir().unwrap();
+    let basin: &[&str] = &["basin", "--speed", "2400", "--x", "x_p=-4e-5..4e-5:8", "--y", "y_p=-4e-5..4e-5:6", "--transient-revs", "150", "--record-revs", "16", "--lyapunov-revs", "20", "--backend", "cpu", "--quiet"];
+    let whole = t.path().join("whole");
+    ok(&run(basin, &whole));
+    let cut = t.path().join("cut");
+    let child = start_until_parts(&[basin, &["--chunk", "2"]].concat(), &cut, 2);
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let e = failed(&child.wait_with_output().unwrap());
+    assert!(e.contains("stopped by SIGTERM at a chunk boundary") && e.contains("--resume"), "{e}");
+    assert!(!cut.join("basin.json").exists(), "a stopped basin wrote its final files");
+    ok(&run(&[basin, &["--resume"]].concat(), &cut));
+    same_files(&whole, &cut);
 }
