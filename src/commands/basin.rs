@@ -2,7 +2,7 @@
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
 //! legend, the label grid, and how fractal the boundary is.
 
-use super::pass::{PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, failed_mid_run, finish_shard, part_backends, run_chunks};
+use super::pass::{BackendTally, PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, claim_out, failed_mid_run, finish_shard, part_backends, run_chunks};
 use super::progress::Progress;
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{Thinned, boundary_fraction, thinned, uncertainty_exponent};
@@ -140,11 +140,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         eprintln!("gpusweep: backend {} ({})", info.adapter.clone().unwrap_or_else(|| "cpu".into()), info.reason);
     }
     estimate.check(&sw.out)?;
-    if sw.resume {
-        atomic::prepare_dir_resume(&sw.out)?;
-    } else {
-        atomic::prepare_dir(&sw.out, sw.force)?;
-    }
+    claim_out(sw)?;
     let started = Instant::now();
     let precision = engines[0].precision();
     let set = AnalysisSettings { max_revs: sw.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, sw.lyapunov_revs.unwrap_or(100)) };
@@ -189,23 +185,18 @@ fn finish(cfg: &Config, spec: &BasinSpec, cps: &[&Checkpoint], info: BackendInfo
     let total = nx * ny;
     let mut g = grouper();
     let mut rows: Vec<Summary> = Vec::with_capacity(total);
-    let mut computed_by: Vec<PartBackend> = Vec::new();
+    let mut computed_by = BackendTally::default();
     for cp in cps {
         for r in cp.done() {
             let part: Part<BasinPart> = cp.part(&r)?;
-            match computed_by.iter_mut().find(|b| b.backend == part.backend) {
-                Some(b) => b.instances += r.end - r.start,
-                None => computed_by.push(PartBackend { backend: part.backend, instances: r.end - r.start }),
-            }
+            computed_by.add(&part);
             for (m, t) in part.data.sets {
                 g.add_thinned(t, m);
             }
             rows.extend(part.data.rows);
         }
     }
-    if computed_by.len() < 2 {
-        computed_by.clear();
-    }
+    let computed_by = computed_by.computed_by();
     let (labels, atts) = g.finish();
     let attractors = attractor_rows(&rows, &atts, total);
     let unc = uncertainty_exponent(&labels, nx, ny);

@@ -349,6 +349,31 @@ pub struct PartBackend {
     pub instances: u64,
 }
 
+/// What each backend computed of a run, from its parts in turn.
+#[derive(Default)]
+pub struct BackendTally(Vec<PartBackend>);
+
+impl BackendTally {
+    pub fn add<T>(&mut self, part: &Part<T>) {
+        let n = part.end - part.start;
+        match self.0.iter_mut().find(|b| b.backend == part.backend) {
+            Some(b) => b.instances += n,
+            None => self.0.push(PartBackend { backend: part.backend.clone(), instances: n }),
+        }
+    }
+
+    /// run.json's `computed_by`: empty when one backend computed everything.
+    pub fn computed_by(self) -> Vec<PartBackend> {
+        if self.0.len() < 2 { Vec::new() } else { self.0 }
+    }
+}
+
+/// Claims `spec.out` for this run: a resumed run's folder as it is, any other as prepare_dir
+/// does (refusing another run's files unless --force).
+pub fn claim_out(spec: &SweepSpec) -> Result<()> {
+    if spec.resume { atomic::prepare_dir_resume(&spec.out) } else { atomic::prepare_dir(&spec.out, spec.force) }
+}
+
 /// What a shard leaves beside its parts for merge: how it ran.
 const SHARD_RECORD: &str = "shard.json";
 
@@ -376,11 +401,7 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
         eprintln!("gpusweep: backend {} ({})", info.describe(), info.reason);
     }
     estimate.check(&spec.out)?;
-    if spec.resume {
-        atomic::prepare_dir_resume(&spec.out)?;
-    } else {
-        atomic::prepare_dir(&spec.out, spec.force)?;
-    }
+    claim_out(spec)?;
     let started = Instant::now();
     let format = spec.format.resolve(estimate.output);
     if format != spec.format && format == Format::Parquet && !spec.quiet {
@@ -564,7 +585,7 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
         (false, _) => Some(SampleTable::Csv(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?)),
     };
     let mut g = PartData::default();
-    let mut backends: Vec<PartBackend> = Vec::new();
+    let mut backends = BackendTally::default();
     for cp in cps {
         for r in cp.done() {
             if let Some(w) = &mut writer {
@@ -574,10 +595,7 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
                 }
             }
             let part: Part<PartData> = cp.part(&r)?;
-            match backends.iter_mut().find(|b| b.backend == part.backend) {
-                Some(b) => b.instances += r.end - r.start,
-                None => backends.push(PartBackend { backend: part.backend, instances: r.end - r.start }),
-            }
+            backends.add(&part);
             g.extend(part.data);
         }
     }
@@ -585,10 +603,7 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
         Some(w) => vec![w.commit()?],
         None => Vec::new(),
     };
-    if backends.len() < 2 {
-        backends.clear();
-    }
-    finish_pass(pass, g, info, command, started, files, shards, backends)
+    finish_pass(pass, g, info, command, started, files, shards, backends.computed_by())
 }
 
 /// The run description at the head of regimes.md and index.html.

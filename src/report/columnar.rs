@@ -69,6 +69,13 @@ struct SampleColumns {
     state: Vec<Vec<f64>>,
 }
 
+impl SampleColumns {
+    /// Empty columns for `params` varied parameters.
+    fn new(params: usize) -> Self {
+        SampleColumns { params: vec![Vec::new(); params], state: vec![Vec::new(); DIM], ..Default::default() }
+    }
+}
+
 /// poincare.parquet, written row group by row group as instances arrive.
 pub struct SamplesParquet {
     writer: SerializedFileWriter<AtomicFile>,
@@ -99,8 +106,7 @@ impl SamplesParquet {
             .collect();
         let schema = parse_message_type(&format!("message poincare {{ {} }}", fields.join(" "))).map_err(|e| parquet_error(&path, e))?;
         let writer = SerializedFileWriter::new(file, Arc::new(schema), props()).map_err(|e| parquet_error(&path, e))?;
-        let buf = SampleColumns { params: vec![Vec::new(); cols.names.len()], state: vec![Vec::new(); DIM], ..Default::default() };
-        Ok(SamplesParquet { writer, path, f32, cols, buf, rows: 0 })
+        Ok(SamplesParquet { writer, path, f32, buf: SampleColumns::new(cols.names.len()), cols, rows: 0 })
     }
 
     /// The rows of one instance (speed rad/s, IC, parameter cell) with samples `samples`.
@@ -129,12 +135,10 @@ impl SamplesParquet {
         if self.buf.omega.is_empty() {
             return Ok(());
         }
-        let b = std::mem::replace(&mut self.buf, SampleColumns { params: vec![Vec::new(); self.cols.names.len()], state: vec![Vec::new(); DIM], ..Default::default() });
+        let b = std::mem::replace(&mut self.buf, SampleColumns::new(self.cols.names.len()));
         let path = self.path.clone();
         let err = |e| parquet_error(&path, e);
         let mut rg = self.writer.next_row_group().map_err(err)?;
-        let mut doubles: Vec<&Vec<f64>> = vec![&b.omega];
-        doubles.extend(&b.params);
         let mut k = 0;
         while let Some(mut col) = rg.next_column().map_err(err)? {
             // Column order: omega, ic, params…, n, t, states.
