@@ -10,7 +10,14 @@ use std::time::Instant;
 
 fn ensemble(cfg: &Config, n: usize) -> Vec<Instance> {
     (0..n)
-        .map(|i| Instance::new(cfg, 1700.0 + 800.0 * i as f64 / n.max(2) as f64, 0, [0.0; 12]))
+        .map(|i| {
+            Instance::new(
+                cfg,
+                1700.0 + 800.0 * i as f64 / n.max(2) as f64,
+                0,
+                [0.0; 12],
+            )
+        })
         .collect()
 }
 
@@ -42,25 +49,48 @@ fn main() {
         // SAFETY: single-threaded here. Silences Mesa's window-system probe on headless machines.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
     }
-    println!("machine: {} threads, SIMD {}", rayon::current_num_threads(), fixed::simd_level());
+    println!(
+        "machine: {} threads, SIMD {}",
+        rayon::current_num_threads(),
+        fixed::simd_level()
+    );
     if cpu {
         let insts = ensemble(&cfg, 64);
-        let sched = Schedule { steps_per_rev: 256, transient_revs: 200, record_revs: 1 };
+        let sched = Schedule {
+            steps_per_rev: 256,
+            transient_revs: 200,
+            record_revs: 1,
+        };
         let steps = 64.0 * 200.0 * 256.0;
         let t64 = best(3, || drop(fixed::run::<f64>(&insts, sched, &p)));
         let t32 = best(3, || drop(fixed::run::<f32>(&insts, sched, &p)));
-        println!("cpu rk4 f64      64 instances: {:8.2} M instance-steps/s", steps / t64 / 1e6);
-        println!("cpu rk4 f32      64 instances: {:8.2} M instance-steps/s", steps / t32 / 1e6);
+        println!(
+            "cpu rk4 f64      64 instances: {:8.2} M instance-steps/s",
+            steps / t64 / 1e6
+        );
+        println!(
+            "cpu rk4 f32      64 instances: {:8.2} M instance-steps/s",
+            steps / t32 / 1e6
+        );
         // The scalar path (one instance at a time, one core): the baseline SIMD lanes are for.
-        let few = Schedule { transient_revs: 50, ..sched };
+        let few = Schedule {
+            transient_revs: 50,
+            ..sched
+        };
         let ts = best(2, || {
             for i in &insts[..8] {
                 drop(fixed::run_scalar::<f64>(i, few));
             }
         });
-        println!("cpu rk4 f64 scalar, 1 thread:  {:8.2} M instance-steps/s", 8.0 * 50.0 * 256.0 / ts / 1e6);
+        println!(
+            "cpu rk4 f64 scalar, 1 thread:  {:8.2} M instance-steps/s",
+            8.0 * 50.0 * 256.0 / ts / 1e6
+        );
         let tol = Tolerances::DEFAULT;
-        let short = Schedule { transient_revs: 50, ..sched };
+        let short = Schedule {
+            transient_revs: 50,
+            ..sched
+        };
         let mut stats = gpusweep::integrate::dop853::StepStats::default();
         let ta = best(1, || {
             for r in reference::run(&insts, short, tol, &p) {
@@ -68,7 +98,9 @@ fn main() {
             }
         });
         println!(
-            "cpu dop853 rtol 1e-10 64 instances: {:8.3} M accepted steps/s, {:.1} accepted steps/rev, {:.0} revs/s/instance-equivalent ({:.2} M RK4-equivalent steps/s at 256/rev)",
+            "cpu dop853 rtol 1e-10 64 instances: {:8.3} M accepted steps/s, {:.1} accepted \
+                steps/rev, {:.0} revs/s/instance-equivalent ({:.2} M RK4-equivalent steps/s at \
+                256/rev)",
             stats.accepted as f64 / ta / 1e6,
             stats.accepted as f64 / (64.0 * 50.0),
             64.0 * 50.0 / ta,
@@ -86,7 +118,10 @@ fn gpusweep_gpu_bench(cfg: &Config) {
     use gpusweep::engine::gpu::engine::GpuEngine;
     use gpusweep::integrate::ensemble::Precision;
     // Work per size: about 2^24 instance-steps by default (lavapipe-sized); raise for a real GPU.
-    let work: f64 = std::env::var("GPUSWEEP_BENCH_STEPS").ok().and_then(|v| v.parse().ok()).unwrap_or(16777216.0);
+    let work: f64 = std::env::var("GPUSWEEP_BENCH_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(16777216.0);
     for precision in [Precision::F32, Precision::F64] {
         let g = match Gpu::open(precision == Precision::F64) {
             Ok(g) => g,
@@ -97,17 +132,24 @@ fn gpusweep_gpu_bench(cfg: &Config) {
         };
         println!("gpu adapter: {}", g.describe());
         let mut engine: Option<GpuEngine> = None;
-        // GPUSWEEP_BENCH_SIZES=1000,10000,… picks the ensemble sizes (benches/device.sh: 10^3…10^6).
+        // GPUSWEEP_BENCH_SIZES=1000,10000,… picks the ensemble sizes (benches/device.sh:
+        // 10^3…10^6).
         let sizes: Vec<usize> = std::env::var("GPUSWEEP_BENCH_SIZES")
             .ok()
             .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
             .unwrap_or_else(|| vec![1024, 16384, 262144]);
         for n in sizes {
             let revs = ((work / (n as f64 * 256.0)).round() as u64).max(1);
-            let sched = Schedule { steps_per_rev: 256, transient_revs: revs, record_revs: 1 };
+            let sched = Schedule {
+                steps_per_rev: 256,
+                transient_revs: revs,
+                record_revs: 1,
+            };
             let gpu = match engine.take() {
                 Some(e) => e.gpu,
-                None => std::sync::Arc::new(Gpu::open(precision == Precision::F64).expect("opened above")),
+                None => std::sync::Arc::new(
+                    Gpu::open(precision == Precision::F64).expect("opened above"),
+                ),
             };
             let mut e = GpuEngine::new(gpu, precision, sched, "bench".into()).expect("pipeline");
             let wall = Instant::now();
@@ -116,8 +158,21 @@ fn gpusweep_gpu_bench(cfg: &Config) {
             let _ = e.run_chunk(&insts[..n.min(1024)], &p); // warm-up: pipeline and buffers
             let t = best(2, || drop(e.run_chunk(&insts, &p).expect("gpu run")));
             let steps = n as f64 * revs as f64 * 256.0;
-            let busy = e.info().device_busy_s.map(|b| format!(", device busy {:.0} % of the runs' wall time", 100.0 * b / wall.elapsed().as_secs_f64())).unwrap_or_default();
-            println!("gpu rk4 {precision:?} {n:7} instances x {revs} revs: {:10.2} M instance-steps/s ({t:.3} s){busy}", steps / t / 1e6);
+            let busy = e
+                .info()
+                .device_busy_s
+                .map(|b| {
+                    format!(
+                        ", device busy {:.0} % of the runs' wall time",
+                        100.0 * b / wall.elapsed().as_secs_f64()
+                    )
+                })
+                .unwrap_or_default();
+            println!(
+                "gpu rk4 {precision:?} {n:7} instances x {revs} revs: {:10.2} M instance-steps/s \
+                    ({t:.3} s){busy}",
+                steps / t / 1e6
+            );
             engine = Some(e);
         }
     }
@@ -133,10 +188,34 @@ fn basin_bench(n: usize, backend: &str) {
     use gpusweep::integrate::ensemble::Precision;
     let cfg = Config::preset();
     let dir = std::env::temp_dir().join(format!("gpusweep-basin-bench-{}", std::process::id()));
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 32 };
-    let choice = if backend == "gpu" { BackendChoice::Gpu } else { BackendChoice::Cpu };
-    let engine = EngineSpec { backend: choice, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None, devices: None };
-    let sweep = SweepSpec::analysed(SpeedGrid::single(2400.0), vec![[0.0; 12]], Vec::new(), engine, (20, 3200), dir.clone(), true);
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 32,
+    };
+    let choice = if backend == "gpu" {
+        BackendChoice::Gpu
+    } else {
+        BackendChoice::Cpu
+    };
+    let engine = EngineSpec {
+        backend: choice,
+        method: Method::Rk4,
+        precision: Some(Precision::F32),
+        sched,
+        tol: Tolerances::DEFAULT,
+        dispatch_steps: None,
+        devices: None,
+    };
+    let sweep = SweepSpec::analysed(
+        SpeedGrid::single(2400.0),
+        vec![[0.0; 12]],
+        Vec::new(),
+        engine,
+        (20, 3200),
+        dir.clone(),
+        true,
+    );
     let x = parse_axis("--x", &format!("x_p=-80e-6..20e-6:{n}")).unwrap();
     let y = parse_axis("--y", &format!("y_p=-60e-6..40e-6:{n}")).unwrap();
     let t = Instant::now();
@@ -144,11 +223,19 @@ fn basin_bench(n: usize, backend: &str) {
     let wall = t.elapsed().as_secs_f64();
     let steps = (n * n) as f64 * ((sched.total_revs() + 40) * 256) as f64;
     println!(
-        "basin {n}x{n} at 2400 rad/s on {} ({}): {wall:.1} s wall, {:.2} M instance-steps/s; schedule 300+32 revs, 20 Lyapunov revs, f32; shares {:?}; uncertainty exponent {:?}",
+        "basin {n}x{n} at 2400 rad/s on {} ({}): {wall:.1} s wall, {:.2} M instance-steps/s; \
+            schedule 300+32 revs, 20 Lyapunov revs, f32; shares {:?}; uncertainty exponent {:?}",
         backend,
-        r.backend.adapter.clone().unwrap_or_else(|| format!("{} threads {}", rayon::current_num_threads(), fixed::simd_level())),
+        r.backend.adapter.clone().unwrap_or_else(|| format!(
+            "{} threads {}",
+            rayon::current_num_threads(),
+            fixed::simd_level()
+        )),
         steps / wall / 1e6,
-        r.attractors.iter().map(|a| (a.attractor, (a.share * 1000.0).round() / 1000.0)).collect::<Vec<_>>(),
+        r.attractors
+            .iter()
+            .map(|a| (a.attractor, (a.share * 1000.0).round() / 1000.0))
+            .collect::<Vec<_>>(),
         r.uncertainty_exponent
     );
     let _ = std::fs::remove_dir_all(dir);

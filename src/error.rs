@@ -28,13 +28,22 @@ pub enum Error {
 
 impl Error {
     pub fn arg(arg: impl Into<String>, msg: impl Into<String>) -> Self {
-        Error::InvalidArg { arg: arg.into(), msg: msg.into() }
+        Error::InvalidArg {
+            arg: arg.into(),
+            msg: msg.into(),
+        }
     }
     pub fn field(field: impl Into<String>, msg: impl Into<String>) -> Self {
-        Error::ConfigField { field: field.into(), msg: msg.into() }
+        Error::ConfigField {
+            field: field.into(),
+            msg: msg.into(),
+        }
     }
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
 }
 

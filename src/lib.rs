@@ -4,11 +4,11 @@
 //! Layers, each using only those listed before it (tests/layers.rs enforces this; the design is
 //! in docs/ARCHITECTURE.md): error, model, integrate, engine, analysis, report, commands, cli.
 
-pub mod error;
-pub mod model;
-pub mod integrate;
-pub mod engine;
 pub mod analysis;
-pub mod report;
-pub mod commands;
 pub mod cli;
+pub mod commands;
+pub mod engine;
+pub mod error;
+pub mod integrate;
+pub mod model;
+pub mod report;

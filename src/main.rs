@@ -27,7 +27,10 @@ fn main() -> ExitCode {
     };
     // SIGINT/SIGTERM stop a run at its next chunk boundary with its checkpoint kept.
     if let Err(e) = gpusweep::commands::stop::install() {
-        eprintln!("gpusweep: warning: no SIGINT/SIGTERM handler ({e}): a signal ends the run at once (completed chunks are still kept)");
+        eprintln!(
+            "gpusweep: warning: no SIGINT/SIGTERM handler ({e}): a signal ends the run at once \
+                (completed chunks are still kept)"
+        );
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

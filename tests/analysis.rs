@@ -31,12 +31,24 @@ impl Duffing {
         for j in 0..STEPS {
             *y = rk4_step(h, y, |s, v| {
                 let t = (j as f64 + RK4_C[s]) * h;
-                [v[1], self.gamma * (self.omega * t).cos() - self.delta * v[1] - self.alpha * v[0] - self.beta * v[0].powi(3)]
+                [
+                    v[1],
+                    self.gamma * (self.omega * t).cos()
+                        - self.delta * v[1]
+                        - self.alpha * v[0]
+                        - self.beta * v[0].powi(3),
+                ]
             });
         }
     }
     /// Samples after `transient` periods, then λ1 from `lyap` more periods.
-    fn run(&self, y0: [f64; 2], transient: usize, record: usize, lyap: u32) -> (Vec<[f64; 2]>, LyapunovEstimate) {
+    fn run(
+        &self,
+        y0: [f64; 2],
+        transient: usize,
+        record: usize,
+        lyap: u32,
+    ) -> (Vec<[f64; 2]>, LyapunovEstimate) {
         let mut y = y0;
         for _ in 0..transient {
             self.advance(&mut y);
@@ -51,22 +63,34 @@ impl Duffing {
             Ok(())
         })
         .unwrap()[0]
-        .expect("finite");
+            .expect("finite");
         (samples, est)
     }
 }
 
 fn th() -> Thresholds {
-    Thresholds { abs_tol: 1e-6, ..Thresholds::default() }
+    Thresholds {
+        abs_tol: 1e-6,
+        ..Thresholds::default()
+    }
 }
 
 #[test]
 fn forced_linear_oscillator_is_period_1_with_exponent_minus_zeta() {
     // Both exponents of x'' + 2ζx' + x = F cos Ωt are −ζ (underdamped): λ1 = −0.1 per unit time.
-    let sys = Duffing { delta: 0.2, alpha: 1.0, beta: 0.0, gamma: 1.0, omega: 1.3 };
+    let sys = Duffing {
+        delta: 0.2,
+        alpha: 1.0,
+        beta: 0.0,
+        gamma: 1.0,
+        omega: 1.3,
+    };
     let (s, l) = sys.run([1.0, 0.0], 200, 64, 200);
     let lam = l.per_second(sys.period());
-    println!("linear: λ1 = {lam:.5} ± {:.5} per unit time", l.std_err / sys.period());
+    println!(
+        "linear: λ1 = {lam:.5} ± {:.5} per unit time",
+        l.std_err / sys.period()
+    );
     assert!((lam + 0.1).abs() < 0.002, "{lam}");
     assert_eq!(classify(&s, Some(l), &th()), Motion::Periodic(1));
 }
@@ -82,10 +106,21 @@ fn double_well_duffing_period_doubling_cascade() {
         (0.37, Motion::Periodic(5)),
         (0.50, Motion::Chaotic),
     ] {
-        let sys = Duffing { delta: 0.3, alpha: -1.0, beta: 1.0, gamma, omega: 1.2 };
+        let sys = Duffing {
+            delta: 0.3,
+            alpha: -1.0,
+            beta: 1.0,
+            gamma,
+            omega: 1.2,
+        };
         let (s, l) = sys.run([1.0, 0.0], 600, 128, 400);
         let got = classify(&s, Some(l), &th());
-        println!("Duffing γ = {gamma}: {} (λ1 = {:.4} ± {:.4} per period)", got.label(), l.per_rev, l.std_err);
+        println!(
+            "Duffing γ = {gamma}: {} (λ1 = {:.4} ± {:.4} per period)",
+            got.label(),
+            l.per_rev,
+            l.std_err
+        );
         assert_eq!(got, want, "γ = {gamma}");
         if let Motion::Periodic(_) = want {
             assert!(l.per_rev < 0.0);
@@ -104,7 +139,12 @@ fn ueda_tangent_exponent(y0: [f64; 2], transient: usize, periods: usize) -> f64 
         for j in 0..STEPS {
             y = rk4_step(h, &y, |s, v| {
                 let t = (j as f64 + RK4_C[s]) * h;
-                [v[1], 7.5 * t.cos() - 0.05 * v[1] - v[0].powi(3), v[3], -0.05 * v[3] - 3.0 * v[0] * v[0] * v[2]]
+                [
+                    v[1],
+                    7.5 * t.cos() - 0.05 * v[1] - v[0].powi(3),
+                    v[3],
+                    -0.05 * v[3] - 3.0 * v[0] * v[0] * v[2],
+                ]
             });
         }
         let d = (y[2] * y[2] + y[3] * y[3]).sqrt();
@@ -123,12 +163,25 @@ fn ueda_oscillator_exponent_agrees_with_the_variational_estimate() {
     // different method, agrees with Benettin to well within 1 % (measured 0.1038 ± 0.0006 against
     // 0.1039), and Benettin reproduces Lorenz's 0.9056 to 0.1 % (test below). So the gap is in the
     // quoted value, not a bias of the estimator; both methods are held to each other here.
-    let sys = Duffing { delta: 0.05, alpha: 0.0, beta: 1.0, gamma: 7.5, omega: 1.0 };
+    let sys = Duffing {
+        delta: 0.05,
+        alpha: 0.0,
+        beta: 1.0,
+        gamma: 7.5,
+        omega: 1.0,
+    };
     let (s, l) = sys.run([2.5, 0.0], 200, 64, 20000);
     let lam = l.per_second(sys.period());
     let tangent = ueda_tangent_exponent([2.5, 0.0], 200, 20000);
-    println!("Ueda: Benettin λ1 = {lam:.4} ± {:.4}, variational {tangent:.4} per unit time (quoted 0.0999)", l.std_err / sys.period());
-    assert!((lam - tangent).abs() < 0.01 * tangent, "Benettin {lam} vs variational {tangent}");
+    println!(
+        "Ueda: Benettin λ1 = {lam:.4} ± {:.4}, variational {tangent:.4} per unit time (quoted \
+            0.0999)",
+        l.std_err / sys.period()
+    );
+    assert!(
+        (lam - tangent).abs() < 0.01 * tangent,
+        "Benettin {lam} vs variational {tangent}"
+    );
     assert!((tangent - 0.1035).abs() < 0.005, "variational {tangent}");
     assert_eq!(classify(&s, Some(l), &th()), Motion::Chaotic);
 }
@@ -136,21 +189,44 @@ fn ueda_oscillator_exponent_agrees_with_the_variational_estimate() {
 #[test]
 fn two_frequency_signal_is_quasi_periodic_not_periodic() {
     let rho = (5f64.sqrt() - 1.0) / 2.0;
-    let s: Vec<[f64; 2]> = (0..200).map(|n| [(TAU * rho * n as f64).cos(), (TAU * rho * n as f64).sin()]).collect();
+    let s: Vec<[f64; 2]> = (0..200)
+        .map(|n| [(TAU * rho * n as f64).cos(), (TAU * rho * n as f64).sin()])
+        .collect();
     assert_eq!(detect_period(&s, &th()), None);
-    let neutral = LyapunovEstimate { per_rev: 1e-4, std_err: 1e-3, revs: 200 };
+    let neutral = LyapunovEstimate {
+        per_rev: 1e-4,
+        std_err: 1e-3,
+        revs: 200,
+    };
     assert_eq!(classify(&s, Some(neutral), &th()), Motion::QuasiPeriodic);
     // The same set with a significantly positive exponent is chaotic.
-    let positive = LyapunovEstimate { per_rev: 0.2, std_err: 0.01, revs: 200 };
+    let positive = LyapunovEstimate {
+        per_rev: 0.2,
+        std_err: 0.01,
+        revs: 200,
+    };
     assert_eq!(classify(&s, Some(positive), &th()), Motion::Chaotic);
     // A rational rotation number 3/7 is period-7.
-    let s7: Vec<[f64; 2]> = (0..200).map(|n| [(TAU * 3.0 / 7.0 * n as f64).cos(), (TAU * 3.0 / 7.0 * n as f64).sin()]).collect();
+    let s7: Vec<[f64; 2]> = (0..200)
+        .map(|n| {
+            [
+                (TAU * 3.0 / 7.0 * n as f64).cos(),
+                (TAU * 3.0 / 7.0 * n as f64).sin(),
+            ]
+        })
+        .collect();
     assert_eq!(detect_period(&s7, &th()), Some(7));
 }
 
 /// Hardening Duffing x'' + 0.1x' + x + 0.05x³ = 0.5 cos Ωt: harmonic balance gives the branch
 /// A²[(1 − Ω² + ¾βA²)² + (δΩ)²] = F², bistable between its two folds.
-const HYST: Duffing = Duffing { delta: 0.1, alpha: 1.0, beta: 0.05, gamma: 0.5, omega: 1.0 };
+const HYST: Duffing = Duffing {
+    delta: 0.1,
+    alpha: 1.0,
+    beta: 0.05,
+    gamma: 0.5,
+    omega: 1.0,
+};
 
 /// The fold frequencies (jump-up on a down-sweep, jump-down on an up-sweep) from harmonic balance.
 fn harmonic_balance_folds() -> (f64, f64) {
@@ -163,12 +239,20 @@ fn harmonic_balance_folds() -> (f64, f64) {
         let disc = p * p - 4.0 * q;
         (disc >= 0.0).then(|| ((p + disc.sqrt()) / 2.0).sqrt())
     };
-    let curve: Vec<(f64, f64)> = (1..200_000).map(|i| i as f64 * 1e-4).filter_map(|a| upper(a).map(|w| (a, w))).collect();
+    let curve: Vec<(f64, f64)> = (1..200_000)
+        .map(|i| i as f64 * 1e-4)
+        .filter_map(|a| upper(a).map(|w| (a, w)))
+        .collect();
     // Ω₊ falls along the lower branch to the lower fold (a local minimum), then rises along the
     // unstable branch to the upper fold (its maximum beyond that point).
-    let i = (1..curve.len() - 1).find(|&i| curve[i].1 < curve[i - 1].1 && curve[i].1 < curve[i + 1].1).expect("a lower fold");
+    let i = (1..curve.len() - 1)
+        .find(|&i| curve[i].1 < curve[i - 1].1 && curve[i].1 < curve[i + 1].1)
+        .expect("a lower fold");
     let fold = curve[i].1;
-    let peak = curve[i..].iter().cloned().fold((0.0, 0.0), |m, p| if p.1 > m.1 { p } else { m });
+    let peak = curve[i..]
+        .iter()
+        .cloned()
+        .fold((0.0, 0.0), |m, p| if p.1 > m.1 { p } else { m });
     (fold, peak.1)
 }
 
@@ -178,13 +262,22 @@ fn amplitude_after(sys: &Duffing, y: &mut [f64; 2], transient: usize) -> f64 {
     }
     // Largest |x| over one more period, sampled at 40 points.
     let mut amp: f64 = 0.0;
-    let part = Duffing { omega: sys.omega, ..*sys };
+    let part = Duffing {
+        omega: sys.omega,
+        ..*sys
+    };
     let h = part.period() / STEPS as f64;
     let mut s = *y;
     for j in 0..STEPS {
         s = rk4_step(h, &s, |st, v| {
             let t = (j as f64 + RK4_C[st]) * h;
-            [v[1], sys.gamma * (sys.omega * t).cos() - sys.delta * v[1] - sys.alpha * v[0] - sys.beta * v[0].powi(3)]
+            [
+                v[1],
+                sys.gamma * (sys.omega * t).cos()
+                    - sys.delta * v[1]
+                    - sys.alpha * v[0]
+                    - sys.beta * v[0].powi(3),
+            ]
         });
         amp = amp.max(s[0].abs());
     }
@@ -199,13 +292,19 @@ fn continuation_reproduces_the_hysteresis_band_of_a_hardening_duffing() {
     let omegas: Vec<f64> = (0..=140).map(|i| 0.9 + 0.005 * i as f64).collect();
     let branch = |order: &[f64]| {
         let mut y = [0.0, 0.0];
-        let amps: Vec<f64> = order.iter().map(|&w| amplitude_after(&Duffing { omega: w, ..HYST }, &mut y, 300)).collect();
+        let amps: Vec<f64> = order
+            .iter()
+            .map(|&w| amplitude_after(&Duffing { omega: w, ..HYST }, &mut y, 300))
+            .collect();
         jumps(order, &amps)
     };
     let up = branch(&omegas);
     let down_order: Vec<f64> = omegas.iter().rev().cloned().collect();
     let down = branch(&down_order);
-    println!("harmonic balance folds: {fold_low:.4}, {fold_high:.4}; up-sweep jumps {up:?}; down-sweep jumps {down:?}");
+    println!(
+        "harmonic balance folds: {fold_low:.4}, {fold_high:.4}; up-sweep jumps {up:?}; down-sweep \
+            jumps {down:?}"
+    );
     assert_eq!(up.len(), 1, "{up:?}");
     assert_eq!(down.len(), 1, "{down:?}");
     // The up-sweep falls off the upper branch at the upper fold, the down-sweep jumps onto it at
@@ -213,15 +312,26 @@ fn continuation_reproduces_the_hysteresis_band_of_a_hardening_duffing() {
     let mid = |j: &gpusweep::analysis::continuation::Jump| 0.5 * (j.from_param + j.to_param);
     assert!(up[0].from_amplitude > up[0].to_amplitude);
     assert!(down[0].from_amplitude < down[0].to_amplitude);
-    assert!((mid(&up[0]) - fold_high).abs() < 0.005 + 0.02 * fold_high, "{} vs {fold_high}", mid(&up[0]));
-    assert!((mid(&down[0]) - fold_low).abs() < 0.005 + 0.02 * fold_low, "{} vs {fold_low}", mid(&down[0]));
+    assert!(
+        (mid(&up[0]) - fold_high).abs() < 0.005 + 0.02 * fold_high,
+        "{} vs {fold_high}",
+        mid(&up[0])
+    );
+    assert!(
+        (mid(&down[0]) - fold_low).abs() < 0.005 + 0.02 * fold_low,
+        "{} vs {fold_low}",
+        mid(&down[0])
+    );
 }
 
 #[test]
 fn initial_conditions_in_the_band_reach_two_attractors() {
     use gpusweep::analysis::attractors::{GroupTol, Grouper};
     let (lo, hi) = harmonic_balance_folds();
-    let sys = Duffing { omega: 0.5 * (lo + hi), ..HYST };
+    let sys = Duffing {
+        omega: 0.5 * (lo + hi),
+        ..HYST
+    };
     let mut g = Grouper::new(2, GroupTol::default());
     let mut amps = vec![];
     for i in 0..12 {
@@ -235,7 +345,12 @@ fn initial_conditions_in_the_band_reach_two_attractors() {
         }
     }
     let (labels, atts) = g.finish();
-    println!("Ω = {:.4}: {} attractors, shares {:?}", sys.omega, atts.len(), atts.iter().map(|a| a.members.len()).collect::<Vec<_>>());
+    println!(
+        "Ω = {:.4}: {} attractors, shares {:?}",
+        sys.omega,
+        atts.len(),
+        atts.iter().map(|a| a.members.len()).collect::<Vec<_>>()
+    );
     assert_eq!(atts.len(), 2);
     assert!(atts.iter().all(|a| a.members.len() >= 5));
     assert_eq!(labels.len(), 144);
@@ -245,7 +360,13 @@ fn initial_conditions_in_the_band_reach_two_attractors() {
 fn lorenz_advance(y: &mut [f64; 3]) {
     let h = 0.005;
     for _ in 0..200 {
-        *y = rk4_step(h, y, |_, v| [10.0 * (v[1] - v[0]), v[0] * (28.0 - v[2]) - v[1], v[0] * v[1] - 8.0 / 3.0 * v[2]]);
+        *y = rk4_step(h, y, |_, v| {
+            [
+                10.0 * (v[1] - v[0]),
+                v[0] * (28.0 - v[2]) - v[1],
+                v[0] * v[1] - 8.0 / 3.0 * v[2],
+            ]
+        });
     }
 }
 
@@ -261,8 +382,11 @@ fn lorenz_exponent_is_0_906_within_one_percent() {
         Ok(())
     })
     .unwrap()[0]
-    .unwrap();
-    println!("Lorenz: λ1 = {:.4} ± {:.4} (published 0.9056)", est.per_rev, est.std_err);
+        .unwrap();
+    println!(
+        "Lorenz: λ1 = {:.4} ± {:.4} (published 0.9056)",
+        est.per_rev, est.std_err
+    );
     assert!((est.per_rev - 0.9056).abs() < 0.01 * 0.9056, "{est:?}");
 }
 
@@ -274,7 +398,12 @@ fn quasi_periodically_forced_oscillator_has_a_three_piece_torus() {
     // curves visited in turn (small enough, with this second amplitude, not to overlap).
     use gpusweep::analysis::indicators::{pieces, zero_one_k};
     let h = TAU / STEPS as f64;
-    let f = |t: f64, v: &[f64; 2]| [v[1], (t / 3.0).cos() + 0.1 * (2f64.sqrt() * t).cos() - 0.2 * v[1] - v[0]];
+    let f = |t: f64, v: &[f64; 2]| {
+        [
+            v[1],
+            (t / 3.0).cos() + 0.1 * (2f64.sqrt() * t).cos() - 0.2 * v[1] - v[0],
+        ]
+    };
     let mut y = [0.0, 0.0];
     let mut samples = Vec::new();
     for p in 0..600 {
@@ -286,7 +415,11 @@ fn quasi_periodically_forced_oscillator_has_a_three_piece_torus() {
             y = rk4_step(h, &y, |s, v| f(t0 + RK4_C[s] * h, v));
         }
     }
-    let neutral = LyapunovEstimate { per_rev: -0.1 * TAU, std_err: 1e-3, revs: 300 };
+    let neutral = LyapunovEstimate {
+        per_rev: -0.1 * TAU,
+        std_err: 1e-3,
+        revs: 300,
+    };
     let motion = classify(&samples, Some(neutral), &th());
     assert_eq!(motion, Motion::QuasiPeriodic);
     assert_eq!(pieces(&samples, motion), 3);

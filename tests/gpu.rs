@@ -23,7 +23,10 @@ fn gpu(need_f64: bool) -> Option<Gpu> {
             // CI installs lavapipe, which has SHADER_F64: a missing adapter or a missing f64
             // feature there is a broken set-up, not a reason to skip.
             if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("CI=true but no GPU adapter{}: {e}", if need_f64 { " with SHADER_F64" } else { "" });
+                panic!(
+                    "CI=true but no GPU adapter{}: {e}",
+                    if need_f64 { " with SHADER_F64" } else { "" }
+                );
             }
             eprintln!("NOTICE: GPU test skipped: {e}");
             None
@@ -42,7 +45,12 @@ fn run_gpu(g: Gpu, p: Precision, sched: Schedule, insts: &[Instance]) -> Vec<Ins
 
 /// Runs `insts` on `e` with schedule `sched` and `dispatch` RK4 steps per invocation per
 /// dispatch (None: automatic).
-fn run_windows(e: &mut GpuEngine, sched: Schedule, insts: &[Instance], dispatch: Option<u32>) -> Vec<InstanceResult> {
+fn run_windows(
+    e: &mut GpuEngine,
+    sched: Schedule,
+    insts: &[Instance],
+    dispatch: Option<u32>,
+) -> Vec<InstanceResult> {
     (e.sched, e.dispatch_steps) = (sched, dispatch);
     e.run_chunk(insts, &AtomicU64::new(0)).unwrap()
 }
@@ -53,8 +61,17 @@ fn twin_ulps(r: &InstanceResult, twin: &InstanceResult) -> f64 {
     assert!(r.status.is_ok() && r.samples.len() == twin.samples.len());
     let mut worst: f64 = 0.0;
     for range in [0..6, 6..12] {
-        let scale = twin.samples.iter().flat_map(|s| s[range.clone()].iter().map(|v| v.abs())).fold(0.0, f64::max);
-        let diff = r.samples.iter().zip(&twin.samples).flat_map(|(a, b)| range.clone().map(move |c| (a[c] - b[c]).abs())).fold(0.0, f64::max);
+        let scale = twin
+            .samples
+            .iter()
+            .flat_map(|s| s[range.clone()].iter().map(|v| v.abs()))
+            .fold(0.0, f64::max);
+        let diff = r
+            .samples
+            .iter()
+            .zip(&twin.samples)
+            .flat_map(|(a, b)| range.clone().map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0, f64::max);
         worst = worst.max(diff / (scale * f32::EPSILON as f64));
     }
     worst
@@ -68,8 +85,15 @@ fn xp(r: &InstanceResult) -> Vec<f64> {
 fn f32_kernel_matches_its_cpu_twin() {
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 10, record_revs: 50 };
-    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 10,
+        record_revs: 50,
+    };
+    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
     let res = run_gpu(g, Precision::F32, sched, &insts);
     for (i, r) in insts.iter().zip(&res) {
         let twin = fixed::run_scalar::<f32>(i, sched);
@@ -77,7 +101,11 @@ fn f32_kernel_matches_its_cpu_twin() {
         // Displacements and velocities judged against their own scale, in f32 ulps (2^-23).
         let mut worst: f64 = 0.0;
         for (range, name) in [(0..6, "displacement"), (6..12, "velocity")] {
-            let scale = twin.samples.iter().flat_map(|s| s[range.clone()].iter().map(|v| v.abs())).fold(0.0, f64::max);
+            let scale = twin
+                .samples
+                .iter()
+                .flat_map(|s| s[range.clone()].iter().map(|v| v.abs()))
+                .fold(0.0, f64::max);
             let diff = r
                 .samples
                 .iter()
@@ -85,7 +113,11 @@ fn f32_kernel_matches_its_cpu_twin() {
                 .flat_map(|(a, b)| range.clone().map(move |c| (a[c] - b[c]).abs()))
                 .fold(0.0, f64::max);
             let ulps = diff / (scale * f32::EPSILON as f64);
-            println!("ω {} rad/s: {name} max diff {diff:.3e} (scale {scale:.3e}) = {ulps:.1} f32 ulps of scale", i.omega);
+            println!(
+                "ω {} rad/s: {name} max diff {diff:.3e} (scale {scale:.3e}) = {ulps:.1} f32 ulps \
+                    of scale",
+                i.omega
+            );
             worst = worst.max(ulps);
         }
         assert!(worst < 64.0, "ω {}: {worst} ulps", i.omega);
@@ -97,15 +129,37 @@ fn f32_kernel_matches_its_cpu_twin() {
 /// peak force, loaded-ball means and contact-loss fractions within `count` (a ball whose
 /// penetration is a rounding error from zero may count on one side only).
 fn assert_loads_match(gpu: &InstanceResult, twin: &InstanceResult, rel: f64, count: f64) {
-    let (a, b) = (gpu.loads.expect("gpu loads"), twin.loads.expect("twin loads"));
+    let (a, b) = (
+        gpu.loads.expect("gpu loads"),
+        twin.loads.expect("twin loads"),
+    );
     assert_eq!(a.instants, b.instants);
     for (p, q) in a.bearings.iter().zip(&b.bearings) {
         let scale = q.peak_force_n;
-        let d = [p.peak_force_n - q.peak_force_n, p.peak_ball_n - q.peak_ball_n, p.mean_force_n.0 - q.mean_force_n.0, p.mean_force_n.1 - q.mean_force_n.1]
-            .map(|v| v.abs() / scale);
-        let (dn, dl) = ((p.mean_loaded - q.mean_loaded).abs(), (p.contact_loss - q.contact_loss).abs());
-        println!("  loads: peak {:.3} N, ball {:.3} N, loaded {:.4}, loss {:.4}; rel diffs {}, counts {dn:.1e} {dl:.1e}", q.peak_force_n, q.peak_ball_n, q.mean_loaded, q.contact_loss, d.map(|v| format!("{v:.1e}")).join(" "));
-        assert!(d.iter().all(|v| *v <= rel) && dn <= count && dl <= count, "{p:?} vs {q:?}");
+        let d = [
+            p.peak_force_n - q.peak_force_n,
+            p.peak_ball_n - q.peak_ball_n,
+            p.mean_force_n.0 - q.mean_force_n.0,
+            p.mean_force_n.1 - q.mean_force_n.1,
+        ]
+        .map(|v| v.abs() / scale);
+        let (dn, dl) = (
+            (p.mean_loaded - q.mean_loaded).abs(),
+            (p.contact_loss - q.contact_loss).abs(),
+        );
+        println!(
+            "  loads: peak {:.3} N, ball {:.3} N, loaded {:.4}, loss {:.4}; rel diffs {}, counts \
+                {dn:.1e} {dl:.1e}",
+            q.peak_force_n,
+            q.peak_ball_n,
+            q.mean_loaded,
+            q.contact_loss,
+            d.map(|v| format!("{v:.1e}")).join(" ")
+        );
+        assert!(
+            d.iter().all(|v| *v <= rel) && dn <= count && dl <= count,
+            "{p:?} vs {q:?}"
+        );
     }
 }
 
@@ -113,14 +167,26 @@ fn assert_loads_match(gpu: &InstanceResult, twin: &InstanceResult, rel: f64, cou
 fn f32_kernel_agrees_with_adaptive_reference() {
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 100 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 100,
+    };
     let insts = vec![inst(&cfg, 2060.0), inst(&cfg, 2200.0)];
     let res = run_gpu(g, Precision::F32, sched, &insts);
-    let tol = Tolerances { rtol: 1e-11, atol: 1e-16, max_steps_per_rev: 200_000 };
+    let tol = Tolerances {
+        rtol: 1e-11,
+        atol: 1e-16,
+        max_steps_per_rev: 200_000,
+    };
     for (i, r) in insts.iter().zip(&res) {
         let reference = reference::integrate_instance(i, sched, tol, &AtomicU64::new(0));
         let d = max_pointwise(&xp(r), &xp(&reference));
-        println!("GPU f32 vs DOP853 (rtol 1e-11) at {} rad/s: max |Δx_p| = {:.3} nm", i.omega, d * 1e9);
+        println!(
+            "GPU f32 vs DOP853 (rtol 1e-11) at {} rad/s: max |Δx_p| = {:.3} nm",
+            i.omega,
+            d * 1e9
+        );
         // Measured 0.11 and 0.09 nm; 1 nm still catches a phase drift (an accumulated f32 time
         // moves the samples by tens of nm within these 400 revolutions).
         assert!(d < 1e-9, "{d:e} m");
@@ -131,16 +197,29 @@ fn f32_kernel_agrees_with_adaptive_reference() {
 fn f64_kernel_matches_twin_and_reference() {
     let Some(g) = gpu(true) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 100 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 100,
+    };
     let insts = vec![inst(&cfg, 2060.0), inst(&cfg, 2200.0)];
     let res = run_gpu(g, Precision::F64, sched, &insts);
-    let tol = Tolerances { rtol: 1e-11, atol: 1e-16, max_steps_per_rev: 200_000 };
+    let tol = Tolerances {
+        rtol: 1e-11,
+        atol: 1e-16,
+        max_steps_per_rev: 200_000,
+    };
     for (i, r) in insts.iter().zip(&res) {
         let twin = fixed::run_scalar::<f64>(i, sched);
         let dt = max_pointwise(&xp(r), &xp(&twin));
         let reference = reference::integrate_instance(i, sched, tol, &AtomicU64::new(0));
         let d = max_pointwise(&xp(r), &xp(&reference));
-        println!("GPU f64 at {} rad/s: vs CPU twin {:.3e} m, vs DOP853 {:.4} nm", i.omega, dt, d * 1e9);
+        println!(
+            "GPU f64 at {} rad/s: vs CPU twin {:.3e} m, vs DOP853 {:.4} nm",
+            i.omega,
+            dt,
+            d * 1e9
+        );
         // The f64 kernel's phases come from host tables; garbage trig would show here at once.
         assert!(dt < 1e-15, "{dt:e}");
         assert!(d < 1e-9, "{d:e}");
@@ -152,8 +231,14 @@ fn f64_kernel_matches_twin_and_reference() {
 fn result_does_not_depend_on_chunking_or_order() {
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 64, transient_revs: 20, record_revs: 6 };
-    let insts: Vec<Instance> = (0..70).map(|i| inst(&cfg, 1700.0 + 11.0 * i as f64)).collect();
+    let sched = Schedule {
+        steps_per_rev: 64,
+        transient_revs: 20,
+        record_revs: 6,
+    };
+    let insts: Vec<Instance> = (0..70)
+        .map(|i| inst(&cfg, 1700.0 + 11.0 * i as f64))
+        .collect();
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     let whole = e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();
     e.max_chunk = 16;
@@ -171,22 +256,42 @@ fn gpu_sweep_matches_cpu_sweep() {
     // itself sensitive (its samples move by more than 20 nm when the step is halved).
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 60 };
-    let insts: Vec<Instance> = (0..17).map(|i| inst(&cfg, 1700.0 + 50.0 * i as f64)).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 60,
+    };
+    let insts: Vec<Instance> = (0..17)
+        .map(|i| inst(&cfg, 1700.0 + 50.0 * i as f64))
+        .collect();
     let gpu_res = run_gpu(g, Precision::F32, sched, &insts);
     let p = AtomicU64::new(0);
     let cpu = fixed::run::<f64>(&insts, sched, &p);
-    let cpu_fine = fixed::run::<f64>(&insts, Schedule { steps_per_rev: 512, ..sched }, &p);
+    let cpu_fine = fixed::run::<f64>(
+        &insts,
+        Schedule {
+            steps_per_rev: 512,
+            ..sched
+        },
+        &p,
+    );
     for i in 0..insts.len() {
         let (a, b) = (xp(&gpu_res[i]), xp(&cpu[i]));
         let sensitive = max_pointwise(&b, &xp(&cpu_fine[i])) > 20e-9;
         if sensitive {
             let d = attractor_distance(&a, &b);
-            println!("{} rad/s sensitive: bbox {:.2e} m, W1 {:.2e} m of extent {:.2e} m", insts[i].omega, d.bbox, d.wasserstein, d.extent);
+            println!(
+                "{} rad/s sensitive: bbox {:.2e} m, W1 {:.2e} m of extent {:.2e} m",
+                insts[i].omega, d.bbox, d.wasserstein, d.extent
+            );
             assert!(d.bbox < 0.05 * d.extent && d.wasserstein < 0.05 * d.extent);
         } else {
             let d = max_pointwise(&a, &b);
-            println!("{} rad/s: max |Δx_p| GPU f32 vs CPU f64 = {:.3} nm", insts[i].omega, d * 1e9);
+            println!(
+                "{} rad/s: max |Δx_p| GPU f32 vs CPU f64 = {:.3} nm",
+                insts[i].omega,
+                d * 1e9
+            );
             assert!(d < 20e-9);
         }
     }
@@ -198,15 +303,32 @@ fn lyapunov_exponent_on_gpu_matches_cpu() {
     use gpusweep::engine::cpu::CpuEngine;
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 40 };
-    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 40,
+    };
+    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
     let set = AnalysisSettings::for_precision(Precision::F32, 200);
     let p = AtomicU64::new(0);
     let mut gpu_e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     let gres = gpu_e.run_chunk(&insts, &p).unwrap();
     let gsum = analyze_chunk(&mut gpu_e, &insts, &gres, sched.total_revs(), &set, &p).unwrap();
-    let tol = Tolerances { rtol: 1e-10, atol: 1e-15, max_steps_per_rev: 100_000 };
-    let mut cpu_e = CpuEngine { method: gpusweep::engine::backend::Method::Rk4, precision: Precision::F32, sched, tol, reason: String::new() };
+    let tol = Tolerances {
+        rtol: 1e-10,
+        atol: 1e-15,
+        max_steps_per_rev: 100_000,
+    };
+    let mut cpu_e = CpuEngine {
+        method: gpusweep::engine::backend::Method::Rk4,
+        precision: Precision::F32,
+        sched,
+        tol,
+        reason: String::new(),
+    };
     let cres = cpu_e.run_chunk(&insts, &p).unwrap();
     let csum = analyze_chunk(&mut cpu_e, &insts, &cres, sched.total_revs(), &set, &p).unwrap();
     for (g, c) in gsum.iter().zip(&csum) {
@@ -214,7 +336,12 @@ fn lyapunov_exponent_on_gpu_matches_cpu() {
         let (lg, lc) = (g.lyapunov.unwrap(), c.lyapunov.unwrap());
         let (a, b) = (lg.per_second(t), lc.per_second(t));
         let se = (lg.std_err.powi(2) + lc.std_err.powi(2)).sqrt() / t;
-        println!("{} rad/s: λ1 GPU {a:.3} 1/s, CPU {b:.3} 1/s (combined std err {se:.3}); {} vs {}", g.omega, g.motion.label(), c.motion.label());
+        println!(
+            "{} rad/s: λ1 GPU {a:.3} 1/s, CPU {b:.3} 1/s (combined std err {se:.3}); {} vs {}",
+            g.omega,
+            g.motion.label(),
+            c.motion.label()
+        );
         assert!((a - b).abs() < (4.0 * se).max(1.0), "{a} vs {b}");
         assert_eq!(g.motion, c.motion);
     }
@@ -234,9 +361,29 @@ fn basin_labels_on_gpu_match_cpu() {
     let cfg = Config::preset();
     let dir = tempfile::tempdir().unwrap();
     let run = |backend: BackendChoice, sub: &str| {
-        let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 32 };
-        let engine = EngineSpec { backend, method: Method::Rk4, precision: Some(Precision::F32), sched, tol: Tolerances::DEFAULT, dispatch_steps: None, devices: None };
-        let sweep = SweepSpec::analysed(SpeedGrid::single(2400.0), vec![[0.0; DIM]], Vec::new(), engine, (20, 3200), dir.path().join(sub), true);
+        let sched = Schedule {
+            steps_per_rev: 256,
+            transient_revs: 300,
+            record_revs: 32,
+        };
+        let engine = EngineSpec {
+            backend,
+            method: Method::Rk4,
+            precision: Some(Precision::F32),
+            sched,
+            tol: Tolerances::DEFAULT,
+            dispatch_steps: None,
+            devices: None,
+        };
+        let sweep = SweepSpec::analysed(
+            SpeedGrid::single(2400.0),
+            vec![[0.0; DIM]],
+            Vec::new(),
+            engine,
+            (20, 3200),
+            dir.path().join(sub),
+            true,
+        );
         let x = parse_axis("--x", "x_p=-80e-6..20e-6:12").unwrap();
         let y = parse_axis("--y", "y_p=-60e-6..40e-6:12").unwrap();
         run_basin(&cfg, &BasinSpec::new(sweep, x, y).unwrap()).unwrap()
@@ -245,14 +392,23 @@ fn basin_labels_on_gpu_match_cpu() {
     let c = run(BackendChoice::Cpu, "cpu");
     assert_eq!(g.attractors.len(), 2, "{:?}", g.attractors);
     assert_eq!(c.attractors.len(), 2);
-    let differ = g.labels.iter().zip(&c.labels).filter(|(a, b)| a != b).count();
+    let differ = g
+        .labels
+        .iter()
+        .zip(&c.labels)
+        .filter(|(a, b)| a != b)
+        .count();
     let boundary = g.boundary_fractions[0].1 * 144.0;
     println!(
-        "basin 12×12 at 2400 rad/s: shares GPU {:?} CPU {:?}; {differ} labels differ, {boundary:.0} boundary points",
+        "basin 12×12 at 2400 rad/s: shares GPU {:?} CPU {:?}; {differ} labels differ, \
+            {boundary:.0} boundary points",
         g.attractors.iter().map(|a| a.share).collect::<Vec<_>>(),
         c.attractors.iter().map(|a| a.share).collect::<Vec<_>>()
     );
-    assert!(differ as f64 <= 0.1 * boundary.max(1.0), "{differ} labels differ");
+    assert!(
+        differ as f64 <= 0.1 * boundary.max(1.0),
+        "{differ} labels differ"
+    );
 }
 
 #[test]
@@ -262,25 +418,54 @@ fn dispatch_windows_of_any_length_give_identical_results() {
     // reproduce the default windows bit for bit: samples, statuses and bearing loads.
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0].iter().map(|&w| inst(&cfg, w)).collect();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 3, record_revs: 4 };
+    let insts: Vec<Instance> = [1800.0, 2060.0, 2400.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 3,
+        record_revs: 4,
+    };
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     let reference = run_windows(&mut e, sched, &insts, None);
     for w in [37, 100, 256, 300] {
-        assert_eq!(run_windows(&mut e, sched, &insts, Some(w)), reference, "--dispatch-steps {w}");
+        assert_eq!(
+            run_windows(&mut e, sched, &insts, Some(w)),
+            reference,
+            "--dispatch-steps {w}"
+        );
     }
-    let short = Schedule { transient_revs: 1, record_revs: 2, ..sched };
+    let short = Schedule {
+        transient_revs: 1,
+        record_revs: 2,
+        ..sched
+    };
     let one = run_windows(&mut e, short, &insts, Some(1));
-    assert_eq!(one, run_windows(&mut e, short, &insts, None), "--dispatch-steps 1");
-    assert!(one.iter().all(|r| r.samples.len() == 2 && r.loads.is_some()));
+    assert_eq!(
+        one,
+        run_windows(&mut e, short, &insts, None),
+        "--dispatch-steps 1"
+    );
+    assert!(
+        one.iter()
+            .all(|r| r.samples.len() == 2 && r.loads.is_some())
+    );
 }
 
 #[test]
 fn a_diverging_instance_is_flagged_and_leaves_its_neighbours_alone() {
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 5, record_revs: 5 };
-    let good: Vec<Instance> = [1900.0, 2000.0, 2100.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 5,
+        record_revs: 5,
+    };
+    let good: Vec<Instance> = [1900.0, 2000.0, 2100.0, 2200.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
     // A contact 10^12 times stiffer than the preset's: RK4 at 256 steps/rev explodes within
     // the first revolutions of contact.
     let mut bad = inst(&cfg, 2050.0);
@@ -294,8 +479,16 @@ fn a_diverging_instance_is_flagged_and_leaves_its_neighbours_alone() {
         Status::Diverged { rev } => println!("diverged instance flagged in revolution {rev}"),
         s => panic!("expected divergence, got {s:?}"),
     }
-    assert!(res[2].samples.is_empty() && res[2].loads.is_none(), "a failed instance reports no numbers");
-    let neighbours: Vec<InstanceResult> = res.iter().enumerate().filter(|(i, _)| *i != 2).map(|(_, r)| r.clone()).collect();
+    assert!(
+        res[2].samples.is_empty() && res[2].loads.is_none(),
+        "a failed instance reports no numbers"
+    );
+    let neighbours: Vec<InstanceResult> = res
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != 2)
+        .map(|(_, r)| r.clone())
+        .collect();
     assert_eq!(neighbours, alone, "the neighbours must not notice");
 }
 
@@ -303,7 +496,11 @@ fn a_diverging_instance_is_flagged_and_leaves_its_neighbours_alone() {
 fn cage_phase_per_lane_parameters_and_ball_counts_match_the_twin() {
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 10, record_revs: 20 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 10,
+        record_revs: 20,
+    };
     let mut insts = Vec::new();
     // A carried cage phase, as continuation starts a speed from the previous one's end.
     let mut a = inst(&cfg, 2060.0);
@@ -314,8 +511,17 @@ fn cage_phase_per_lane_parameters_and_ball_counts_match_the_twin() {
         let mut b = inst(&cfg, *w);
         let f = 1.0 + 0.1 * (k as f64 + 1.0);
         let p = &mut b.params;
-        (p.gamma, p.e, p.c_b, p.c_p, p.k, p.m_p, p.m_r, p.m_l, p.k_b) =
-            (p.gamma * f, p.e * f, p.c_b / f, p.c_p * f, p.k * f, p.m_p / f, p.m_r * f, p.m_l / f, p.k_b * f);
+        (p.gamma, p.e, p.c_b, p.c_p, p.k, p.m_p, p.m_r, p.m_l, p.k_b) = (
+            p.gamma * f,
+            p.e * f,
+            p.c_b / f,
+            p.c_p * f,
+            p.k * f,
+            p.m_p / f,
+            p.m_r * f,
+            p.m_l / f,
+            p.k_b * f,
+        );
         insts.push(b);
     }
     // Other ball counts and another cage ratio: their own table groups.
@@ -328,12 +534,25 @@ fn cage_phase_per_lane_parameters_and_ball_counts_match_the_twin() {
     for (i, r) in insts.iter().zip(&res) {
         let twin = fixed::run_scalar::<f32>(i, sched);
         let ulps = twin_ulps(r, &twin);
-        println!("ω {} N_b {} cage phase {}: {ulps:.1} f32 ulps from the twin", i.omega, i.params.n_b, i.cage_phase0);
+        println!(
+            "ω {} N_b {} cage phase {}: {ulps:.1} f32 ulps from the twin",
+            i.omega, i.params.n_b, i.cage_phase0
+        );
         assert!(ulps < 64.0, "{i:?}: {ulps} ulps");
         // The same instance with the preset's values would differ by far more than rounding.
         if i.params != cfg.params() || i.cage_phase0 != 0.0 {
-            let plain = fixed::run_scalar::<f32>(&Instance { params: cfg.params(), cage_phase0: 0.0, ..i.clone() }, sched);
-            assert!(twin_ulps(&plain, &twin) > 1000.0, "the varied values must matter");
+            let plain = fixed::run_scalar::<f32>(
+                &Instance {
+                    params: cfg.params(),
+                    cage_phase0: 0.0,
+                    ..i.clone()
+                },
+                sched,
+            );
+            assert!(
+                twin_ulps(&plain, &twin) > 1000.0,
+                "the varied values must matter"
+            );
         }
     }
 }
@@ -346,19 +565,34 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
     let n = 262_145;
-    let sched = Schedule { steps_per_rev: 300, transient_revs: 0, record_revs: 2 };
-    let insts: Vec<Instance> = (0..n).map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / n as f64)).collect();
+    let sched = Schedule {
+        steps_per_rev: 300,
+        transient_revs: 0,
+        record_revs: 2,
+    };
+    let insts: Vec<Instance> = (0..n)
+        .map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / n as f64))
+        .collect();
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     assert_eq!(e.window_steps(n, 8), 255);
     // One kernel run of them all, as on a GPU (lavapipe's device budget would split them).
     e.max_chunk = n;
     let res = e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();
-    assert!(res.iter().all(|r| r.status.is_ok() && r.samples.len() == 2 && r.loads.is_some()));
+    assert!(
+        res.iter()
+            .all(|r| r.status.is_ok() && r.samples.len() == 2 && r.loads.is_some())
+    );
     let mut worst: f64 = 0.0;
     for k in (0..n).step_by(4099) {
-        worst = worst.max(twin_ulps(&res[k], &fixed::run_scalar::<f32>(&insts[k], sched)));
+        worst = worst.max(twin_ulps(
+            &res[k],
+            &fixed::run_scalar::<f32>(&insts[k], sched),
+        ));
     }
-    println!("{n} instances: worst of {} sampled instances {worst:.1} f32 ulps from the twin", n.div_ceil(4099));
+    println!(
+        "{n} instances: worst of {} sampled instances {worst:.1} f32 ulps from the twin",
+        n.div_ceil(4099)
+    );
     assert!(worst < 64.0);
 }
 
@@ -370,21 +604,33 @@ fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
     // notice (its step index stops short) and the engine refuse to report.
     let Some(g) = gpu(false) else { return };
     if g.info.device_type != wgpu::DeviceType::Cpu {
-        eprintln!("NOTICE: {} caps no loop iterations; nothing to cut short", g.info.name);
+        eprintln!(
+            "NOTICE: {} caps no loop iterations; nothing to cut short",
+            g.info.name
+        );
         return;
     }
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 260, record_revs: 2 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 260,
+        record_revs: 2,
+    };
     let mut c = inst(&cfg, 2000.0);
     c.params.n_b = 12;
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     e.dispatch_steps = Some(65536);
-    let err = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap_err().to_string();
+    let err = e
+        .run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("--dispatch-steps"), "{err}");
     // The automatic window stays inside the budget and matches the twin.
     e.dispatch_steps = None;
     assert!(e.window_steps(1, 12) * (5 * 12 + 2) <= 60_000);
-    let ok = e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)).unwrap();
+    let ok = e
+        .run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0))
+        .unwrap();
     assert!(twin_ulps(&ok[0], &fixed::run_scalar::<f32>(&c, sched)) < 64.0);
 }
 
@@ -393,16 +639,28 @@ fn device_busy_time_is_measured_where_timestamps_exist() {
     let Some(g) = gpu(false) else { return };
     let has = g.has_timestamps;
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 20, record_revs: 5 };
-    let insts: Vec<Instance> = (0..256).map(|i| inst(&cfg, 1700.0 + 3.0 * i as f64)).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 20,
+        record_revs: 5,
+    };
+    let insts: Vec<Instance> = (0..256)
+        .map(|i| inst(&cfg, 1700.0 + 3.0 * i as f64))
+        .collect();
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     let t = std::time::Instant::now();
     e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();
     let wall = t.elapsed().as_secs_f64();
     match e.info().device_busy_s {
         Some(busy) => {
-            println!("device busy {busy:.3} s of {wall:.3} s wall ({:.0} %)", 100.0 * busy / wall);
-            assert!(has && busy > 0.0 && busy <= wall, "busy {busy} s, wall {wall} s");
+            println!(
+                "device busy {busy:.3} s of {wall:.3} s wall ({:.0} %)",
+                100.0 * busy / wall
+            );
+            assert!(
+                has && busy > 0.0 && busy <= wall,
+                "busy {busy} s, wall {wall} s"
+            );
         }
         None => assert!(!has, "timestamps supported but not reported"),
     }
@@ -415,8 +673,16 @@ fn steps_past_2_to_the_32_are_numbered_without_wrapping() {
     // dispatch's first revolution, so far into a run it must still follow its CPU twin.
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
-    let settled = fixed::run::<f64>(&[inst(&cfg, 2060.0), inst(&cfg, 2400.0)], sched, &AtomicU64::new(0));
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 1,
+    };
+    let settled = fixed::run::<f64>(
+        &[inst(&cfg, 2060.0), inst(&cfg, 2400.0)],
+        sched,
+        &AtomicU64::new(0),
+    );
     let insts = [inst(&cfg, 2060.0), inst(&cfg, 2400.0)];
     let rev0 = (1u64 << 24) + 10;
     assert!(rev0 * 256 > u32::MAX as u64);
@@ -430,8 +696,13 @@ fn steps_past_2_to_the_32_are_numbered_without_wrapping() {
     }
     for (a, b) in on_gpu.iter().zip(&twin) {
         let scale = b[..6].iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let ulps = (0..6).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max) / (scale * f32::EPSILON as f64);
-        println!("3 revolutions from revolution {rev0} (global step {}): {ulps:.1} f32 ulps of the displacement scale from the twin", rev0 * 256);
+        let ulps =
+            (0..6).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max) / (scale * f32::EPSILON as f64);
+        println!(
+            "3 revolutions from revolution {rev0} (global step {}): {ulps:.1} f32 ulps of the \
+                displacement scale from the twin",
+            rev0 * 256
+        );
         assert!(ulps < 64.0, "{ulps}");
     }
 }
@@ -448,24 +719,62 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
         return;
     }
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 1,
+    };
     // Period-1, the torus and the larger whirl regime.
-    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
-    let settled: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0)).iter().map(|r| *r.samples.last().unwrap()).collect();
+    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
+    let settled: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0))
+        .iter()
+        .map(|r| *r.samples.last().unwrap())
+        .collect();
     let scales: Vec<[f64; DIM]> = insts.iter().map(scale).collect();
     let n = insts.len();
     for (precision, d0, tol) in [(Precision::F64, 1e-6, 1e-12), (Precision::F32, 1e-3, 2e-7)] {
-        let mut e = GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+        let mut e =
+            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
         let periods = 40u32;
-        let round = Round { first: 0, periods, per_block: periods / BLOCKS as u32, block0: 0, n_blocks: BLOCKS as u32 };
+        let round = Round {
+            first: 0,
+            periods,
+            per_block: periods / BLOCKS as u32,
+            block0: 0,
+            n_blocks: BLOCKS as u32,
+        };
         let dir = 1.0 / (DIM as f64).sqrt();
-        let start: Vec<[f64; DIM]> = settled.iter().cloned().chain(settled.iter().zip(&scales).map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c]))).collect();
+        let start: Vec<[f64; DIM]> = settled
+            .iter()
+            .cloned()
+            .chain(
+                settled
+                    .iter()
+                    .zip(&scales)
+                    .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
+            )
+            .collect();
         let mut run = |in_kernel: bool| {
-            let (mut batch, mut blocks, mut ok, mut xp) = (start.clone(), vec![[0.0; BLOCKS]; n], vec![true; n], vec![Vec::new(); n]);
-            let mut p = Pairs { batch: &mut batch, scales: &scales, d0, blocks: &mut blocks, ok: &mut ok };
+            let (mut batch, mut blocks, mut ok, mut xp) = (
+                start.clone(),
+                vec![[0.0; BLOCKS]; n],
+                vec![true; n],
+                vec![Vec::new(); n],
+            );
+            let mut p = Pairs {
+                batch: &mut batch,
+                scales: &scales,
+                d0,
+                blocks: &mut blocks,
+                ok: &mut ok,
+            };
             let before = e.counts();
             if in_kernel {
-                e.benettin_round(&insts, &mut p, 300, round, &mut xp, 1000).unwrap();
+                e.benettin_round(&insts, &mut p, 300, round, &mut xp, 1000)
+                    .unwrap();
             } else {
                 let both: Vec<Instance> = insts.iter().chain(&insts).cloned().collect();
                 p.by_period(round, |b, k| {
@@ -476,20 +785,45 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
                 .unwrap();
             }
             let after = e.counts();
-            (blocks, ok, xp, after.runs - before.runs, after.dispatches - before.dispatches)
+            (
+                blocks,
+                ok,
+                xp,
+                after.runs - before.runs,
+                after.dispatches - before.dispatches,
+            )
         };
         let (kb, kok, kxp, kruns, kdisp) = run(true);
         let (hb, hok, hxp, hruns, hdisp) = run(false);
-        println!("{precision:?}: kernel rounds {kruns} kernel runs / {kdisp} dispatches, host renormalisation {hruns} / {hdisp}");
+        println!(
+            "{precision:?}: kernel rounds {kruns} kernel runs / {kdisp} dispatches, host \
+                renormalisation {hruns} / {hdisp}"
+        );
         assert_eq!((kruns, hruns), (1, periods as u64));
         assert!(kok.iter().chain(&hok).all(|o| *o));
         for i in 0..n {
-            let (lk, lh) = (kb[i].iter().sum::<f64>() / periods as f64, hb[i].iter().sum::<f64>() / periods as f64);
-            let worst_block = (0..BLOCKS).map(|b| (kb[i][b] - hb[i][b]).abs()).fold(0.0, f64::max);
-            let dxp = kxp[i].iter().zip(&hxp[i]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            println!("  ω {}: λ1 {lk:.6e} (kernel) vs {lh:.6e} (host) per rev, worst block Δ {worst_block:.1e}, x_p Δ {dxp:.1e} m", insts[i].omega);
+            let (lk, lh) = (
+                kb[i].iter().sum::<f64>() / periods as f64,
+                hb[i].iter().sum::<f64>() / periods as f64,
+            );
+            let worst_block = (0..BLOCKS)
+                .map(|b| (kb[i][b] - hb[i][b]).abs())
+                .fold(0.0, f64::max);
+            let dxp = kxp[i]
+                .iter()
+                .zip(&hxp[i])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            println!(
+                "  ω {}: λ1 {lk:.6e} (kernel) vs {lh:.6e} (host) per rev, worst block Δ \
+                    {worst_block:.1e}, x_p Δ {dxp:.1e} m",
+                insts[i].omega
+            );
             assert_eq!(kxp[i].len(), periods as usize);
-            assert!(worst_block < tol * periods as f64 && (lk - lh).abs() < tol, "{lk} vs {lh}");
+            assert!(
+                worst_block < tol * periods as f64 && (lk - lh).abs() < tol,
+                "{lk} vs {lh}"
+            );
         }
     }
 }
@@ -503,19 +837,40 @@ fn dense_window_in_the_kernel_matches_the_cpu_window() {
         return;
     }
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 1 };
-    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0].iter().map(|&w| inst(&cfg, w)).collect();
-    let starts: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0)).iter().map(|r| *r.samples.last().unwrap()).collect();
-    let cpu = CpuEngine::rk4_f64(sched, "test").dense_xp(&insts, &starts, 300, 8, 256).unwrap();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 1,
+    };
+    let insts: Vec<Instance> = [2060.0, 2400.0, 2200.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
+    let starts: Vec<[f64; DIM]> = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0))
+        .iter()
+        .map(|r| *r.samples.last().unwrap())
+        .collect();
+    let cpu = CpuEngine::rk4_f64(sched, "test")
+        .dense_xp(&insts, &starts, 300, 8, 256)
+        .unwrap();
     for (precision, bound) in [(Precision::F64, 1e-18), (Precision::F32, 2e-10)] {
-        let mut e = GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+        let mut e =
+            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
         e.dispatch_steps = Some(300);
         let on_gpu = e.dense_xp(&insts, &starts, 300, 8, 256).unwrap();
         for (i, (g, c)) in on_gpu.iter().zip(&cpu).enumerate() {
             assert_eq!(g.len(), 8 * 256);
             assert_eq!(g.len(), c.len());
-            let worst = g.iter().zip(c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            println!("{precision:?} ω {}: dense x_p {} values, max |Δ| {worst:.2e} m", insts[i].omega, g.len());
+            let worst = g
+                .iter()
+                .zip(c)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            println!(
+                "{precision:?} ω {}: dense x_p {} values, max |Δ| {worst:.2e} m",
+                insts[i].omega,
+                g.len()
+            );
             assert!(worst < bound, "{worst}");
         }
     }

@@ -14,7 +14,14 @@ use std::path::{Path, PathBuf};
 
 /// Bottom layer first: each may use only the ones before it.
 const LAYERS: &[&str] = &[
-    "error", "model", "integrate", "engine", "analysis", "report", "commands", "cli",
+    "error",
+    "model",
+    "integrate",
+    "engine",
+    "analysis",
+    "report",
+    "commands",
+    "cli",
 ];
 
 #[test]
@@ -27,7 +34,13 @@ fn src_layers_point_down_and_have_no_cycles() {
         },
     };
     let bad = check(&src, LAYERS);
-    assert!(bad.is_empty(), "{} layering violation(s) in {}:\n{}", bad.len(), src.display(), bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{} layering violation(s) in {}:\n{}",
+        bad.len(),
+        src.display(),
+        bad.join("\n")
+    );
 }
 
 /// One `crate::`/`super::`/`self::` path: as written (for the message) and resolved to an
@@ -48,17 +61,25 @@ struct SrcFile {
 fn check(src: &Path, layers: &[&str]) -> Vec<String> {
     let files = load(src);
     if files.is_empty() {
-        return vec![format!("{}: no module files found; is this a crate's src/?", src.display())];
+        return vec![format!(
+            "{}: no module files found; is this a crate's src/?",
+            src.display()
+        )];
     }
     let mut bad = Vec::new();
     let mut seen = BTreeSet::new();
     for f in &files {
         let top = f.module[0].as_str();
         if !layers.contains(&top) && seen.insert(top) {
-            bad.push(format!("{}: top-level module {top} is not in LAYERS (add it to LAYERS)", f.display));
+            bad.push(format!(
+                "{}: top-level module {top} is not in LAYERS (add it to LAYERS)",
+                f.display
+            ));
         }
     }
-    files.iter().for_each(|f| bad.extend(layer_violations(f, layers)));
+    files
+        .iter()
+        .for_each(|f| bad.extend(layer_violations(f, layers)));
     bad.extend(cycles(&files));
     bad
 }
@@ -66,16 +87,23 @@ fn check(src: &Path, layers: &[&str]) -> Vec<String> {
 fn layer_violations(f: &SrcFile, layers: &[&str]) -> Vec<String> {
     let a = f.module[0].as_str();
     // An unlisted module has already been reported; judging its references would only add noise.
-    let Some(ia) = layers.iter().position(|l| *l == a) else { return Vec::new() };
+    let Some(ia) = layers.iter().position(|l| *l == a) else {
+        return Vec::new();
+    };
     let mut bad = Vec::new();
     for r in &f.refs {
-        let Some(b) = r.target.first().map(String::as_str).filter(|b| *b != a) else { continue };
+        let Some(b) = r.target.first().map(String::as_str).filter(|b| *b != a) else {
+            continue;
+        };
         let why = match layers.iter().position(|l| *l == b) {
             Some(ib) if ib < ia => continue,
             Some(_) => format!("{b} is above {a}"),
             None => format!("{b} is not in LAYERS"),
         };
-        bad.push(format!("{}:{}: {a} -> {b} ({why}): {}", f.display, r.line, r.written));
+        bad.push(format!(
+            "{}:{}: {a} -> {b} ({why}): {}",
+            f.display, r.line, r.written
+        ));
     }
     bad
 }
@@ -87,13 +115,24 @@ fn cycles(files: &[SrcFile]) -> Vec<String> {
     let mut edges: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
     for f in files {
         let from = f.module.join("::");
-        for r in f.refs.iter().filter(|r| r.target.first() == f.module.first()) {
+        for r in f
+            .refs
+            .iter()
+            .filter(|r| r.target.first() == f.module.first())
+        {
             // The node is the deepest file module on the path; the rest names items inside it.
-            let to = (1..=r.target.len()).rev().map(|n| r.target[..n].join("::"))
-                .find(|m| modules.contains(m)).unwrap_or_else(|| r.target[0].clone());
+            let to = (1..=r.target.len())
+                .rev()
+                .map(|n| r.target[..n].join("::"))
+                .find(|m| modules.contains(m))
+                .unwrap_or_else(|| r.target[0].clone());
             if to != from {
                 let at = format!("{}:{}: {}", f.display, r.line, r.written);
-                edges.entry(from.clone()).or_default().entry(to).or_insert(at);
+                edges
+                    .entry(from.clone())
+                    .or_default()
+                    .entry(to)
+                    .or_insert(at);
             }
         }
     }
@@ -107,8 +146,13 @@ fn cycles(files: &[SrcFile]) -> Vec<String> {
 }
 
 /// Depth-first search; `state` is false while a node is on the stack, true once finished.
-fn visit<'g>(n: &'g str, edges: &'g BTreeMap<String, BTreeMap<String, String>>,
-             state: &mut BTreeMap<&'g str, bool>, stack: &mut Vec<&'g str>, out: &mut Vec<String>) {
+fn visit<'g>(
+    n: &'g str,
+    edges: &'g BTreeMap<String, BTreeMap<String, String>>,
+    state: &mut BTreeMap<&'g str, bool>,
+    stack: &mut Vec<&'g str>,
+    out: &mut Vec<String>,
+) {
     state.insert(n, false);
     stack.push(n);
     for m in edges.get(n).into_iter().flat_map(|e| e.keys()) {
@@ -121,7 +165,10 @@ fn visit<'g>(n: &'g str, edges: &'g BTreeMap<String, BTreeMap<String, String>>,
                 let first = (0..path.len()).min_by_key(|&k| path[k]).unwrap();
                 path.rotate_left(first);
                 path.push(path[0]);
-                let at: Vec<&str> = path.windows(2).map(|w| edges[w[0]][w[1]].as_str()).collect();
+                let at: Vec<&str> = path
+                    .windows(2)
+                    .map(|w| edges[w[0]][w[1]].as_str())
+                    .collect();
                 out.push(format!("cycle {}: {}", path.join(" -> "), at.join("; ")));
             }
             Some(true) => {}
@@ -139,8 +186,12 @@ fn load(src: &Path) -> Vec<SrcFile> {
     paths.sort();
     let mut files = Vec::new();
     for p in paths {
-        let rel: Vec<String> = p.strip_prefix(src).unwrap().iter()
-            .map(|s| s.to_string_lossy().into_owned()).collect();
+        let rel: Vec<String> = p
+            .strip_prefix(src)
+            .unwrap()
+            .iter()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
         let mut module = rel.clone();
         let last = module.pop().unwrap();
         let stem = last.strip_suffix(".rs").unwrap();
@@ -152,13 +203,19 @@ fn load(src: &Path) -> Vec<SrcFile> {
         }
         let text = fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         let refs = references(&module, &strip(&text));
-        files.push(SrcFile { display: format!("src/{}", rel.join("/")), module, refs });
+        files.push(SrcFile {
+            display: format!("src/{}", rel.join("/")),
+            module,
+            refs,
+        });
     }
     files
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = fs::read_dir(dir) else { return };
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
     for p in entries.map(|e| e.unwrap().path()) {
         if p.is_dir() {
             walk(&p, out);
@@ -183,7 +240,11 @@ fn strip(text: &str) -> String {
             out.push(c[i]);
             i += 1;
         } else {
-            out.extend(c[i..i + n].iter().map(|&ch| if ch == '\n' { '\n' } else { ' ' }));
+            out.extend(
+                c[i..i + n]
+                    .iter()
+                    .map(|&ch| if ch == '\n' { '\n' } else { ' ' }),
+            );
             i += n;
         }
     }
@@ -240,7 +301,9 @@ fn char_len(c: &[char], k: usize) -> Option<usize> {
     let at = |j: usize| c.get(j).copied().unwrap_or('\0');
     if at(k + 1) == '\\' {
         // The escaped char may itself be a quote (`'\''`); `'\u{10FFFF}'` is the longest form.
-        return (k + 3..(k + 12).min(c.len())).find(|&j| c[j] == '\'').map(|j| j + 1 - k);
+        return (k + 3..(k + 12).min(c.len()))
+            .find(|&j| c[j] == '\'')
+            .map(|j| j + 1 - k);
     }
     (at(k + 1) != '\'' && at(k + 2) == '\'').then_some(3)
 }
@@ -258,7 +321,11 @@ fn tokens(code: &str) -> Vec<(String, usize)> {
         if is_ident_char(c[i]) {
             i += (i..c.len()).take_while(|&j| is_ident_char(c[j])).count();
         } else {
-            i += if c[i] == ':' && c.get(i + 1) == Some(&':') { 2 } else { 1 };
+            i += if c[i] == ':' && c.get(i + 1) == Some(&':') {
+                2
+            } else {
+                1
+            };
         }
         out.push((c[start..i].iter().collect(), line));
     }
@@ -302,7 +369,12 @@ fn references(module: &[String], code: &str) -> Vec<Ref> {
 }
 
 /// Resolves `crate`, `self` or a `super::super` chain at `i`, then reads the rest of the path.
-fn path_root(toks: &[(String, usize)], mut i: usize, scope: &[String], out: &mut Vec<Ref>) -> usize {
+fn path_root(
+    toks: &[(String, usize)],
+    mut i: usize,
+    scope: &[String],
+    out: &mut Vec<Ref>,
+) -> usize {
     let mut base = scope.to_vec();
     let mut written = toks[i].0.clone();
     match written.as_str() {
@@ -324,8 +396,14 @@ fn path_root(toks: &[(String, usize)], mut i: usize, scope: &[String], out: &mut
 }
 
 /// Reads `::seg::seg`, `::*` or `::{tree, ..}` after a path prefix; one `Ref` per leaf.
-fn use_tree(toks: &[(String, usize)], mut i: usize, mut path: Vec<String>, mut written: String,
-            mut line: usize, out: &mut Vec<Ref>) -> usize {
+fn use_tree(
+    toks: &[(String, usize)],
+    mut i: usize,
+    mut path: Vec<String>,
+    mut written: String,
+    mut line: usize,
+    out: &mut Vec<Ref>,
+) -> usize {
     let tok = |i: usize| toks.get(i).map_or("", |t| t.0.as_str());
     while tok(i) == "::" {
         let seg = tok(i + 1);
@@ -345,18 +423,32 @@ fn use_tree(toks: &[(String, usize)], mut i: usize, mut path: Vec<String>, mut w
         line = toks[i + 1].1;
         i += 2;
     }
-    out.push(Ref { line, written, target: path });
+    out.push(Ref {
+        line,
+        written,
+        target: path,
+    });
     i
 }
 
 /// Reads the members of a `{ .. }` use group starting at `i`; returns the index after `}`.
-fn group(toks: &[(String, usize)], mut i: usize, path: &[String], written: &str, out: &mut Vec<Ref>) -> usize {
+fn group(
+    toks: &[(String, usize)],
+    mut i: usize,
+    path: &[String],
+    written: &str,
+    out: &mut Vec<Ref>,
+) -> usize {
     while let Some((t, line)) = toks.get(i) {
         match t.as_str() {
             "}" => return i + 1,
             "as" => i += 2, // the rename is a local name, not a path
             "self" => {
-                out.push(Ref { line: *line, written: written.to_string(), target: path.to_vec() });
+                out.push(Ref {
+                    line: *line,
+                    written: written.to_string(),
+                    target: path.to_vec(),
+                });
                 i += 1;
             }
             s if s.starts_with(|c: char| c.is_alphabetic() || c == '_') => {
@@ -374,33 +466,82 @@ fn group(toks: &[(String, usize)], mut i: usize, path: &[String], written: &str,
 // nothing. They use their own layer list so that editing LAYERS does not break them.
 
 const TEST_LAYERS: &[&str] = &[
-    "error", "model", "integrate", "engine", "analysis", "report", "commands", "cli",
+    "error",
+    "model",
+    "integrate",
+    "engine",
+    "analysis",
+    "report",
+    "commands",
+    "cli",
 ];
 
 /// A clean tree in the target layout; tests replace or add files to break one rule each.
 const CLEAN: &[(&str, &str)] = &[
-    ("lib.rs", "pub mod error;\npub mod model;\npub mod integrate;\npub mod cli;\n"),
+    (
+        "lib.rs",
+        "pub mod error;\npub mod model;\npub mod integrate;\npub mod cli;\n",
+    ),
     // main.rs is skipped, so even a path that would be unknown elsewhere must not count.
-    ("main.rs", "use gpusweep::cli;\nuse crate::whatever;\nfn main() { gpusweep::commands::run(); }\n"),
+    (
+        "main.rs",
+        "use gpusweep::cli;\nuse crate::whatever;\nfn main() { gpusweep::commands::run(); }\n",
+    ),
     ("error.rs", "pub enum Error {}\n"),
-    ("model/mod.rs", "pub mod config;\npub use self::config::Config;\n"),
-    ("model/config.rs", "use crate::error::Error;\npub struct Config;\n"),
+    (
+        "model/mod.rs",
+        "pub mod config;\npub use self::config::Config;\n",
+    ),
+    (
+        "model/config.rs",
+        "use crate::error::Error;\npub struct Config;\n",
+    ),
     ("integrate/mod.rs", "pub mod rk4;\n"),
-    ("integrate/rk4.rs", "use crate::{error::Error, model::{self, Config as Cfg}};\n\
-        pub fn step<'a>(c: &'a Cfg) -> char { let _ = crate::model::DIM; '\\'' }\n"),
-    ("engine/mod.rs", "pub mod cpu;\npub mod gpu;\npub trait Engine {}\n"),
-    ("engine/cpu.rs", "use super::Engine;\nuse crate::integrate::rk4;\n"),
+    (
+        "integrate/rk4.rs",
+        "use crate::{error::Error, model::{self, Config as Cfg}};\n\
+        pub fn step<'a>(c: &'a Cfg) -> char { let _ = crate::model::DIM; '\\'' }\n",
+    ),
+    (
+        "engine/mod.rs",
+        "pub mod cpu;\npub mod gpu;\npub trait Engine {}\n",
+    ),
+    (
+        "engine/cpu.rs",
+        "use super::Engine;\nuse crate::integrate::rk4;\n",
+    ),
     ("engine/gpu/mod.rs", "pub mod host;\n"),
-    ("engine/gpu/host.rs", "use super::super::Engine;\nuse crate::model::Config;\n"),
-    ("analysis/mod.rs", "pub mod x;\npub mod y;\npub use self::y::Z;\n"),
-    ("analysis/x.rs", "use super::y::Z;\nuse crate::engine::Engine;\n"),
+    (
+        "engine/gpu/host.rs",
+        "use super::super::Engine;\nuse crate::model::Config;\n",
+    ),
+    (
+        "analysis/mod.rs",
+        "pub mod x;\npub mod y;\npub use self::y::Z;\n",
+    ),
+    (
+        "analysis/x.rs",
+        "use super::y::Z;\nuse crate::engine::Engine;\n",
+    ),
     // `super::Z` here names analysis::y itself, not analysis, so no cycle with mod.rs.
-    ("analysis/y.rs", "pub struct Z;\n#[cfg(test)]\nmod tests {\n    use super::Z;\n}\n"),
-    ("report.rs", "use crate::analysis::x;\nuse crate::error::Error;\n"),
+    (
+        "analysis/y.rs",
+        "pub struct Z;\n#[cfg(test)]\nmod tests {\n    use super::Z;\n}\n",
+    ),
+    (
+        "report.rs",
+        "use crate::analysis::x;\nuse crate::error::Error;\n",
+    ),
     ("commands/mod.rs", "pub mod a;\npub mod b;\n"),
-    ("commands/a.rs", "use crate::commands::b::B;\nuse crate::report;\npub struct A;\n"),
+    (
+        "commands/a.rs",
+        "use crate::commands::b::B;\nuse crate::report;\npub struct A;\n",
+    ),
     ("commands/b.rs", "pub struct B;\n"),
-    ("cli.rs", "pub fn parse() -> crate::commands::a::A {\n    todo!()\n}\n"),
+    (
+        "cli.rs",
+        "pub fn parse() -> crate::commands::a::A {\n    todo!()\n}\n",
+    ),
 ];
 
 /// A temporary copy of `CLEAN` with `changes` applied, removed again when dropped.
@@ -431,7 +572,11 @@ impl Drop for Fixture {
 }
 
 fn assert_reported(bad: &[String], expected: &str) {
-    assert!(bad.iter().any(|b| b.contains(expected)), "expected `{expected}` among:\n{}", bad.join("\n"));
+    assert!(
+        bad.iter().any(|b| b.contains(expected)),
+        "expected `{expected}` among:\n{}",
+        bad.join("\n")
+    );
 }
 
 #[test]
@@ -442,8 +587,15 @@ fn checker_passes_a_clean_layered_tree() {
 
 #[test]
 fn checker_reports_a_back_import_with_file_and_line() {
-    let bad = Fixture::new(&[("model/config.rs", "use crate::error::Error;\nuse crate::engine::Engine;\n")]).check();
-    assert_eq!(bad, ["src/model/config.rs:2: model -> engine (engine is above model): crate::engine::Engine"]);
+    let bad = Fixture::new(&[(
+        "model/config.rs",
+        "use crate::error::Error;\nuse crate::engine::Engine;\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/model/config.rs:2: model -> engine (engine is above model): crate::engine::Engine"]
+    );
 }
 
 #[test]
@@ -454,58 +606,108 @@ fn checker_ignores_comments_and_literals() {
     let bad = Fixture::new(&[("integrate/rk4.rs", hidden)]).check();
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     // A real reference after all of that must still be found, on the right line.
-    let bad = Fixture::new(&[("integrate/rk4.rs", &format!("{hidden}use crate::cli::Args;\n"))]).check();
-    assert_eq!(bad, ["src/integrate/rk4.rs:10: integrate -> cli (cli is above integrate): crate::cli::Args"]);
+    let bad = Fixture::new(&[(
+        "integrate/rk4.rs",
+        &format!("{hidden}use crate::cli::Args;\n"),
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/integrate/rk4.rs:10: integrate -> cli (cli is above integrate): crate::cli::Args"]
+    );
 }
 
 #[test]
 fn checker_reports_each_member_of_a_nested_group() {
     let grouped = "use crate::{\n    model::{self, Config},\n    analysis::{self as a, x},\n};\n";
     let bad = Fixture::new(&[("integrate/rk4.rs", grouped)]).check();
-    assert_eq!(bad, [
-        "src/integrate/rk4.rs:3: integrate -> analysis (analysis is above integrate): crate::analysis",
-        "src/integrate/rk4.rs:3: integrate -> analysis (analysis is above integrate): crate::analysis::x",
-    ]);
+    assert_eq!(
+        bad,
+        [
+            "src/integrate/rk4.rs:3: integrate -> analysis (analysis is above integrate): \
+                crate::analysis",
+            "src/integrate/rk4.rs:3: integrate -> analysis (analysis is above integrate): \
+                crate::analysis::x",
+        ]
+    );
 }
 
 #[test]
 fn checker_reports_an_intra_layer_cycle_as_a_path() {
-    let bad = Fixture::new(&[("commands/b.rs", "pub struct B;\nfn f() -> crate::commands::a::A { todo!() }\n")]).check();
-    assert_eq!(bad, ["cycle commands::a -> commands::b -> commands::a: src/commands/a.rs:1: crate::commands::b::B; \
-        src/commands/b.rs:2: crate::commands::a::A"]);
+    let bad = Fixture::new(&[(
+        "commands/b.rs",
+        "pub struct B;\nfn f() -> crate::commands::a::A { todo!() }\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        [
+            "cycle commands::a -> commands::b -> commands::a: src/commands/a.rs:1: crate::commands::b::B; \
+        src/commands/b.rs:2: crate::commands::a::A"
+        ]
+    );
 }
 
 #[test]
 fn checker_reports_a_cycle_between_mod_rs_and_its_child() {
-    let bad = Fixture::new(&[("engine/mod.rs", "pub mod cpu;\npub mod gpu;\npub use crate::engine::cpu::Cpu;\n")]).check();
-    assert_reported(&bad, "cycle engine -> engine::cpu -> engine: src/engine/mod.rs:3");
+    let bad = Fixture::new(&[(
+        "engine/mod.rs",
+        "pub mod cpu;\npub mod gpu;\npub use crate::engine::cpu::Cpu;\n",
+    )])
+    .check();
+    assert_reported(
+        &bad,
+        "cycle engine -> engine::cpu -> engine: src/engine/mod.rs:3",
+    );
 }
 
 #[test]
 fn checker_resolves_super_inside_a_layer() {
     // x -> y comes only from `super::y::Z`, so the cycle proves the edge was seen.
     let bad = Fixture::new(&[("analysis/y.rs", "pub struct Z;\nuse super::x::Q;\n")]).check();
-    assert_eq!(bad, ["cycle analysis::x -> analysis::y -> analysis::x: src/analysis/x.rs:1: super::y::Z; \
-        src/analysis/y.rs:2: super::x::Q"]);
+    assert_eq!(
+        bad,
+        [
+            "cycle analysis::x -> analysis::y -> analysis::x: src/analysis/x.rs:1: super::y::Z; \
+        src/analysis/y.rs:2: super::x::Q"
+        ]
+    );
 }
 
 #[test]
 fn checker_resolves_super_from_mod_rs_to_the_top_level() {
-    let bad = Fixture::new(&[("analysis/mod.rs", "pub mod x;\npub mod y;\nuse super::report::W;\n")]).check();
-    assert_eq!(bad, ["src/analysis/mod.rs:3: analysis -> report (report is above analysis): super::report::W"]);
+    let bad = Fixture::new(&[(
+        "analysis/mod.rs",
+        "pub mod x;\npub mod y;\nuse super::report::W;\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/analysis/mod.rs:3: analysis -> report (report is above analysis): super::report::W"]
+    );
 }
 
 #[test]
 fn checker_rejects_modules_missing_from_layers() {
-    let bad = Fixture::new(&[("plot.rs", "pub fn plot() {}\n"), ("report.rs", "use crate::nowhere::X;\n")]).check();
-    assert_eq!(bad, [
-        "src/plot.rs: top-level module plot is not in LAYERS (add it to LAYERS)",
-        "src/report.rs:1: report -> nowhere (nowhere is not in LAYERS): crate::nowhere::X",
-    ]);
+    let bad = Fixture::new(&[
+        ("plot.rs", "pub fn plot() {}\n"),
+        ("report.rs", "use crate::nowhere::X;\n"),
+    ])
+    .check();
+    assert_eq!(
+        bad,
+        [
+            "src/plot.rs: top-level module plot is not in LAYERS (add it to LAYERS)",
+            "src/report.rs:1: report -> nowhere (nowhere is not in LAYERS): crate::nowhere::X",
+        ]
+    );
 }
 
 #[test]
 fn checker_fails_on_a_directory_without_sources() {
-    let bad = check(&std::env::temp_dir().join("gpusweep-layers-does-not-exist"), TEST_LAYERS);
+    let bad = check(
+        &std::env::temp_dir().join("gpusweep-layers-does-not-exist"),
+        TEST_LAYERS,
+    );
     assert_reported(&bad, "no module files found");
 }

@@ -15,10 +15,18 @@ use std::sync::atomic::AtomicU64;
 
 #[test]
 fn paper_like_preset_keeps_the_studys_tori_and_chaos() {
-    let cfg = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper-like.toml")).expect("paper-like.toml is valid");
+    let cfg = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper-like.toml"))
+        .expect("paper-like.toml is valid");
     assert_eq!((cfg.bearing.gamma, cfg.rotor.c_b), (10e-6, 459.2));
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 500, record_revs: 200 };
-    let insts: Vec<Instance> = [1790.0, 2060.0, 2120.0].iter().map(|&w| Instance::new(&cfg, w, 0, [0.0; 12])).collect();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 500,
+        record_revs: 200,
+    };
+    let insts: Vec<Instance> = [1790.0, 2060.0, 2120.0]
+        .iter()
+        .map(|&w| Instance::new(&cfg, w, 0, [0.0; 12]))
+        .collect();
     let p = AtomicU64::new(0);
     let results = fixed::run::<f64>(&insts, sched, &p);
     let mut engine = CpuEngine::rk4_f64(sched, "test");
@@ -26,9 +34,23 @@ fn paper_like_preset_keeps_the_studys_tori_and_chaos() {
     let rows = analyze_chunk(&mut engine, &insts, &results, sched.total_revs(), &set, &p).unwrap();
     for r in &rows {
         let (l, e) = r.lyapunov_per_second();
-        println!("{} rad/s: {} with {} pieces, λ1 = {l:.2} ± {e:.2} 1/s, K = {:.3}", r.omega, r.motion.label(), r.pieces, r.k01);
+        println!(
+            "{} rad/s: {} with {} pieces, λ1 = {l:.2} ± {e:.2} 1/s, K = {:.3}",
+            r.omega,
+            r.motion.label(),
+            r.pieces,
+            r.k01
+        );
     }
-    assert_eq!((rows[0].motion, rows[0].pieces), (Motion::QuasiPeriodic, 7), "1790 rad/s");
-    assert_eq!((rows[1].motion, rows[1].pieces), (Motion::QuasiPeriodic, 2), "2060 rad/s");
+    assert_eq!(
+        (rows[0].motion, rows[0].pieces),
+        (Motion::QuasiPeriodic, 7),
+        "1790 rad/s"
+    );
+    assert_eq!(
+        (rows[1].motion, rows[1].pieces),
+        (Motion::QuasiPeriodic, 2),
+        "2060 rad/s"
+    );
     assert_eq!(rows[2].motion, Motion::Chaotic, "2120 rad/s");
 }

@@ -15,12 +15,27 @@ fn instance(cfg: &Config, omega: f64) -> Instance {
     Instance::new(cfg, omega, 0, [0.0; DIM])
 }
 
-const REF: Tolerances = Tolerances { rtol: 1e-11, atol: 1e-16, max_steps_per_rev: 200_000 };
+const REF: Tolerances = Tolerances {
+    rtol: 1e-11,
+    atol: 1e-16,
+    max_steps_per_rev: 200_000,
+};
 
 /// Static equilibrium at a fixed cage angle by Newton's method on the six displacements.
 fn static_equilibrium(cfg: &Config, balls: &Balls<f64>) -> [f64; DIM] {
-    let c = Consts::<f64>::new(&ModelParams { e: 0.0, ..cfg.params() }, 0.0);
-    let ph = model::Phase { fc: 1.0, fs: 0.0, cc: 1.0, cs: 0.0 };
+    let c = Consts::<f64>::new(
+        &ModelParams {
+            e: 0.0,
+            ..cfg.params()
+        },
+        0.0,
+    );
+    let ph = model::Phase {
+        fc: 1.0,
+        fs: 0.0,
+        cc: 1.0,
+        cs: 0.0,
+    };
     let acc = |x: &SVector<f64, 6>| {
         let mut s = [0.0; DIM];
         s[..6].copy_from_slice(x.as_slice());
@@ -52,7 +67,13 @@ fn static_balance_each_bearing_carries_its_share_of_the_weight() {
     let cfg = Config::from_overrides("test", "[rotor]\ne = 0.0").unwrap();
     let balls = Balls::<f64>::new(cfg.bearing.n_b);
     let omega = 2000.0;
-    let c = Consts::<f64>::new(&ModelParams { e: 0.0, ..cfg.params() }, omega);
+    let c = Consts::<f64>::new(
+        &ModelParams {
+            e: 0.0,
+            ..cfg.params()
+        },
+        omega,
+    );
     let ratio = cfg.cage_ratio();
     let mut y0 = [0.0; DIM + 3];
     y0[..DIM].copy_from_slice(&static_equilibrium(&cfg, &balls));
@@ -61,7 +82,8 @@ fn static_balance_each_bearing_carries_its_share_of_the_weight() {
         let ph = model::phase_at(omega, ratio, 0.0, t);
         let s: [f64; DIM] = y[..DIM].try_into().unwrap();
         let d = model::deriv(&c, &balls, &ph, &s);
-        let [(fxr, fyr), (_, fyl)] = model::bearing_forces(&c, &balls, ph.cc, ph.cs, [(s[0], s[1]), (s[4], s[5])]);
+        let [(fxr, fyr), (_, fyl)] =
+            model::bearing_forces(&c, &balls, ph.cc, ph.cs, [(s[0], s[1]), (s[4], s[5])]);
         let mut out = [0.0; DIM + 3];
         out[..DIM].copy_from_slice(&d);
         out[DIM] = fyr;
@@ -69,7 +91,11 @@ fn static_balance_each_bearing_carries_its_share_of_the_weight() {
         out[DIM + 2] = fxr;
         out
     };
-    let dop = Dop853 { rtol: 1e-12, atol: 1e-18, max_steps: 10_000_000 };
+    let dop = Dop853 {
+        rtol: 1e-12,
+        atol: 1e-18,
+        max_steps: 10_000_000,
+    };
     let mut st = StepStats::default();
     let t_vc = TAU / (cfg.bearing.n_b as f64 * ratio * omega);
     let t0 = 1000.0 * t_vc; // ~2.4 s: the transient from the static state is long gone
@@ -77,13 +103,18 @@ fn static_balance_each_bearing_carries_its_share_of_the_weight() {
     let mut y1 = y1;
     y1[DIM..].fill(0.0);
     let window = 50.0 * t_vc;
-    let (y2, _) = dop.integrate(f, t0, y1, t0 + window, h, &mut st, None).unwrap();
+    let (y2, _) = dop
+        .integrate(f, t0, y1, t0 + window, h, &mut st, None)
+        .unwrap();
     let r = &cfg.rotor;
     let share = (r.m_r + 0.5 * r.m_p) * cfg.environment.g;
     let (fyr, fyl, fxr) = (y2[DIM] / window, y2[DIM + 1] / window, y2[DIM + 2] / window);
     let rel_r = (fyr - share).abs() / share;
     let rel_l = (fyl - (r.m_l + 0.5 * r.m_p) * cfg.environment.g).abs() / share;
-    println!("mean f_yR {fyr:.9} N, f_yL {fyl:.9} N, f_xR {fxr:.3e} N, share {share:.9} N: rel {rel_r:.2e}, {rel_l:.2e}");
+    println!(
+        "mean f_yR {fyr:.9} N, f_yL {fyl:.9} N, f_xR {fxr:.3e} N, share {share:.9} N: rel \
+            {rel_r:.2e}, {rel_l:.2e}"
+    );
     assert!(rel_r < 1e-6 && rel_l < 1e-6, "rel {rel_r:e} {rel_l:e}");
     assert!(fxr.abs() < 1e-6 * share);
 }
@@ -106,16 +137,32 @@ fn energy_balance_closes() {
         out[..DIM].copy_from_slice(&d);
         let v = &s[6..];
         out[DIM] = r.m_p * r.e * omega * omega * (ph.fc * v[2] + ph.fs * v[3]);
-        out[DIM + 1] = r.c_b * (v[0] * v[0] + v[1] * v[1] + v[4] * v[4] + v[5] * v[5]) + r.c_p * (v[2] * v[2] + v[3] * v[3]);
-        out[DIM + 2] = ratio * omega * model::contact_phase_derivative(cfg.bearing.k_b, cfg.bearing.gamma, &balls, ph.cc, ph.cs, &s);
+        out[DIM + 1] = r.c_b * (v[0] * v[0] + v[1] * v[1] + v[4] * v[4] + v[5] * v[5])
+            + r.c_p * (v[2] * v[2] + v[3] * v[3]);
+        out[DIM + 2] = ratio
+            * omega
+            * model::contact_phase_derivative(
+                cfg.bearing.k_b,
+                cfg.bearing.gamma,
+                &balls,
+                ph.cc,
+                ph.cs,
+                &s,
+            );
         out
     };
     let energy = |t: f64, y: &[f64; DIM + 3]| {
         let ph = model::phase_at(omega, ratio, 0.0, t);
         let s: [f64; DIM] = y[..DIM].try_into().unwrap();
-        model::energies(&cfg, cfg.bearing.gamma, &balls, ph.cc, ph.cs, &s).iter().sum::<f64>()
+        model::energies(&cfg, cfg.bearing.gamma, &balls, ph.cc, ph.cs, &s)
+            .iter()
+            .sum::<f64>()
     };
-    let dop = Dop853 { rtol: 1e-11, atol: 1e-18, max_steps: 10_000_000 };
+    let dop = Dop853 {
+        rtol: 1e-11,
+        atol: 1e-18,
+        max_steps: 10_000_000,
+    };
     let mut st = StepStats::default();
     let y0 = [0.0; DIM + 3];
     let t1 = 60.0 * TAU / omega; // run-up from rest: energy changes a lot
@@ -124,22 +171,40 @@ fn energy_balance_closes() {
     let (w_unb, diss, w_cage) = (y1[DIM], y1[DIM + 1], y1[DIM + 2]);
     let residual = de - (w_unb - diss + w_cage);
     let scale = w_unb.abs().max(diss).max(de.abs());
-    println!("ΔE {de:.6e} J, W_unb {w_unb:.6e} J, D {diss:.6e} J, W_cage {w_cage:.3e} J, residual {residual:.3e} J ({:.2e} rel)", residual / scale);
+    println!(
+        "ΔE {de:.6e} J, W_unb {w_unb:.6e} J, D {diss:.6e} J, W_cage {w_cage:.3e} J, residual \
+            {residual:.3e} J ({:.2e} rel)",
+        residual / scale
+    );
     assert!(w_unb > 0.0 && diss > 0.0);
-    assert!(w_cage.abs() > 1e-9 * scale, "the cage term must be exercised");
-    assert!(residual.abs() < 1e-8 * scale, "residual {residual:e} of {scale:e}");
+    assert!(
+        w_cage.abs() > 1e-9 * scale,
+        "the cage term must be exercised"
+    );
+    assert!(
+        residual.abs() < 1e-8 * scale,
+        "residual {residual:e} of {scale:e}"
+    );
 }
 
 fn max_xp_diff(a: &InstanceResult, b: &InstanceResult) -> f64 {
     assert_eq!(a.samples.len(), b.samples.len());
-    a.samples.iter().zip(&b.samples).map(|(x, y)| (x[XP] - y[XP]).abs()).fold(0.0, f64::max)
+    a.samples
+        .iter()
+        .zip(&b.samples)
+        .map(|(x, y)| (x[XP] - y[XP]).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
 fn rk4_agrees_with_adaptive_reference_at_2060_and_2200() {
     let cfg = Config::preset();
     let p = AtomicU64::new(0);
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 100 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 100,
+    };
     for omega in [2060.0, 2200.0] {
         let inst = instance(&cfg, omega);
         let reference = reference::integrate_instance(&inst, sched, REF, &p);
@@ -147,7 +212,11 @@ fn rk4_agrees_with_adaptive_reference_at_2060_and_2200() {
         let r64 = &fixed::run::<f64>(&[inst.clone()], sched, &p)[0];
         let r32 = &fixed::run::<f32>(&[inst.clone()], sched, &p)[0];
         let (d64, d32) = (max_xp_diff(r64, &reference), max_xp_diff(r32, &reference));
-        println!("ω = {omega} rad/s: max |Δx_p| over n = 0..99: RK4 f64 {:.3} nm, RK4 f32 {:.3} nm", d64 * 1e9, d32 * 1e9);
+        println!(
+            "ω = {omega} rad/s: max |Δx_p| over n = 0..99: RK4 f64 {:.3} nm, RK4 f32 {:.3} nm",
+            d64 * 1e9,
+            d32 * 1e9
+        );
         assert!(d64 < 1e-9, "f64 {d64:e} m");
         assert!(d32 < 2e-9, "f32 {d32:e} m");
     }
@@ -159,12 +228,32 @@ fn rk4_observed_order_on_the_model() {
     // (MODEL.md saw ~2.5). Measure it against the tight reference and keep 256 steps/rev < 1 nm.
     let cfg = Config::preset();
     let p = AtomicU64::new(0);
-    let sched = Schedule { steps_per_rev: 0, transient_revs: 300, record_revs: 50 };
+    let sched = Schedule {
+        steps_per_rev: 0,
+        transient_revs: 300,
+        record_revs: 50,
+    };
     let inst = instance(&cfg, 2200.0);
-    let reference = reference::integrate_instance(&inst, sched, Tolerances { rtol: 1e-12, ..REF }, &p);
+    let reference =
+        reference::integrate_instance(&inst, sched, Tolerances { rtol: 1e-12, ..REF }, &p);
     let errs: Vec<(u32, f64)> = [64u32, 128, 256, 512]
         .iter()
-        .map(|&n| (n, max_xp_diff(&fixed::run::<f64>(&[inst.clone()], Schedule { steps_per_rev: n, ..sched }, &p)[0], &reference)))
+        .map(|&n| {
+            (
+                n,
+                max_xp_diff(
+                    &fixed::run::<f64>(
+                        &[inst.clone()],
+                        Schedule {
+                            steps_per_rev: n,
+                            ..sched
+                        },
+                        &p,
+                    )[0],
+                    &reference,
+                ),
+            )
+        })
         .collect();
     let orders: Vec<f64> = errs.windows(2).map(|w| (w[0].1 / w[1].1).log2()).collect();
     let mean = orders.iter().sum::<f64>() / orders.len() as f64;
@@ -177,7 +266,11 @@ fn rk4_observed_order_on_the_model() {
 fn simd_ensemble_equals_scalar_path_bitwise() {
     let cfg = Config::preset();
     let p = AtomicU64::new(0);
-    let sched = Schedule { steps_per_rev: 64, transient_revs: 20, record_revs: 5 };
+    let sched = Schedule {
+        steps_per_rev: 64,
+        transient_revs: 20,
+        record_revs: 5,
+    };
     // Every other instance with a 20 μm clearance: lanes of one block carry different constants,
     // and their bearings lose contact part of the time (the load counters see both cases).
     let insts: Vec<Instance> = (0..19)
@@ -192,17 +285,34 @@ fn simd_ensemble_equals_scalar_path_bitwise() {
     let ens64 = fixed::run::<f64>(&insts, sched, &p);
     let ens32 = fixed::run::<f32>(&insts, sched, &p);
     for (i, inst) in insts.iter().enumerate() {
-        assert_eq!(ens64[i], fixed::run_scalar::<f64>(inst, sched), "f64 instance {i}");
-        assert_eq!(ens32[i], fixed::run_scalar::<f32>(inst, sched), "f32 instance {i}");
+        assert_eq!(
+            ens64[i],
+            fixed::run_scalar::<f64>(inst, sched),
+            "f64 instance {i}"
+        );
+        assert_eq!(
+            ens32[i],
+            fixed::run_scalar::<f32>(inst, sched),
+            "f32 instance {i}"
+        );
     }
     let loss = |i: usize| ens64[i].loads.unwrap().bearings[0].contact_loss;
-    assert!(loss(1) > 0.0 && loss(0) < loss(1), "γ = 20 μm must lose contact more: {} {}", loss(0), loss(1));
+    assert!(
+        loss(1) > 0.0 && loss(0) < loss(1),
+        "γ = 20 μm must lose contact more: {} {}",
+        loss(0),
+        loss(1)
+    );
 }
 
 #[test]
 fn dense_window_passes_through_the_stroboscopic_samples() {
     let cfg = Config::preset();
-    let sched = Schedule { steps_per_rev: 64, transient_revs: 5, record_revs: 4 };
+    let sched = Schedule {
+        steps_per_rev: 64,
+        transient_revs: 5,
+        record_revs: 4,
+    };
     let inst = instance(&cfg, 2100.0);
     let strobe = fixed::run_scalar::<f64>(&inst, sched);
     let dense = fixed::dense(&inst, strobe.samples[0], 5, 3, 64);
@@ -236,29 +346,46 @@ fn bearing_loads_agree_between_rk4_and_dop853_and_balance_the_weight() {
     // the mean over equally spaced step ends stands for the time mean. The preset at 2060 rad/s
     // keeps every bearing loaded; γ = 20 μm at 2060 rad/s loses contact a fifth of the time (both
     // cases follow the reference within 2 nm, so the instants see the same motion).
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 300, record_revs: 101 };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 300,
+        record_revs: 101,
+    };
     let wide = Config::from_overrides("test", "[bearing]\ngamma = 20e-6").unwrap();
     for (cfg, omega) in [(Config::preset(), 2060.0), (wide, 2060.0)] {
         let inst = instance(&cfg, omega);
         let window = 100.0 * TAU / omega;
-        let rk4 = fixed::run::<f64>(std::slice::from_ref(&inst), sched, &AtomicU64::new(0)).remove(0);
+        let rk4 =
+            fixed::run::<f64>(std::slice::from_ref(&inst), sched, &AtomicU64::new(0)).remove(0);
         let dop = reference::integrate_instance(&inst, sched, REF, &AtomicU64::new(0));
-        let (a, b) = (rk4.loads.expect("rk4 loads"), dop.loads.expect("dop853 loads"));
+        let (a, b) = (
+            rk4.loads.expect("rk4 loads"),
+            dop.loads.expect("dop853 loads"),
+        );
         assert_eq!((a.instants, b.instants), (100 * 256, 100 * 256));
         for (path, l, r) in [("rk4", &a, &rk4), ("dop853", &b, &dop)] {
             let fy = l.bearings[0].mean_force_n.1 + l.bearings[1].mean_force_n.1;
             let want = vertical_balance(&cfg, r, window);
             let rel = (fy - want) / weight(&cfg);
-            println!("γ {} μm, ω {omega}: {path} mean f_y {fy:.6} N, balance {want:.6} N (weight {:.3} N): off by {rel:.2e} of the weight", cfg.bearing.gamma * 1e6, weight(&cfg));
+            println!(
+                "γ {} μm, ω {omega}: {path} mean f_y {fy:.6} N, balance {want:.6} N (weight {:.3} \
+                    N): off by {rel:.2e} of the weight",
+                cfg.bearing.gamma * 1e6,
+                weight(&cfg)
+            );
             assert!(rel.abs() < 5e-5, "{path}: f_y {fy}, want {want}");
         }
         for k in 0..2 {
             let (p, q) = (&a.bearings[k], &b.bearings[k]);
             let d_peak = (p.peak_force_n - q.peak_force_n).abs() / q.peak_force_n;
             let d_ball = (p.peak_ball_n - q.peak_ball_n).abs() / q.peak_ball_n;
-            let (d_n, d_loss) = ((p.mean_loaded - q.mean_loaded).abs(), (p.contact_loss - q.contact_loss).abs());
+            let (d_n, d_loss) = (
+                (p.mean_loaded - q.mean_loaded).abs(),
+                (p.contact_loss - q.contact_loss).abs(),
+            );
             println!(
-                "  bearing {k}: peak {:.3} N (rel diff {d_peak:.1e}), ball {:.3} N ({d_ball:.1e}), loaded {:.5} ({d_n:.1e}), loss {:.5} ({d_loss:.1e})",
+                "  bearing {k}: peak {:.3} N (rel diff {d_peak:.1e}), ball {:.3} N ({d_ball:.1e}), \
+                    loaded {:.5} ({d_n:.1e}), loss {:.5} ({d_loss:.1e})",
                 q.peak_force_n, q.peak_ball_n, q.mean_loaded, q.contact_loss
             );
             assert!(d_peak < 1e-4 && d_ball < 1e-4 && d_n < 1e-3 && d_loss < 1e-3);
@@ -270,18 +397,32 @@ fn bearing_loads_agree_between_rk4_and_dop853_and_balance_the_weight() {
 fn journals_that_never_touch_report_total_contact_loss() {
     // Without gravity and unbalance a centred rotor at rest stays there: no ball is ever loaded.
     let cfg = Config::from_overrides("test", "[rotor]\ne = 0.0\n[environment]\ng = 0.0").unwrap();
-    let sched = Schedule { steps_per_rev: 64, transient_revs: 2, record_revs: 5 };
+    let sched = Schedule {
+        steps_per_rev: 64,
+        transient_revs: 2,
+        record_revs: 5,
+    };
     let inst = instance(&cfg, 2000.0);
     let p = AtomicU64::new(0);
     let one = std::slice::from_ref(&inst);
-    for r in [fixed::run::<f64>(one, sched, &p).remove(0), fixed::run::<f32>(one, sched, &p).remove(0), reference::integrate_instance(&inst, sched, REF, &p)] {
+    for r in [
+        fixed::run::<f64>(one, sched, &p).remove(0),
+        fixed::run::<f32>(one, sched, &p).remove(0),
+        reference::integrate_instance(&inst, sched, REF, &p),
+    ] {
         let l = r.loads.expect("loads");
         assert_eq!(l.instants, 4 * 64);
         for b in l.bearings {
-            assert_eq!((b.peak_force_n, b.peak_ball_n, b.mean_loaded, b.contact_loss), (0.0, 0.0, 0.0, 1.0));
+            assert_eq!(
+                (b.peak_force_n, b.peak_ball_n, b.mean_loaded, b.contact_loss),
+                (0.0, 0.0, 0.0, 1.0)
+            );
         }
     }
     // One sample has no record window, hence no loads.
-    let short = Schedule { record_revs: 1, ..sched };
+    let short = Schedule {
+        record_revs: 1,
+        ..sched
+    };
     assert_eq!(fixed::run_scalar::<f64>(&inst, short).loads, None);
 }

@@ -26,8 +26,32 @@ type V = SVector<f64, { DIM + 1 }>;
 /// step factors 0.333 … 6, automatic first step) and sparse output (the end state). Its stiffness
 /// test is switched off: in ode_solvers a positive test aborts the run (Hairer's code only warns),
 /// and it fires on the plainly non-stiff oscillator below.
-fn their_dop853<const D: usize, F: System<f64, SVector<f64, D>>>(f: F, x0: f64, x1: f64, y: SVector<f64, D>, rtol: f64, atol: f64) -> SVector<f64, D> {
-    let mut s = ode_solvers::Dop853::from_param(f, x0, x1, x1 - x0, y, rtol, atol, 0.9, 0.0, 0.333, 6.0, x1 - x0, 0.0, 100_000, u32::MAX, ode_solvers::OutputType::Sparse);
+fn their_dop853<const D: usize, F: System<f64, SVector<f64, D>>>(
+    f: F,
+    x0: f64,
+    x1: f64,
+    y: SVector<f64, D>,
+    rtol: f64,
+    atol: f64,
+) -> SVector<f64, D> {
+    let mut s = ode_solvers::Dop853::from_param(
+        f,
+        x0,
+        x1,
+        x1 - x0,
+        y,
+        rtol,
+        atol,
+        0.9,
+        0.0,
+        0.333,
+        6.0,
+        x1 - x0,
+        0.0,
+        100_000,
+        u32::MAX,
+        ode_solvers::OutputType::Sparse,
+    );
     s.integrate().expect("ode_solvers' DOP853 integrates");
     *s.y_out().last().expect("end state")
 }
@@ -44,7 +68,12 @@ struct Rotor {
 impl System<f64, V> for Rotor {
     fn system(&self, _: f64, y: &V, dy: &mut V) {
         let s: State<f64> = std::array::from_fn(|i| y[i]);
-        let d = eq::deriv(&self.c, &self.balls, &eq::phase_at(self.omega, self.ratio, self.cage0, y[DIM]), &s);
+        let d = eq::deriv(
+            &self.c,
+            &self.balls,
+            &eq::phase_at(self.omega, self.ratio, self.cage0, y[DIM]),
+            &s,
+        );
         dy.fixed_rows_mut::<DIM>(0).copy_from_slice(&d);
         dy[DIM] = 1.0;
     }
@@ -73,14 +102,21 @@ fn independent(cfg: &Config, omega: f64, revs: u64, rtol: f64, atol: f64) -> Vec
 
 fn ours(cfg: &Config, omega: f64, revs: u32, tol: Tolerances) -> Vec<State<f64>> {
     let inst = Instance::new(cfg, omega, 0, [0.0; DIM]);
-    let sched = Schedule { steps_per_rev: 256, transient_revs: 0, record_revs: revs };
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 0,
+        record_revs: revs,
+    };
     let r = integrate_instance(&inst, sched, tol, &AtomicU64::new(0));
     assert!(r.status.is_ok());
     r.samples
 }
 
 fn max_xp_diff(a: &[State<f64>], b: &[State<f64>]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p[XP] - q[XP]).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p[XP] - q[XP]).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -100,17 +136,51 @@ fn both_dop853s_solve_the_oscillator_to_their_tolerance() {
         let (a, b) = ((1.0 - om * om) / den, 2.0 * z * om / den);
         let wd = (1.0 - z * z).sqrt();
         let (c, e) = (1.0 - a, (z * (1.0 - a) - b * om) / wd);
-        (-z * t).exp() * (c * (wd * t).cos() + e * (wd * t).sin()) + a * (om * t).cos() + b * (om * t).sin()
+        (-z * t).exp() * (c * (wd * t).cos() + e * (wd * t).sin())
+            + a * (om * t).cos()
+            + b * (om * t).sin()
     };
     for tol in [1e-6, 1e-9, 1e-12] {
-        let theirs = their_dop853(Osc, 0.0, 20.0, SVector::<f64, 3>::new(1.0, 0.0, 0.0), tol, tol)[0];
-        let d = Dop853 { rtol: tol, atol: tol, max_steps: 100_000 };
+        let theirs = their_dop853(
+            Osc,
+            0.0,
+            20.0,
+            SVector::<f64, 3>::new(1.0, 0.0, 0.0),
+            tol,
+            tol,
+        )[0];
+        let d = Dop853 {
+            rtol: tol,
+            atol: tol,
+            max_steps: 100_000,
+        };
         let f = |t: f64, y: &[f64; 2]| [y[1], (1.3 * t).cos() - 0.2 * y[1] - y[0]];
-        let (mine, _) = d.integrate(f, 0.0, [1.0, 0.0], 20.0, 0.0, &mut StepStats::default(), None).unwrap();
+        let (mine, _) = d
+            .integrate(
+                f,
+                0.0,
+                [1.0, 0.0],
+                20.0,
+                0.0,
+                &mut StepStats::default(),
+                None,
+            )
+            .unwrap();
         let (e_mine, e_theirs) = ((mine[0] - exact).abs(), (theirs - exact).abs());
-        println!("oscillator tol {tol:e}: error ours {e_mine:.2e}, ode_solvers {e_theirs:.2e}, difference {:.2e}", (mine[0] - theirs).abs());
-        assert!(e_mine < 100.0 * tol && e_theirs < 100.0 * tol, "tol {tol}: ours {e_mine}, theirs {e_theirs}");
-        assert!((mine[0] - theirs).abs() < tol, "tol {tol}: the two differ by {}", (mine[0] - theirs).abs());
+        println!(
+            "oscillator tol {tol:e}: error ours {e_mine:.2e}, ode_solvers {e_theirs:.2e}, \
+                difference {:.2e}",
+            (mine[0] - theirs).abs()
+        );
+        assert!(
+            e_mine < 100.0 * tol && e_theirs < 100.0 * tol,
+            "tol {tol}: ours {e_mine}, theirs {e_theirs}"
+        );
+        assert!(
+            (mine[0] - theirs).abs() < tol,
+            "tol {tol}: the two differ by {}",
+            (mine[0] - theirs).abs()
+        );
     }
 }
 
@@ -122,12 +192,21 @@ fn our_reference_matches_an_independent_dop853_on_the_rotor() {
     let mut diffs = Vec::new();
     for omega in [2060.0, 2200.0] {
         for rtol in [1e-8, 1e-11] {
-            let tol = Tolerances { rtol, atol: 1e-16, max_steps_per_rev: 200_000 };
+            let tol = Tolerances {
+                rtol,
+                atol: 1e-16,
+                max_steps_per_rev: 200_000,
+            };
             let a = ours(&cfg, omega, 150, tol);
             let b = independent(&cfg, omega, 150, rtol, 1e-16);
             let d = max_xp_diff(&a, &b);
             let amp = a.iter().map(|s| s[XP].abs()).fold(0.0, f64::max);
-            println!("{omega} rad/s rtol {rtol:e}: max |Δx_p| over 150 revolutions {:.3e} nm (|x_p| up to {:.2} μm)", d * 1e9, amp * 1e6);
+            println!(
+                "{omega} rad/s rtol {rtol:e}: max |Δx_p| over 150 revolutions {:.3e} nm (|x_p| up \
+                    to {:.2} μm)",
+                d * 1e9,
+                amp * 1e6
+            );
             diffs.push((omega, rtol, d));
         }
     }
@@ -141,6 +220,11 @@ fn our_reference_matches_an_independent_dop853_on_the_rotor() {
     // Tightening the tolerance brings the two together: both converge to the same solution.
     for omega in [2060.0, 2200.0] {
         let at = |r: f64| diffs.iter().find(|d| d.0 == omega && d.1 == r).unwrap().2;
-        assert!(at(1e-11) < at(1e-8) / 10.0, "{omega}: {} vs {}", at(1e-11), at(1e-8));
+        assert!(
+            at(1e-11) < at(1e-8) / 10.0,
+            "{omega}: {} vs {}",
+            at(1e-11),
+            at(1e-8)
+        );
     }
 }

@@ -28,7 +28,10 @@ impl Default for GroupTol {
         // at weakly damped speeds (λ1 ≈ −3.6 1/s at 2215 rad/s) 500 transient revolutions still
         // leave ~10 nm between sets of one attractor, while the distinct attractors found here
         // differ by micrometres.
-        GroupTol { rel_tol: 0.1, abs_tol: 1e-2 }
+        GroupTol {
+            rel_tol: 0.1,
+            abs_tol: 1e-2,
+        }
     }
 }
 
@@ -48,13 +51,20 @@ pub struct Attractor {
 
 fn thin<const D: usize>(s: &[[f64; D]], comps: usize, max: usize) -> Vec<Vec<f64>> {
     let step = s.len().div_ceil(max).max(1);
-    s.iter().step_by(step).map(|p| p[..comps].to_vec()).collect()
+    s.iter()
+        .step_by(step)
+        .map(|p| p[..comps].to_vec())
+        .collect()
 }
 
 fn extent(s: &[Vec<f64>]) -> f64 {
     (0..s[0].len())
         .map(|c| {
-            let (lo, hi) = s.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[c]), h.max(p[c])));
+            let (lo, hi) = s
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                    (l.min(p[c]), h.max(p[c]))
+                });
             hi - lo
         })
         .fold(0.0, f64::max)
@@ -62,8 +72,15 @@ fn extent(s: &[Vec<f64>]) -> f64 {
 
 /// Directed Hausdorff distance: the farthest point of `a` from the set `b`.
 fn directed(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
-    let d = |x: &Vec<f64>, y: &Vec<f64>| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-    a.iter().map(|x| b.iter().map(|y| d(x, y)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max)
+    let d = |x: &Vec<f64>, y: &Vec<f64>| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    a.iter()
+        .map(|x| b.iter().map(|y| d(x, y)).fold(f64::INFINITY, f64::min))
+        .fold(0.0, f64::max)
 }
 
 fn class_rank(m: &Motion) -> (u32, u32) {
@@ -85,9 +102,19 @@ struct Rep {
 }
 
 fn max_gap(p: &[Vec<f64>]) -> f64 {
-    let d = |x: &Vec<f64>, y: &Vec<f64>| x.iter().zip(y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let d = |x: &Vec<f64>, y: &Vec<f64>| {
+        x.iter()
+            .zip(y)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
     (0..p.len())
-        .map(|i| (0..p.len()).filter(|&j| j != i).map(|j| d(&p[i], &p[j])).fold(f64::INFINITY, f64::min))
+        .map(|i| {
+            (0..p.len())
+                .filter(|&j| j != i)
+                .map(|j| d(&p[i], &p[j]))
+                .fold(f64::INFINITY, f64::min)
+        })
         .filter(|v| v.is_finite())
         .fold(0.0, f64::max)
 }
@@ -104,12 +131,20 @@ pub struct Thinned {
 /// The set `s` as the grouping uses it (its first `comps` components).
 pub fn thinned<const D: usize>(s: &[[f64; D]], comps: usize) -> Thinned {
     if s.is_empty() {
-        return Thinned { pts: Vec::new(), rep: None, ext: 0.0 };
+        return Thinned {
+            pts: Vec::new(),
+            rep: None,
+            ext: 0.0,
+        };
     }
     let pts = thin(s, comps, SUBSAMPLE);
     let rep = thin(s, comps, REP_POINTS);
     let ext = extent(&rep);
-    Thinned { rep: (rep != pts).then_some(rep), pts, ext }
+    Thinned {
+        rep: (rep != pts).then_some(rep),
+        pts,
+        ext,
+    }
 }
 
 /// Groups sets one at a time (a basin arrives chunk by chunk), then assigns stable labels.
@@ -122,7 +157,12 @@ pub struct Grouper {
 
 impl Grouper {
     pub fn new(comps: usize, tol: GroupTol) -> Self {
-        Grouper { comps, tol, reps: Vec::new(), count: 0 }
+        Grouper {
+            comps,
+            tol,
+            reps: Vec::new(),
+            count: 0,
+        }
     }
 
     /// Adds the next set (scaled; the first `comps` components are compared) with its class.
@@ -141,7 +181,13 @@ impl Grouper {
             // All failed instances form one group: "diverged/failed".
             match self.reps.iter().position(|r| r.motion == Motion::Failed) {
                 Some(k) => self.reps[k].members.push(i),
-                None => self.reps.push(Rep { motion: Motion::Failed, pts: vec![], ext: 0.0, gap: 0.0, members: vec![i] }),
+                None => self.reps.push(Rep {
+                    motion: Motion::Failed,
+                    pts: vec![],
+                    ext: 0.0,
+                    gap: 0.0,
+                    members: vec![i],
+                }),
             }
             return;
         }
@@ -153,7 +199,9 @@ impl Grouper {
                 let t = (tol.rel_tol * r.ext.max(ext)).max(tol.abs_tol);
                 // Cheap rejections first: extents and centroids.
                 (r.ext - ext).abs() <= t
-                    && (0..comps).all(|c| (cen(&r.pts, c) - cen(&pts, c)).abs() <= 2.0 * t + 0.5 * r.ext.max(ext))
+                    && (0..comps).all(|c| {
+                        (cen(&r.pts, c) - cen(&pts, c)).abs() <= 2.0 * t + 0.5 * r.ext.max(ext)
+                    })
                     && directed(&pts, &r.pts) <= t.max(1.5 * r.gap)
             }
         });
@@ -170,7 +218,13 @@ impl Grouper {
             None => {
                 let rp = rep.unwrap_or_else(|| pts.clone());
                 let gap = max_gap(&rp);
-                self.reps.push(Rep { motion: m, pts: rp, ext, gap, members: vec![i] })
+                self.reps.push(Rep {
+                    motion: m,
+                    pts: rp,
+                    ext,
+                    gap,
+                    members: vec![i],
+                })
             }
         }
     }
@@ -182,10 +236,19 @@ impl Grouper {
         let comps = self.comps;
         let mut label = vec![usize::MAX; self.count];
         let mut order: Vec<usize> = (0..reps.len()).collect();
-        let mean0 = |r: &Rep| if r.pts.is_empty() { 0.0 } else { r.pts.iter().map(|p| p[0]).sum::<f64>() / r.pts.len() as f64 };
+        let mean0 = |r: &Rep| {
+            if r.pts.is_empty() {
+                0.0
+            } else {
+                r.pts.iter().map(|p| p[0]).sum::<f64>() / r.pts.len() as f64
+            }
+        };
         order.sort_by(|&a, &b| {
             let (ra, rb) = (&reps[a], &reps[b]);
-            class_rank(&ra.motion).cmp(&class_rank(&rb.motion)).then(ra.ext.total_cmp(&rb.ext)).then(mean0(ra).total_cmp(&mean0(rb)))
+            class_rank(&ra.motion)
+                .cmp(&class_rank(&rb.motion))
+                .then(ra.ext.total_cmp(&rb.ext))
+                .then(mean0(ra).total_cmp(&mean0(rb)))
         });
         let mut out = Vec::with_capacity(reps.len());
         for (id, &k) in order.iter().enumerate() {
@@ -193,15 +256,32 @@ impl Grouper {
             for &i in &r.members {
                 label[i] = id;
             }
-            let mean = if r.pts.is_empty() { vec![] } else { (0..comps).map(|c| r.pts.iter().map(|p| p[c]).sum::<f64>() / r.pts.len() as f64).collect() };
-            out.push(Attractor { id, motion: r.motion, members: r.members.clone(), extent: r.ext, mean });
+            let mean = if r.pts.is_empty() {
+                vec![]
+            } else {
+                (0..comps)
+                    .map(|c| r.pts.iter().map(|p| p[c]).sum::<f64>() / r.pts.len() as f64)
+                    .collect()
+            };
+            out.push(Attractor {
+                id,
+                motion: r.motion,
+                members: r.members.clone(),
+                extent: r.ext,
+                mean,
+            });
         }
         (label, out)
     }
 }
 
 /// Groups the final sets `sets[i]` with classes `motions[i]` (see Grouper).
-pub fn group<const D: usize>(sets: &[&[[f64; D]]], motions: &[Motion], comps: usize, tol: GroupTol) -> (Vec<usize>, Vec<Attractor>) {
+pub fn group<const D: usize>(
+    sets: &[&[[f64; D]]],
+    motions: &[Motion],
+    comps: usize,
+    tol: GroupTol,
+) -> (Vec<usize>, Vec<Attractor>) {
     let mut g = Grouper::new(comps, tol);
     for (s, m) in sets.iter().zip(motions) {
         g.add(s, *m);
@@ -230,15 +310,31 @@ pub fn boundary_fraction(labels: &[usize], nx: usize, ny: usize, stride: usize) 
 
 /// Uncertainty exponent α from f(ε) ∝ ε^α, fitted over ε = 1, 2, 4, 8 grid cells (least squares
 /// in log–log); the boundary's box dimension is 2 − α. None when f vanishes (a single basin).
-pub fn uncertainty_exponent(labels: &[usize], nx: usize, ny: usize) -> Option<(f64, Vec<(usize, f64)>)> {
-    let pts: Vec<(usize, f64)> = [1usize, 2, 4, 8].iter().filter(|&&s| nx / s >= 8 && ny / s >= 8).map(|&s| (s, boundary_fraction(labels, nx, ny, s))).collect();
+pub fn uncertainty_exponent(
+    labels: &[usize],
+    nx: usize,
+    ny: usize,
+) -> Option<(f64, Vec<(usize, f64)>)> {
+    let pts: Vec<(usize, f64)> = [1usize, 2, 4, 8]
+        .iter()
+        .filter(|&&s| nx / s >= 8 && ny / s >= 8)
+        .map(|&s| (s, boundary_fraction(labels, nx, ny, s)))
+        .collect();
     if pts.len() < 2 || pts.iter().any(|p| p.1 <= 0.0) {
         return None;
     }
     let xs: Vec<f64> = pts.iter().map(|p| (p.0 as f64).ln()).collect();
     let ys: Vec<f64> = pts.iter().map(|p| p.1.ln()).collect();
-    let (mx, my) = (xs.iter().sum::<f64>() / xs.len() as f64, ys.iter().sum::<f64>() / ys.len() as f64);
-    let slope = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>() / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
+    let (mx, my) = (
+        xs.iter().sum::<f64>() / xs.len() as f64,
+        ys.iter().sum::<f64>() / ys.len() as f64,
+    );
+    let slope = xs
+        .iter()
+        .zip(&ys)
+        .map(|(x, y)| (x - mx) * (y - my))
+        .sum::<f64>()
+        / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
     Some((slope, pts))
 }
 
@@ -249,17 +345,32 @@ mod tests {
     #[test]
     fn groups_sets_regardless_of_phase_and_orders_labels() {
         let circle = |r: f64, phase: f64, cx: f64| -> Vec<[f64; 2]> {
-            (0..100).map(|n| {
-                let a = 0.618 * n as f64 * std::f64::consts::TAU + phase;
-                [cx + r * a.cos(), r * a.sin()]
-            }).collect()
+            (0..100)
+                .map(|n| {
+                    let a = 0.618 * n as f64 * std::f64::consts::TAU + phase;
+                    [cx + r * a.cos(), r * a.sin()]
+                })
+                .collect()
         };
-        let (a, b, c) = (circle(1.0, 0.0, 0.0), circle(1.0, 1.3, 0.0), circle(0.2, 0.0, 5.0));
-        let p2a: Vec<[f64; 2]> = (0..100).map(|n| if n % 2 == 0 { [1.0, 0.0] } else { [-1.0, 0.0] }).collect();
-        let p2b: Vec<[f64; 2]> = (0..100).map(|n| if n % 2 == 0 { [-1.0, 0.0] } else { [1.0, 0.0] }).collect();
+        let (a, b, c) = (
+            circle(1.0, 0.0, 0.0),
+            circle(1.0, 1.3, 0.0),
+            circle(0.2, 0.0, 5.0),
+        );
+        let p2a: Vec<[f64; 2]> = (0..100)
+            .map(|n| if n % 2 == 0 { [1.0, 0.0] } else { [-1.0, 0.0] })
+            .collect();
+        let p2b: Vec<[f64; 2]> = (0..100)
+            .map(|n| if n % 2 == 0 { [-1.0, 0.0] } else { [1.0, 0.0] })
+            .collect();
         let q = Motion::QuasiPeriodic;
         let sets: Vec<&[[f64; 2]]> = vec![&a, &b, &c, &p2a, &p2b];
-        let (lab, att) = group(&sets, &[q, q, q, Motion::Periodic(2), Motion::Periodic(2)], 2, GroupTol::default());
+        let (lab, att) = group(
+            &sets,
+            &[q, q, q, Motion::Periodic(2), Motion::Periodic(2)],
+            2,
+            GroupTol::default(),
+        );
         assert_eq!(att.len(), 3);
         assert_eq!(lab[0], lab[1]);
         assert_ne!(lab[0], lab[2]);

@@ -34,7 +34,11 @@ impl Motion {
         }
     }
     pub fn period(&self) -> u32 {
-        if let Motion::Periodic(k) = self { *k } else { 0 }
+        if let Motion::Periodic(k) = self {
+            *k
+        } else {
+            0
+        }
     }
 }
 
@@ -48,7 +52,12 @@ pub struct Thresholds {
 
 impl Default for Thresholds {
     fn default() -> Self {
-        Thresholds { rel_tol: 1e-3, abs_tol: 1e-4, max_period: 64, chaos_per_rev: 0.01 }
+        Thresholds {
+            rel_tol: 1e-3,
+            abs_tol: 1e-4,
+            max_period: 64,
+            chaos_per_rev: 0.01,
+        }
     }
 }
 
@@ -59,16 +68,24 @@ pub fn detect_period<const D: usize>(samples: &[[f64; D]], th: &Thresholds) -> O
     }
     let extent = (0..D)
         .map(|c| {
-            let (lo, hi) = samples.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), s| (l.min(s[c]), h.max(s[c])));
+            let (lo, hi) = samples
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), s| {
+                    (l.min(s[c]), h.max(s[c]))
+                });
             hi - lo
         })
         .fold(0.0, f64::max);
     let tol = (th.rel_tol * extent).max(th.abs_tol);
     // Every k up to max_period needs at least as many shifted pairs as k itself.
     let kmax = (th.max_period as usize).min(samples.len() / 2);
-    (1..=kmax.max(1)).find(|&k| {
-        samples.windows(k + 1).all(|w| (0..D).all(|c| (w[k][c] - w[0][c]).abs() <= tol))
-    }).map(|k| k as u32)
+    (1..=kmax.max(1))
+        .find(|&k| {
+            samples
+                .windows(k + 1)
+                .all(|w| (0..D).all(|c| (w[k][c] - w[0][c]).abs() <= tol))
+        })
+        .map(|k| k as u32)
 }
 
 /// Whether λ1 leaves the verdict open: positive beyond the chaos threshold but not yet by three
@@ -79,7 +96,11 @@ pub fn lyapunov_open(l: &LyapunovEstimate, th: &Thresholds) -> bool {
 
 /// Classifies one instance. `samples` are scaled; `lyap` None means the exponent could not be
 /// computed (the instance then counts as failed).
-pub fn classify<const D: usize>(samples: &[[f64; D]], lyap: Option<LyapunovEstimate>, th: &Thresholds) -> Motion {
+pub fn classify<const D: usize>(
+    samples: &[[f64; D]],
+    lyap: Option<LyapunovEstimate>,
+    th: &Thresholds,
+) -> Motion {
     if samples.is_empty() || samples.iter().any(|s| s.iter().any(|v| !v.is_finite())) {
         return Motion::Failed;
     }

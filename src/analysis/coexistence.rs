@@ -55,7 +55,12 @@ pub fn grouper() -> Grouper {
 
 /// Groups the instances of each speed in `rows` (consecutive, speed-major, `n_ic` per speed)
 /// into attractors, sets each row's label and returns the attractors.
-pub fn identify_attractors(insts: &[Instance], results: &[InstanceResult], rows: &mut [Summary], n_ic: usize) -> Vec<AttractorRow> {
+pub fn identify_attractors(
+    insts: &[Instance],
+    results: &[InstanceResult],
+    rows: &mut [Summary],
+    n_ic: usize,
+) -> Vec<AttractorRow> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < rows.len() {

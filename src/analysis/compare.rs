@@ -3,7 +3,10 @@
 
 /// Largest pointwise difference |a_n − b_n| (same samples in both).
 pub fn max_pointwise(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Attractor-level comparison of two Poincaré sets of one coordinate.
@@ -29,8 +32,16 @@ pub fn attractor_distance(a: &[f64], b: &[f64]) -> AttractorDistance {
     // W1 between empirical CDFs: the mean gap between quantiles on a common grid.
     let m = sa.len().max(sb.len()) * 4;
     let q = |s: &[f64], u: f64| s[((u * s.len() as f64) as usize).min(s.len() - 1)];
-    let w = (0..m).map(|i| (i as f64 + 0.5) / m as f64).map(|u| (q(&sa, u) - q(&sb, u)).abs()).sum::<f64>() / m as f64;
-    AttractorDistance { bbox: (amin - bmin).abs().max((amax - bmax).abs()), wasserstein: w, extent: amax - amin }
+    let w = (0..m)
+        .map(|i| (i as f64 + 0.5) / m as f64)
+        .map(|u| (q(&sa, u) - q(&sb, u)).abs())
+        .sum::<f64>()
+        / m as f64;
+    AttractorDistance {
+        bbox: (amin - bmin).abs().max((amax - bmax).abs()),
+        wasserstein: w,
+        extent: amax - amin,
+    }
 }
 
 #[cfg(test)]
@@ -49,7 +60,9 @@ mod tests {
         let shifted: Vec<f64> = a.iter().map(|x| x + 0.01).collect();
         let d = attractor_distance(&a, &shifted);
         assert!((d.bbox - 0.01).abs() < 1e-12 && (d.wasserstein - 0.01).abs() < 1e-3);
-        let (lo, hi) = a.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        let (lo, hi) = a
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
         assert_eq!(d.extent, hi - lo);
     }
 }

@@ -30,8 +30,15 @@ pub fn jumps(params: &[f64], amp: &[f64]) -> Vec<Jump> {
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
     (0..d.len())
-        .filter(|&i| d[i] > JUMP_REL * amp[i].abs().max(amp[i + 1].abs()) && d[i] > JUMP_MEDIAN * median)
-        .map(|i| Jump { from_param: params[i], to_param: params[i + 1], from_amplitude: amp[i], to_amplitude: amp[i + 1] })
+        .filter(|&i| {
+            d[i] > JUMP_REL * amp[i].abs().max(amp[i + 1].abs()) && d[i] > JUMP_MEDIAN * median
+        })
+        .map(|i| Jump {
+            from_param: params[i],
+            to_param: params[i + 1],
+            from_amplitude: amp[i],
+            to_amplitude: amp[i + 1],
+        })
         .collect()
 }
 
@@ -52,8 +59,21 @@ pub fn chain_jumps(direction: &str, summaries: &[Summary], n_chains: usize) -> V
     for chain in 0..n_chains as u32 {
         let rows: Vec<&Summary> = summaries.iter().filter(|r| r.ic == chain).collect();
         let params: Vec<f64> = rows.iter().map(|r| r.omega).collect();
-        let amps: Vec<f64> = rows.iter().map(|r| if r.xp_pp_dense.is_finite() { r.xp_pp_dense } else { r.x_p().size() }).collect();
-        out.extend(jumps(&params, &amps).into_iter().map(|jump| ChainJump { direction: direction.to_string(), chain, jump }));
+        let amps: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                if r.xp_pp_dense.is_finite() {
+                    r.xp_pp_dense
+                } else {
+                    r.x_p().size()
+                }
+            })
+            .collect();
+        out.extend(jumps(&params, &amps).into_iter().map(|jump| ChainJump {
+            direction: direction.to_string(),
+            chain,
+            jump,
+        }));
     }
     out
 }
@@ -65,10 +85,25 @@ mod tests {
     #[test]
     fn finds_the_step_not_the_slope() {
         let p: Vec<f64> = (0..50).map(|i| i as f64).collect();
-        let a: Vec<f64> = p.iter().map(|&x| if x < 30.0 { 1.0 + 0.05 * x } else { 0.2 + 0.001 * x }).collect();
+        let a: Vec<f64> = p
+            .iter()
+            .map(|&x| {
+                if x < 30.0 {
+                    1.0 + 0.05 * x
+                } else {
+                    0.2 + 0.001 * x
+                }
+            })
+            .collect();
         let j = jumps(&p, &a);
         assert_eq!(j.len(), 1);
         assert_eq!((j[0].from_param, j[0].to_param), (29.0, 30.0));
-        assert!(jumps(&p, &p.iter().map(|x| 1.0 + x * x * 1e-3).collect::<Vec<_>>()).is_empty());
+        assert!(
+            jumps(
+                &p,
+                &p.iter().map(|x| 1.0 + x * x * 1e-3).collect::<Vec<_>>()
+            )
+            .is_empty()
+        );
     }
 }

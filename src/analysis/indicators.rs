@@ -29,7 +29,8 @@ pub fn zero_one_k(phi: &[f64]) -> f64 {
     let mut ks: Vec<f64> = (0..C_VALUES)
         .map(|i| {
             // Evenly spaced, offset so that no c is a low-order rational multiple of π.
-            let c = std::f64::consts::PI * (0.2 + 0.6 * (i as f64 + 0.5 * (5f64.sqrt() - 1.0)) / C_VALUES as f64);
+            let c = std::f64::consts::PI
+                * (0.2 + 0.6 * (i as f64 + 0.5 * (5f64.sqrt() - 1.0)) / C_VALUES as f64);
             k_for(phi, mean, c, ncut)
         })
         .filter(|k| k.is_finite())
@@ -52,7 +53,10 @@ fn k_for(phi: &[f64], mean: f64, c: f64, ncut: usize) -> f64 {
     }
     let d: Vec<f64> = (1..=ncut)
         .map(|m| {
-            let msd = (0..n - m).map(|j| (p[j + m] - p[j]).powi(2) + (q[j + m] - q[j]).powi(2)).sum::<f64>() / (n - m) as f64;
+            let msd = (0..n - m)
+                .map(|j| (p[j + m] - p[j]).powi(2) + (q[j + m] - q[j]).powi(2))
+                .sum::<f64>()
+                / (n - m) as f64;
             msd - mean * mean * (1.0 - (m as f64 * c).cos()) / (1.0 - c.cos())
         })
         .collect();
@@ -64,7 +68,10 @@ fn correlation(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
     let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let (va, vb): (f64, f64) = (a.iter().map(|x| (x - ma).powi(2)).sum(), b.iter().map(|y| (y - mb).powi(2)).sum());
+    let (va, vb): (f64, f64) = (
+        a.iter().map(|x| (x - ma).powi(2)).sum(),
+        b.iter().map(|y| (y - mb).powi(2)).sum(),
+    );
     cov / (va * vb).sqrt()
 }
 
@@ -129,7 +136,10 @@ fn torus_pieces<const D: usize>(samples: &[[f64; D]]) -> u32 {
             (d[i * n + j], d[j * n + i]) = (v, v);
         }
     }
-    (2..=top).rev().find(|&k| separated(&d, n, k)).map_or(1, |k| k as u32)
+    (2..=top)
+        .rev()
+        .find(|&k| separated(&d, n, k))
+        .map_or(1, |k| k as u32)
 }
 
 #[cfg(test)]
@@ -144,17 +154,28 @@ mod tests {
             for _ in 0..1000 {
                 x = r * x * (1.0 - x);
             }
-            (0..2000).map(|_| {
-                x = r * x * (1.0 - x);
-                x
-            }).collect::<Vec<f64>>()
+            (0..2000)
+                .map(|_| {
+                    x = r * x * (1.0 - x);
+                    x
+                })
+                .collect::<Vec<f64>>()
         };
         // r = 3.55: period-8; r = 3.97 and 4.0: chaotic (Gottwald & Melbourne use 3.55 and 3.97).
-        let (k_per, k_chaos, k_full) = (zero_one_k(&logistic(3.55)), zero_one_k(&logistic(3.97)), zero_one_k(&logistic(4.0)));
+        let (k_per, k_chaos, k_full) = (
+            zero_one_k(&logistic(3.55)),
+            zero_one_k(&logistic(3.97)),
+            zero_one_k(&logistic(4.0)),
+        );
         let rho = (5f64.sqrt() - 1.0) / 2.0;
-        let quasi: Vec<f64> = (0..2000).map(|n| (TAU * rho * n as f64).cos() + 0.5 * (TAU * 2f64.sqrt() * n as f64).sin()).collect();
+        let quasi: Vec<f64> = (0..2000)
+            .map(|n| (TAU * rho * n as f64).cos() + 0.5 * (TAU * 2f64.sqrt() * n as f64).sin())
+            .collect();
         let k_quasi = zero_one_k(&quasi);
-        println!("0-1 test K: period-8 {k_per:.3}, quasi-periodic {k_quasi:.3}, r=3.97 {k_chaos:.3}, r=4 {k_full:.3}");
+        println!(
+            "0-1 test K: period-8 {k_per:.3}, quasi-periodic {k_quasi:.3}, r=3.97 {k_chaos:.3}, \
+                r=4 {k_full:.3}"
+        );
         assert!(k_per < 0.1 && k_quasi < 0.1, "{k_per} {k_quasi}");
         assert!(k_chaos > 0.9 && k_full > 0.9, "{k_chaos} {k_full}");
     }

@@ -45,7 +45,9 @@ pub struct Benettin<const D: usize> {
 
 /// Turns a one-period `advance(batch, k)` (k: periods since the start of the run) into a round
 /// runner for `Benettin::run` and `Benettin::extend`, renormalising on the host after each period.
-pub fn by_period<const D: usize, E>(mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>) -> impl FnMut(&mut Pairs<D>, Round) -> Result<(), E> {
+pub fn by_period<const D: usize, E>(
+    mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>,
+) -> impl FnMut(&mut Pairs<D>, Round) -> Result<(), E> {
     move |p, r| p.by_period(r, &mut advance)
 }
 
@@ -56,9 +58,21 @@ impl<const D: usize> Benettin<D> {
     pub fn new(states: &[[f64; D]], scales: &[[f64; D]], d0: f64) -> Self {
         let dir = 1.0 / (D as f64).sqrt();
         let mut batch: Vec<[f64; D]> = states.to_vec();
-        batch.extend(states.iter().zip(scales).map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])));
+        batch.extend(
+            states
+                .iter()
+                .zip(scales)
+                .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
+        );
         let n = states.len();
-        Benettin { batch, scales: scales.to_vec(), d0, blocks: vec![[0.0; BLOCKS]; n], ok: vec![true; n], periods: 0 }
+        Benettin {
+            batch,
+            scales: scales.to_vec(),
+            d0,
+            blocks: vec![[0.0; BLOCKS]; n],
+            ok: vec![true; n],
+            periods: 0,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -70,16 +84,32 @@ impl<const D: usize> Benettin<D> {
     }
 
     fn pairs(&mut self) -> Pairs<'_, D> {
-        Pairs { batch: &mut self.batch, scales: &self.scales, d0: self.d0, blocks: &mut self.blocks, ok: &mut self.ok }
+        Pairs {
+            batch: &mut self.batch,
+            scales: &self.scales,
+            d0: self.d0,
+            blocks: &mut self.blocks,
+            ok: &mut self.ok,
+        }
     }
 
     /// Runs `periods` periods from the start as one round, in BLOCKS blocks (the last one takes
     /// any remainder). `round(pairs, r)` must advance every pair through round `r`, renormalising
     /// after each period and adding the log-stretches to the round's blocks (`by_period` does it
     /// on the host from a one-period advance; the GPU engine does it in its kernel).
-    pub fn run<E>(&mut self, periods: u32, mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>) -> Result<(), E> {
+    pub fn run<E>(
+        &mut self,
+        periods: u32,
+        mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>,
+    ) -> Result<(), E> {
         debug_assert_eq!(self.periods, 0);
-        let r = Round { first: 0, periods, per_block: (periods / BLOCKS as u32).max(1), block0: 0, n_blocks: BLOCKS as u32 };
+        let r = Round {
+            first: 0,
+            periods,
+            per_block: (periods / BLOCKS as u32).max(1),
+            block0: 0,
+            n_blocks: BLOCKS as u32,
+        };
         round(&mut self.pairs(), r)?;
         self.periods = periods;
         Ok(())
@@ -87,20 +117,38 @@ impl<const D: usize> Benettin<D> {
 
     /// Doubles the run: the blocks so far are merged pairwise into the first half and as many
     /// periods again fill the second half. Needs a run whose length is a multiple of BLOCKS.
-    pub fn extend<E>(&mut self, mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>) -> Result<(), E> {
-        assert!(self.periods as usize % BLOCKS == 0 && self.periods > 0, "extend needs a run of a multiple of {BLOCKS} periods");
+    pub fn extend<E>(
+        &mut self,
+        mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>,
+    ) -> Result<(), E> {
+        assert!(
+            self.periods as usize % BLOCKS == 0 && self.periods > 0,
+            "extend needs a run of a multiple of {BLOCKS} periods"
+        );
         let half = BLOCKS / 2;
         for b in &mut self.blocks {
-            let merged: [f64; BLOCKS] = std::array::from_fn(|j| if j < half { b[2 * j] + b[2 * j + 1] } else { 0.0 });
+            let merged: [f64; BLOCKS] = std::array::from_fn(|j| {
+                if j < half {
+                    b[2 * j] + b[2 * j + 1]
+                } else {
+                    0.0
+                }
+            });
             *b = merged;
         }
-        let r = Round { first: self.periods, periods: self.periods, per_block: 2 * self.periods / BLOCKS as u32, block0: half as u32, n_blocks: half as u32 };
+        let r = Round {
+            first: self.periods,
+            periods: self.periods,
+            per_block: 2 * self.periods / BLOCKS as u32,
+            block0: half as u32,
+            n_blocks: half as u32,
+        };
         round(&mut self.pairs(), r)?;
         self.periods *= 2;
         Ok(())
     }
 
-/// Keeps only the instances where `keep` is true (in order).
+    /// Keeps only the instances where `keep` is true (in order).
     pub fn retain(&mut self, keep: &[bool]) {
         let n = self.len();
         let idx: Vec<usize> = (0..n).filter(|&i| keep[i]).collect();
@@ -118,7 +166,15 @@ impl<const D: usize> Benettin<D> {
         let per_block = (periods / BLOCKS).max(1);
         let counted = periods.div_ceil(per_block).min(BLOCKS);
         // The last block may be longer; weight blocks by their period counts.
-        let sizes: Vec<f64> = (0..counted).map(|b| if b + 1 < counted { per_block as f64 } else { (periods - b * per_block) as f64 }).collect();
+        let sizes: Vec<f64> = (0..counted)
+            .map(|b| {
+                if b + 1 < counted {
+                    per_block as f64
+                } else {
+                    (periods - b * per_block) as f64
+                }
+            })
+            .collect();
         (0..self.len())
             .map(|i| {
                 if !self.ok[i] {
@@ -127,8 +183,16 @@ impl<const D: usize> Benettin<D> {
                 let total: f64 = self.blocks[i][..counted].iter().sum();
                 let per_rev = total / periods as f64;
                 let means: Vec<f64> = (0..counted).map(|b| self.blocks[i][b] / sizes[b]).collect();
-                let var = if counted > 1 { means.iter().map(|m| (m - per_rev).powi(2)).sum::<f64>() / (counted - 1) as f64 } else { 0.0 };
-                Some(LyapunovEstimate { per_rev, std_err: (var / counted as f64).sqrt(), revs: self.periods })
+                let var = if counted > 1 {
+                    means.iter().map(|m| (m - per_rev).powi(2)).sum::<f64>() / (counted - 1) as f64
+                } else {
+                    0.0
+                };
+                Some(LyapunovEstimate {
+                    per_rev,
+                    std_err: (var / counted as f64).sqrt(),
+                    revs: self.periods,
+                })
             })
             .collect()
     }
@@ -163,22 +227,33 @@ mod tests {
     fn extended_run_equals_one_run_of_the_doubled_length() {
         let (s, sc) = ([[0.0, 0.0]], [[1.0, 1.0]]);
         let mut a = Benettin::<2>::new(&s, &sc, 1e-6);
-        a.run(40, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
-        a.extend(by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
+        a.run(40, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
+            .unwrap();
+        a.extend(by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
+            .unwrap();
         let mut b = Benettin::<2>::new(&s, &sc, 1e-6);
-        b.run(80, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
+        b.run(80, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
+            .unwrap();
         let (ea, eb) = (a.estimates()[0].unwrap(), b.estimates()[0].unwrap());
         assert_eq!(ea.revs, 80);
-        // The first period aligns the diagonal start with the stretching direction: −0.0043 over 80.
-        assert!((ea.per_rev - std::f64::consts::LN_2).abs() < 0.006, "{ea:?}");
-        assert!((ea.per_rev - eb.per_rev).abs() < 1e-12 && (ea.std_err - eb.std_err).abs() < 1e-12, "{ea:?} vs {eb:?}");
+        // The first period aligns the diagonal start with the stretching direction: −0.0043
+        // over 80.
+        assert!(
+            (ea.per_rev - std::f64::consts::LN_2).abs() < 0.006,
+            "{ea:?}"
+        );
+        assert!(
+            (ea.per_rev - eb.per_rev).abs() < 1e-12 && (ea.std_err - eb.std_err).abs() < 1e-12,
+            "{ea:?} vs {eb:?}"
+        );
     }
 
     #[test]
     fn retain_keeps_the_chosen_instances_and_their_sums() {
         let s = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]];
         let mut a = Benettin::<2>::new(&s, &[[1.0, 1.0], [1.0, 2.0], [1.0, 4.0]], 1e-6);
-        a.run(20, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) })).unwrap();
+        a.run(20, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
+            .unwrap();
         let before = a.estimates();
         a.retain(&[true, false, true]);
         assert_eq!(a.len(), 2);

@@ -41,10 +41,22 @@ pub struct Transition {
 
 /// The paper's reported behaviour (section 3, e = 0.03 mm), for the side-by-side table.
 pub const PAPER: [(&str, &str); 4] = [
-    ("1938-2500 rad/s", "period-1 at the high end; going down: quasi-periodic, then chaos"),
-    ("2060 rad/s", "reverse Hopf bifurcation to period-2 motion of smaller amplitude"),
-    ("1736-1938 rad/s", "quasi-periodic (closed curves in the Poincaré map), large amplitudes"),
-    ("~1770 rad/s", "quasi-periodic state with period-7 character"),
+    (
+        "1938-2500 rad/s",
+        "period-1 at the high end; going down: quasi-periodic, then chaos",
+    ),
+    (
+        "2060 rad/s",
+        "reverse Hopf bifurcation to period-2 motion of smaller amplitude",
+    ),
+    (
+        "1736-1938 rad/s",
+        "quasi-periodic (closed curves in the Poincaré map), large amplitudes",
+    ),
+    (
+        "~1770 rad/s",
+        "quasi-periodic state with period-7 character",
+    ),
 ];
 
 /// The regime-table points of initial condition 0 in the first parameter cell, sorted by speed.
@@ -52,7 +64,13 @@ pub fn points_of(rows: &[Summary]) -> Vec<Point> {
     let mut pts: Vec<Point> = rows
         .iter()
         .filter(|r| r.ic == 0 && r.cell == 0)
-        .map(|r| Point { omega: r.omega, motion: r.motion, xp_extent: r.x_p().size(), xp_mean: r.x_p().mean, lyapunov: r.lyapunov_per_second().0 })
+        .map(|r| Point {
+            omega: r.omega,
+            motion: r.motion,
+            xp_extent: r.x_p().size(),
+            xp_mean: r.x_p().mean,
+            lyapunov: r.lyapunov_per_second().0,
+        })
         .collect();
     pts.sort_by(|a, b| a.omega.total_cmp(&b.omega));
     pts
@@ -67,12 +85,18 @@ fn kind(a: &Motion, b: &Motion, jump: bool) -> String {
     let s = match (a, b) {
         (Periodic(k), Periodic(m)) if *m == 2 * *k || *k == 2 * *m => "period-doubling",
         (Periodic(_), Periodic(_)) => "periodic to periodic",
-        (Periodic(_), QuasiPeriodic) | (QuasiPeriodic, Periodic(_)) => "Neimark-Sacker (torus) bifurcation",
+        (Periodic(_), QuasiPeriodic) | (QuasiPeriodic, Periodic(_)) => {
+            "Neimark-Sacker (torus) bifurcation"
+        }
         (_, Chaotic) | (Chaotic, _) => "onset/end of chaos",
         (Failed, _) | (_, Failed) => "failure boundary",
         (QuasiPeriodic, QuasiPeriodic) => "torus to torus",
     };
-    if jump { format!("{s}, with an amplitude jump (saddle-node-like)") } else { s.to_string() }
+    if jump {
+        format!("{s}, with an amplitude jump (saddle-node-like)")
+    } else {
+        s.to_string()
+    }
 }
 
 /// Builds the table from points sorted by speed (one initial condition).
@@ -129,7 +153,13 @@ mod tests {
 
     #[test]
     fn intervals_and_bifurcation_kinds() {
-        let mk = |w: f64, m: Motion, e: f64| Point { omega: w, motion: m, xp_extent: e, xp_mean: 0.0, lyapunov: -1.0 };
+        let mk = |w: f64, m: Motion, e: f64| Point {
+            omega: w,
+            motion: m,
+            xp_extent: e,
+            xp_mean: 0.0,
+            lyapunov: -1.0,
+        };
         let pts = vec![
             mk(1.0, Motion::Periodic(1), 1e-9),
             mk(2.0, Motion::Periodic(1), 1e-9),
@@ -143,7 +173,10 @@ mod tests {
         assert_eq!(r.len(), 5);
         assert_eq!(r[3].speeds, 2);
         assert!(t[3].kind.contains("jump") && t[3].from == t[3].to);
-        assert_eq!((r[0].start_rad_s, r[0].end_rad_s, r[0].speeds), (1.0, 2.0, 2));
+        assert_eq!(
+            (r[0].start_rad_s, r[0].end_rad_s, r[0].speeds),
+            (1.0, 2.0, 2)
+        );
         assert!(t[0].kind.starts_with("period-doubling") && t[0].kind.contains("jump"));
         assert_eq!((t[0].below_rad_s, t[0].above_rad_s), (2.0, 3.0));
         assert!(t[1].kind.starts_with("Neimark"));

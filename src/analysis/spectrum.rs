@@ -23,7 +23,9 @@ pub fn amplitude_spectrum(x: &[f64], dt: f64) -> (Vec<f64>, Vec<f64>) {
     let bins = n / 2 + 1;
     let freqs = (0..bins).map(|k| k as f64 / (n as f64 * dt)).collect();
     // 2/N for single-sided, ×2 for the Hann coherent gain.
-    let amps = (0..bins).map(|k| buf[k].norm() * if k == 0 { 2.0 } else { 4.0 } / n as f64).collect();
+    let amps = (0..bins)
+        .map(|k| buf[k].norm() * if k == 0 { 2.0 } else { 4.0 } / n as f64)
+        .collect();
     (freqs, amps)
 }
 
@@ -45,14 +47,23 @@ mod tests {
     #[test]
     fn recovers_amplitude_and_frequency_of_two_tones() {
         let dt = 1e-3;
-        let x: Vec<f64> = (0..4096).map(|i| {
-            let t = i as f64 * dt;
-            3.0 + 2.0 * (std::f64::consts::TAU * 50.0 * t).sin() + 0.5 * (std::f64::consts::TAU * 120.0 * t).cos()
-        }).collect();
+        let x: Vec<f64> = (0..4096)
+            .map(|i| {
+                let t = i as f64 * dt;
+                3.0 + 2.0 * (std::f64::consts::TAU * 50.0 * t).sin()
+                    + 0.5 * (std::f64::consts::TAU * 120.0 * t).cos()
+            })
+            .collect();
         let (f, a) = amplitude_spectrum(&x, dt);
         let lines = dominant_lines(&f, &a, 2);
-        assert!((lines[0].0 - 50.0).abs() < 0.5 && (lines[1].0 - 120.0).abs() < 0.5, "{lines:?}");
+        assert!(
+            (lines[0].0 - 50.0).abs() < 0.5 && (lines[1].0 - 120.0).abs() < 0.5,
+            "{lines:?}"
+        );
         // Scalloping loss of a Hann window is at most 15 %.
-        assert!((lines[0].1 - 2.0).abs() < 0.3 && (lines[1].1 - 0.5).abs() < 0.08, "{lines:?}");
+        assert!(
+            (lines[0].1 - 2.0).abs() < 0.3 && (lines[1].1 - 0.5).abs() < 0.08,
+            "{lines:?}"
+        );
     }
 }

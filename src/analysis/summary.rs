@@ -33,7 +33,12 @@ impl AnalysisSettings {
     /// and well inside the linear range.
     pub fn for_precision(p: Precision, lyapunov_revs: u32) -> Self {
         let d0 = if p == Precision::F32 { 1e-3 } else { 1e-6 };
-        AnalysisSettings { lyapunov_revs, d0, max_revs: MAX_LYAPUNOV_REVS, thresholds: Thresholds::default() }
+        AnalysisSettings {
+            lyapunov_revs,
+            d0,
+            max_revs: MAX_LYAPUNOV_REVS,
+            thresholds: Thresholds::default(),
+        }
     }
 }
 
@@ -50,7 +55,11 @@ impl Extent {
     pub fn of(samples: &[State<f64>], c: usize) -> Extent {
         let v = samples.iter().map(|s| s[c]);
         let n = samples.len().max(1) as f64;
-        Extent { min: v.clone().fold(f64::NAN, f64::min), max: v.clone().fold(f64::NAN, f64::max), mean: v.sum::<f64>() / n }
+        Extent {
+            min: v.clone().fold(f64::NAN, f64::min),
+            max: v.clone().fold(f64::NAN, f64::max),
+            mean: v.sum::<f64>() / n,
+        }
     }
 
     /// max − min.
@@ -101,19 +110,30 @@ impl Summary {
     /// λ1 and its standard error in 1/s (NaN when not computed).
     pub fn lyapunov_per_second(&self) -> (f64, f64) {
         let period = std::f64::consts::TAU / self.omega;
-        self.lyapunov.map(|l| (l.per_second(period), l.std_err / period)).unwrap_or((f64::NAN, f64::NAN))
+        self.lyapunov
+            .map(|l| (l.per_second(period), l.std_err / period))
+            .unwrap_or((f64::NAN, f64::NAN))
     }
 }
 
 /// The scale that makes a state dimensionless: the clearance for displacements, γω for velocities.
 pub fn scale(inst: &Instance) -> State<f64> {
-    std::array::from_fn(|c| if c < 6 { inst.params.gamma } else { inst.params.gamma * inst.omega })
+    std::array::from_fn(|c| {
+        if c < 6 {
+            inst.params.gamma
+        } else {
+            inst.params.gamma * inst.omega
+        }
+    })
 }
 
 /// `samples` divided by the instance's scale, component by component.
 pub fn scaled(inst: &Instance, samples: &[State<f64>]) -> Vec<State<f64>> {
     let sc = scale(inst);
-    samples.iter().map(|s| std::array::from_fn(|c| s[c] / sc[c])).collect()
+    samples
+        .iter()
+        .map(|s| std::array::from_fn(|c| s[c] / sc[c]))
+        .collect()
 }
 
 /// K above this says chaos (Gottwald & Melbourne's K is near 0 or near 1 in clear cases).
@@ -122,23 +142,49 @@ pub const K01_CHAOS: f64 = 0.5;
 /// The class from λ1 and the 0–1 test's K: λ1 decides; where its verdict is still open after the
 /// longest run (positive, not by 3 standard errors), K decides. Returns the class and whether the
 /// two indicators agree.
-fn motion_of(scaled: &[State<f64>], lyap: Option<LyapunovEstimate>, k01: f64, th: &Thresholds) -> (Motion, bool) {
+fn motion_of(
+    scaled: &[State<f64>],
+    lyap: Option<LyapunovEstimate>,
+    k01: f64,
+    th: &Thresholds,
+) -> (Motion, bool) {
     let mut motion = classify(scaled, lyap, th);
-    if motion == Motion::QuasiPeriodic && lyap.is_some_and(|l| lyapunov_open(&l, th)) && k01 > K01_CHAOS {
+    if motion == Motion::QuasiPeriodic
+        && lyap.is_some_and(|l| lyapunov_open(&l, th))
+        && k01 > K01_CHAOS
+    {
         motion = Motion::Chaotic;
     }
-    let agree = !k01.is_finite() || matches!(motion, Motion::Failed) || (motion == Motion::Chaotic) == (k01 > K01_CHAOS);
+    let agree = !k01.is_finite()
+        || matches!(motion, Motion::Failed)
+        || (motion == Motion::Chaotic) == (k01 > K01_CHAOS);
     (motion, agree)
 }
 
 /// The summary row of one instance whose exponent is `lyap`; `more_xp` continues its scaled x_p
 /// sequence past the record (the Benettin reference), for the 0–1 test.
-fn summarize(inst: &Instance, r: &InstanceResult, lyap: Option<LyapunovEstimate>, more_xp: &[f64], set: &AnalysisSettings) -> Summary {
+fn summarize(
+    inst: &Instance,
+    r: &InstanceResult,
+    lyap: Option<LyapunovEstimate>,
+    more_xp: &[f64],
+    set: &AnalysisSettings,
+) -> Summary {
     let sc = scaled(inst, &r.samples);
-    let phi: Vec<f64> = sc.iter().map(|s| s[XP]).chain(more_xp.iter().copied()).take(MAX_K01_SAMPLES).collect();
+    let phi: Vec<f64> = sc
+        .iter()
+        .map(|s| s[XP])
+        .chain(more_xp.iter().copied())
+        .take(MAX_K01_SAMPLES)
+        .collect();
     let k01 = zero_one_k(&phi);
     let (motion, indicators_agree) = if r.status.is_ok() {
-        motion_of(&sc, if set.lyapunov_revs > 0 { lyap } else { None }, k01, &set.thresholds)
+        motion_of(
+            &sc,
+            if set.lyapunov_revs > 0 { lyap } else { None },
+            k01,
+            &set.thresholds,
+        )
     } else {
         (Motion::Failed, true)
     };
@@ -210,11 +256,19 @@ fn lyapunov_rounds(
             progress.fetch_add(2 * p.len() as u64 * r.periods as u64, Ordering::Relaxed);
             Ok(())
         };
-        if revs == 0 { b.run(set.lyapunov_revs, &mut round)? } else { b.extend(&mut round)? }
+        if revs == 0 {
+            b.run(set.lyapunov_revs, &mut round)?
+        } else {
+            b.extend(&mut round)?
+        }
         for (&j, v) in live.iter().zip(xp_live) {
             xp[j] = v;
         }
-        revs = if revs == 0 { set.lyapunov_revs } else { 2 * revs };
+        revs = if revs == 0 {
+            set.lyapunov_revs
+        } else {
+            2 * revs
+        };
         let now = b.estimates();
         if est.is_empty() {
             est = now;
@@ -226,9 +280,17 @@ fn lyapunov_rounds(
         if 2 * revs > set.max_revs {
             break;
         }
-        let keep: Vec<bool> = live.iter().map(|&j| !periodic[j] && est[j].is_some_and(|l| lyapunov_open(&l, &set.thresholds))).collect();
+        let keep: Vec<bool> = live
+            .iter()
+            .map(|&j| !periodic[j] && est[j].is_some_and(|l| lyapunov_open(&l, &set.thresholds)))
+            .collect();
         b.retain(&keep);
-        live = live.iter().zip(&keep).filter(|(_, k)| **k).map(|(j, _)| *j).collect();
+        live = live
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(j, _)| *j)
+            .collect();
     }
     for (v, &i) in xp.iter_mut().zip(idx) {
         let g = insts[i].params.gamma;
@@ -251,13 +313,20 @@ pub struct LyapunovInput {
 
 /// The λ1 inputs of each result (None for a failed instance), so that a chunk's results can be
 /// dropped, batch by batch, before its Benettin rounds run.
-pub fn lyapunov_inputs(insts: &[Instance], results: &[InstanceResult], set: &AnalysisSettings) -> Vec<Option<LyapunovInput>> {
+pub fn lyapunov_inputs(
+    insts: &[Instance],
+    results: &[InstanceResult],
+    set: &AnalysisSettings,
+) -> Vec<Option<LyapunovInput>> {
     insts
         .par_iter()
         .zip(results.par_iter())
         .map(|(inst, r)| {
             let start = *r.samples.last().filter(|_| r.status.is_ok())?;
-            Some(LyapunovInput { start, periodic: detect_period(&scaled(inst, &r.samples), &set.thresholds).is_some() })
+            Some(LyapunovInput {
+                start,
+                periodic: detect_period(&scaled(inst, &r.samples), &set.thresholds).is_some(),
+            })
         })
         .collect()
 }
@@ -289,9 +358,18 @@ pub fn lyapunov_chunk(
 }
 
 /// Classes, extents and stroboscopic lines of each instance, given its λ1 and continued x_p.
-pub fn summarize_chunk(insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], set: &AnalysisSettings) -> Vec<Summary> {
+pub fn summarize_chunk(
+    insts: &[Instance],
+    results: &[InstanceResult],
+    lyap: &[Option<LyapunovEstimate>],
+    more: &[Vec<f64>],
+    set: &AnalysisSettings,
+) -> Vec<Summary> {
     // Classification, spectra and the 0–1 test are independent per instance: spread over cores.
-    (0..insts.len()).into_par_iter().map(|i| summarize(&insts[i], &results[i], lyap[i], &more[i], set)).collect()
+    (0..insts.len())
+        .into_par_iter()
+        .map(|i| summarize(&insts[i], &results[i], lyap[i], &more[i], set))
+        .collect()
 }
 
 /// Analyses one chunk: λ1 of every ok instance from its final state (on the attractor) with
@@ -322,13 +400,20 @@ pub const WATERFALL_SPEEDS: usize = 41;
 /// revolution): (frequency / (ω/2π), amplitude m), and its peak-to-peak x_p (m).
 pub fn spectrum_of(xp: &[f64], steps_per_rev: u32) -> (Vec<f64>, Vec<f64>, f64) {
     let (f, a) = amplitude_spectrum(xp, 1.0 / steps_per_rev as f64);
-    let pp = xp.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - xp.iter().cloned().fold(f64::INFINITY, f64::min);
+    let pp = xp.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - xp.iter().cloned().fold(f64::INFINITY, f64::min);
     (f, a, pp)
 }
 
 /// Amplitude spectrum of x_p over `revs` revolutions sampled at every step (CPU, f64 RK4) from
 /// `start` at revolution `start_rev` (see `spectrum_of`).
-pub fn dense_spectrum(inst: &Instance, start: State<f64>, start_rev: u64, revs: u64, steps_per_rev: u32) -> (Vec<f64>, Vec<f64>, f64) {
+pub fn dense_spectrum(
+    inst: &Instance,
+    start: State<f64>,
+    start_rev: u64,
+    revs: u64,
+    steps_per_rev: u32,
+) -> (Vec<f64>, Vec<f64>, f64) {
     let dense = fixed::dense(inst, start, start_rev, revs, steps_per_rev);
     let xp: Vec<f64> = dense[..dense.len() - 1].iter().map(|s| s[XP]).collect();
     spectrum_of(&xp, steps_per_rev)
@@ -361,14 +446,40 @@ fn dense_spectra<T: Send>(
 }
 
 /// Fills `lines_hz` and `xp_pp_dense` of each ok row from a dense window after the final sample.
-pub fn add_dense_lines(engine: &mut dyn Engine, insts: &[Instance], results: &[InstanceResult], rows: &mut [Summary], start_rev: u64, steps_per_rev: u32) -> Result<()> {
-    let ok: Vec<usize> = (0..insts.len()).filter(|&i| results[i].status.is_ok() && !results[i].samples.is_empty()).collect();
+pub fn add_dense_lines(
+    engine: &mut dyn Engine,
+    insts: &[Instance],
+    results: &[InstanceResult],
+    rows: &mut [Summary],
+    start_rev: u64,
+    steps_per_rev: u32,
+) -> Result<()> {
+    let ok: Vec<usize> = (0..insts.len())
+        .filter(|&i| results[i].status.is_ok() && !results[i].samples.is_empty())
+        .collect();
     let sel: Vec<Instance> = ok.iter().map(|&i| insts[i].clone()).collect();
-    let starts: Vec<State<f64>> = ok.iter().map(|&i| *results[i].samples.last().expect("non-empty")).collect();
-    let lines = dense_spectra(engine, &sel, &starts, start_rev, DENSE_REVS, steps_per_rev, |inst, f, a, pp| {
-        let f_rev = inst.omega / std::f64::consts::TAU;
-        (pp, dominant_lines(&f, &a, 2).into_iter().map(|(fr, am)| (fr * f_rev, am)).collect::<Vec<Line>>())
-    })?;
+    let starts: Vec<State<f64>> = ok
+        .iter()
+        .map(|&i| *results[i].samples.last().expect("non-empty"))
+        .collect();
+    let lines = dense_spectra(
+        engine,
+        &sel,
+        &starts,
+        start_rev,
+        DENSE_REVS,
+        steps_per_rev,
+        |inst, f, a, pp| {
+            let f_rev = inst.omega / std::f64::consts::TAU;
+            (
+                pp,
+                dominant_lines(&f, &a, 2)
+                    .into_iter()
+                    .map(|(fr, am)| (fr * f_rev, am))
+                    .collect::<Vec<Line>>(),
+            )
+        },
+    )?;
     for (&i, (pp, l)) in ok.iter().zip(lines) {
         rows[i].xp_pp_dense = pp;
         for (k, line) in l.into_iter().enumerate() {
@@ -380,8 +491,27 @@ pub fn add_dense_lines(engine: &mut dyn Engine, insts: &[Instance], results: &[I
 
 /// Dense x_p spectra up to 4 ω/2π of each picked (instance, final state), for the waterfall:
 /// (ω, [(frequency / (ω/2π), amplitude m)]).
-pub fn waterfall_spectra(engine: &mut dyn Engine, picks: &[(Instance, State<f64>)], start_rev: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<(f64, Vec<Line>)>> {
+pub fn waterfall_spectra(
+    engine: &mut dyn Engine,
+    picks: &[(Instance, State<f64>)],
+    start_rev: u64,
+    revs: u64,
+    steps_per_rev: u32,
+) -> Result<Vec<(f64, Vec<Line>)>> {
     let insts: Vec<Instance> = picks.iter().map(|p| p.0.clone()).collect();
     let starts: Vec<State<f64>> = picks.iter().map(|p| p.1).collect();
-    dense_spectra(engine, &insts, &starts, start_rev, revs, steps_per_rev, |inst, f, a, _| (inst.omega, f.into_iter().zip(a).filter(|p| p.0 <= 4.0).collect()))
+    dense_spectra(
+        engine,
+        &insts,
+        &starts,
+        start_rev,
+        revs,
+        steps_per_rev,
+        |inst, f, a, _| {
+            (
+                inst.omega,
+                f.into_iter().zip(a).filter(|p| p.0 <= 4.0).collect(),
+            )
+        },
+    )
 }

@@ -1,7 +1,10 @@
 //! The clap types: the command line, its subcommands and the argument groups they share (model,
 //! schedule, engine), turned into specs and handed to their `commands` module.
 
-use super::values::{parse_axis, parse_devices, parse_ic, parse_ics, parse_params, parse_shard, parse_speeds, shard_from_slurm};
+use super::values::{
+    parse_axis, parse_devices, parse_ic, parse_ics, parse_params, parse_shard, parse_speeds,
+    shard_from_slurm,
+};
 use crate::commands::basin::{BasinSpec, run_basin};
 use crate::commands::map::run_map;
 use crate::commands::merge::run_merge;
@@ -9,12 +12,12 @@ use crate::commands::orbit::{OrbitSpec, run_orbit};
 use crate::commands::spec::{BasinRequest, Continuation, SpeedGrid, SweepSpec};
 use crate::commands::sweep::run_sweep;
 use crate::engine::backend::{BackendChoice, EngineSpec, Method};
-use crate::report::columnar::Format;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Precision, Schedule};
 use crate::integrate::reference::Tolerances;
 use crate::model::config::Config;
 use crate::model::equations::{DIM, State, coord_index};
+use crate::report::columnar::Format;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -23,7 +26,13 @@ use std::path::PathBuf;
 /// Runs a sweep over shaft speed (rad/s) on the built-in JIS6306 preset unless --config names
 /// another, and writes poincare.csv (stroboscopic samples, SI) and run.json (provenance).
 #[derive(Parser, Debug)]
-#[command(name = "gpusweep", version, about, allow_negative_numbers = true, args_conflicts_with_subcommands = true)]
+#[command(
+    name = "gpusweep",
+    version,
+    about,
+    allow_negative_numbers = true,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -68,9 +77,20 @@ struct MergeArgs {
 }
 
 fn merge(a: MergeArgs) -> Result<()> {
-    let files = run_merge(&a.dirs, &a.out, a.force, a.quiet, a.format, std::env::args().collect())?;
+    let files = run_merge(
+        &a.dirs,
+        &a.out,
+        a.force,
+        a.quiet,
+        a.format,
+        std::env::args().collect(),
+    )?;
     if !a.quiet {
-        eprintln!("gpusweep: merged {} shard folders into {}", a.dirs.len(), a.out.display());
+        eprintln!(
+            "gpusweep: merged {} shard folders into {}",
+            a.dirs.len(),
+            a.out.display()
+        );
         for f in &files {
             eprintln!("  wrote {}", f.display());
         }
@@ -143,7 +163,11 @@ impl ScheduleArgs {
             transient_revs: self.transient_revs.unwrap_or(d.0),
             record_revs: self.record_revs.unwrap_or(d.1),
         };
-        (sched, self.lyapunov_revs.unwrap_or(d.2), self.lyapunov_max_revs)
+        (
+            sched,
+            self.lyapunov_revs.unwrap_or(d.2),
+            self.lyapunov_max_revs,
+        )
     }
 }
 
@@ -178,12 +202,30 @@ struct EngineArgs {
 
 impl EngineArgs {
     fn spec(&self, sched: Schedule) -> Result<EngineSpec> {
-        let tol = Tolerances { rtol: self.rtol, atol: self.atol, ..Tolerances::DEFAULT };
-        if let Some(d) = self.dispatch_steps.filter(|d| !(1..=MAX_DISPATCH_STEPS).contains(d)) {
-            return Err(Error::arg("--dispatch-steps", format!("must be 1..={MAX_DISPATCH_STEPS}, got {d}")));
+        let tol = Tolerances {
+            rtol: self.rtol,
+            atol: self.atol,
+            ..Tolerances::DEFAULT
+        };
+        if let Some(d) = self
+            .dispatch_steps
+            .filter(|d| !(1..=MAX_DISPATCH_STEPS).contains(d))
+        {
+            return Err(Error::arg(
+                "--dispatch-steps",
+                format!("must be 1..={MAX_DISPATCH_STEPS}, got {d}"),
+            ));
         }
         let devices = self.devices.as_deref().map(parse_devices).transpose()?;
-        Ok(EngineSpec { backend: self.backend, method: self.method, precision: self.precision, sched, tol, dispatch_steps: self.dispatch_steps, devices })
+        Ok(EngineSpec {
+            backend: self.backend,
+            method: self.method,
+            precision: self.precision,
+            sched,
+            tol,
+            dispatch_steps: self.dispatch_steps,
+            devices,
+        })
     }
 }
 
@@ -303,9 +345,13 @@ struct SweepArgs {
 impl SweepArgs {
     fn spec(&self) -> Result<(Config, SweepSpec)> {
         let Some(speeds) = &self.speeds else {
-            return Err(Error::arg("--speeds", "required: the speed grid LO:HI:STEP in rad/s (or a subcommand: orbit)"));
+            return Err(Error::arg(
+                "--speeds",
+                "required: the speed grid LO:HI:STEP in rad/s (or a subcommand: orbit)",
+            ));
         };
-        let (cfg, ic, engine, (lyapunov_revs, lyapunov_max_revs)) = self.ensemble.load(SWEEP_LENGTHS)?;
+        let (cfg, ic, engine, (lyapunov_revs, lyapunov_max_revs)) =
+            self.ensemble.load(SWEEP_LENGTHS)?;
         let ics = match &self.ics {
             Some(spec) => parse_ics(spec, ic)?,
             None => vec![ic],
@@ -330,7 +376,10 @@ impl SweepArgs {
             lyapunov_max_revs,
             diagram: coord_index(&self.diagram).expect("clap checked the name"),
             continuation: self.continuation,
-            basins: BasinRequest { speeds: self.basin_speeds.clone(), axes },
+            basins: BasinRequest {
+                speeds: self.basin_speeds.clone(),
+                axes,
+            },
             map: false,
         };
         self.run.apply(&mut spec)?;
@@ -370,7 +419,12 @@ struct MapArgs {
     #[arg(long, value_name = "LO:HI:STEP")]
     speeds: String,
     /// The map's parameter axis NAME=SPEC (twice at a single speed), as for the sweep's --param.
-    #[arg(long = "param", value_name = "NAME=SPEC", allow_hyphen_values = true, required = true)]
+    #[arg(
+        long = "param",
+        value_name = "NAME=SPEC",
+        allow_hyphen_values = true,
+        required = true
+    )]
     params: Vec<String>,
     /// Initial conditions per cell, on top of --ic (as for the sweep); map.csv then counts the
     /// attractors of each cell.
@@ -419,15 +473,34 @@ struct OrbitArgs {
 fn basin(a: BasinArgs) -> Result<()> {
     let (cfg, base, engine, (lyapunov_revs, lyapunov_max_revs)) = a.ensemble.load(BASIN_LENGTHS)?;
     let (x, y) = (parse_axis("--x", &a.x)?, parse_axis("--y", &a.y)?);
-    let mut sweep = SweepSpec::analysed(SpeedGrid::single(a.speed), vec![base], Vec::new(), engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet);
+    let mut sweep = SweepSpec::analysed(
+        SpeedGrid::single(a.speed),
+        vec![base],
+        Vec::new(),
+        engine,
+        (lyapunov_revs, lyapunov_max_revs),
+        a.out,
+        a.quiet,
+    );
     a.run.apply(&mut sweep)?;
     let r = run_basin(&cfg, &BasinSpec::new(sweep, x, y)?)?;
     if !a.quiet && !r.shard_only {
         for at in &r.attractors {
-            eprintln!("gpusweep: A{} {}: {:.1} % of the grid", at.attractor, at.motion, 100.0 * at.share);
+            eprintln!(
+                "gpusweep: A{} {}: {:.1} % of the grid",
+                at.attractor,
+                at.motion,
+                100.0 * at.share
+            );
         }
-        let u = r.uncertainty_exponent.map(|v| format!("{v:.3}")).unwrap_or_else(|| "n/a (one basin)".into());
-        eprintln!("gpusweep: {}×{} grid in {:.1} s, uncertainty exponent {u}", r.nx, r.ny, r.wall_time_s);
+        let u = r
+            .uncertainty_exponent
+            .map(|v| format!("{v:.3}"))
+            .unwrap_or_else(|| "n/a (one basin)".into());
+        eprintln!(
+            "gpusweep: {}×{} grid in {:.1} s, uncertainty exponent {u}",
+            r.nx, r.ny, r.wall_time_s
+        );
     }
     Ok(())
 }
@@ -438,7 +511,19 @@ fn map(a: MapArgs) -> Result<()> {
         Some(spec) => parse_ics(spec, ic)?,
         None => vec![ic],
     };
-    let mut spec = SweepSpec { map: true, format: a.format, ..SweepSpec::analysed(parse_speeds(&a.speeds)?, ics, parse_params(&a.params)?, engine, (lyapunov_revs, lyapunov_max_revs), a.out, a.quiet) };
+    let mut spec = SweepSpec {
+        map: true,
+        format: a.format,
+        ..SweepSpec::analysed(
+            parse_speeds(&a.speeds)?,
+            ics,
+            parse_params(&a.params)?,
+            engine,
+            (lyapunov_revs, lyapunov_max_revs),
+            a.out,
+            a.quiet,
+        )
+    };
     a.run.apply(&mut spec)?;
     let r = run_map(&cfg, &spec, std::env::args().collect())?;
     if !a.quiet && spec.shard.is_none_or(|s| s.count == 1) {
@@ -465,7 +550,10 @@ fn orbit(a: OrbitArgs) -> Result<()> {
     };
     let r = run_orbit(&cfg, &spec)?;
     if !a.quiet {
-        let l = r.lyapunov_1_s.map(|v| format!("{v:.2} 1/s")).unwrap_or_else(|| "n/a".into());
+        let l = r
+            .lyapunov_1_s
+            .map(|v| format!("{v:.2} 1/s"))
+            .unwrap_or_else(|| "n/a".into());
         eprintln!("gpusweep: {} rad/s: {} (λ1 {l})", r.omega_rad_s, r.motion);
         for f in &r.files {
             eprintln!("  wrote {}", f.display());
@@ -479,7 +567,10 @@ fn sweep(a: SweepArgs) -> Result<()> {
     let outcome = run_sweep(&cfg, &spec, std::env::args().collect())?;
     if !a.quiet && !outcome.shard_only {
         let r = &outcome.record;
-        eprintln!("gpusweep: {} instances ({} failed), {} samples in {:.2} s", r.instances, r.instances_failed, r.samples_written, r.wall_time_s);
+        eprintln!(
+            "gpusweep: {} instances ({} failed), {} samples in {:.2} s",
+            r.instances, r.instances_failed, r.samples_written, r.wall_time_s
+        );
         for f in &outcome.files {
             eprintln!("  wrote {}", f.display());
         }

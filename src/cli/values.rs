@@ -4,11 +4,11 @@
 
 use crate::commands::spec::{MAX_INSTANCES, ParamSweep, SpeedGrid};
 use crate::engine::backend::{Devices, MAX_DEVICES};
-use crate::report::parts::Shard;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::Axis;
 use crate::model::config::PARAMS;
 use crate::model::equations::{DIM, STATE_COLUMNS, State, coord_index};
+use crate::report::parts::Shard;
 
 /// Parses `LO:HI:STEP`. HI is included when it lies on the grid (to 1e-9 of a step).
 pub fn parse_speeds(text: &str) -> Result<SpeedGrid> {
@@ -18,13 +18,20 @@ pub fn parse_speeds(text: &str) -> Result<SpeedGrid> {
         return Err(bad(format!("expected LO:HI:STEP in rad/s, got `{text}`")));
     }
     let num = |name: &str, s: &str| -> Result<f64> {
-        let v: f64 = s.trim().parse().map_err(|_| bad(format!("{name} `{s}` is not a number")))?;
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("{name} `{s}` is not a number")))?;
         if !v.is_finite() {
             return Err(bad(format!("{name} must be finite, got {s}")));
         }
         Ok(v)
     };
-    let (lo, hi, step) = (num("LO", parts[0])?, num("HI", parts[1])?, num("STEP", parts[2])?);
+    let (lo, hi, step) = (
+        num("LO", parts[0])?,
+        num("HI", parts[1])?,
+        num("STEP", parts[2])?,
+    );
     if lo <= 0.0 {
         return Err(bad(format!("LO must be > 0 rad/s, got {lo}")));
     }
@@ -36,9 +43,16 @@ pub fn parse_speeds(text: &str) -> Result<SpeedGrid> {
     }
     let n = ((hi - lo) / step + 1e-9).floor() + 1.0;
     if n > MAX_INSTANCES as f64 {
-        return Err(bad(format!("{n:.3e} speeds is more than the {MAX_INSTANCES} instances a sweep can hold")));
+        return Err(bad(format!(
+            "{n:.3e} speeds is more than the {MAX_INSTANCES} instances a sweep can hold"
+        )));
     }
-    Ok(SpeedGrid { lo, hi, step, count: n as usize })
+    Ok(SpeedGrid {
+        lo,
+        hi,
+        step,
+        count: n as usize,
+    })
 }
 
 /// Most values one --param may list.
@@ -49,15 +63,27 @@ pub const MAX_PARAM_VALUES: usize = 1 << 20;
 /// spaced in log, LO > 0). The values' physical ranges are checked against the config later.
 pub fn parse_param(text: &str) -> Result<ParamSweep> {
     let bad = |m: String| Error::arg("--param", m);
-    let (key, spec) = text.split_once('=').ok_or_else(|| bad(format!("expected NAME=SPEC, got `{text}`")))?;
+    let (key, spec) = text
+        .split_once('=')
+        .ok_or_else(|| bad(format!("expected NAME=SPEC, got `{text}`")))?;
     let key = key.trim();
     if !PARAMS.iter().any(|p| p.0 == key) {
         let known: Vec<&str> = PARAMS.iter().map(|p| p.0).collect();
-        return Err(bad(format!("unknown parameter `{key}` (one of {})", known.join(", "))));
+        return Err(bad(format!(
+            "unknown parameter `{key}` (one of {})",
+            known.join(", ")
+        )));
     }
     let num = |s: &str| -> Result<f64> {
-        let v: f64 = s.trim().parse().map_err(|_| bad(format!("{key}: `{s}` is not a number")))?;
-        if v.is_finite() { Ok(v) } else { Err(bad(format!("{key}: `{s}` must be finite"))) }
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("{key}: `{s}` is not a number")))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(bad(format!("{key}: `{s}` must be finite")))
+        }
     };
     let values = match spec.split_once("..") {
         None => spec.split(',').map(num).collect::<Result<Vec<f64>>>()?,
@@ -66,15 +92,26 @@ pub fn parse_param(text: &str) -> Result<ParamSweep> {
             let log = match parts.get(2) {
                 None => false,
                 Some(&"log") => true,
-                Some(other) => return Err(bad(format!("{key}: expected `log` after the count, got `{other}`"))),
+                Some(other) => {
+                    return Err(bad(format!(
+                        "{key}: expected `log` after the count, got `{other}`"
+                    )));
+                }
             };
             if parts.len() < 2 || parts.len() > 3 {
-                return Err(bad(format!("{key}: expected LO..HI:N or LO..HI:N:log, got `{spec}`")));
+                return Err(bad(format!(
+                    "{key}: expected LO..HI:N or LO..HI:N:log, got `{spec}`"
+                )));
             }
             let (lo, hi) = (num(lo)?, num(parts[0])?);
-            let n: usize = parts[1].trim().parse().map_err(|_| bad(format!("{key}: `{}` is not a count", parts[1])))?;
+            let n: usize = parts[1]
+                .trim()
+                .parse()
+                .map_err(|_| bad(format!("{key}: `{}` is not a count", parts[1])))?;
             if n == 0 || n > MAX_PARAM_VALUES {
-                return Err(bad(format!("{key}: count must be 1..={MAX_PARAM_VALUES}, got {n}")));
+                return Err(bad(format!(
+                    "{key}: count must be 1..={MAX_PARAM_VALUES}, got {n}"
+                )));
             }
             if lo > hi {
                 return Err(bad(format!("{key}: empty range {lo}..{hi}")));
@@ -83,19 +120,38 @@ pub fn parse_param(text: &str) -> Result<ParamSweep> {
                 return Err(bad(format!("{key}: a log range needs LO > 0, got {lo}")));
             }
             // (LO·(N−1−i) + HI·i)/(N−1) lands on both ends exactly and rounds decimal grids
-            // like 1e-5..3e-5:3 to the values typed (LO + i·(HI−LO)/(N−1) gives 1.9999999999999998e-5).
+            // like 1e-5..3e-5:3 to the values typed (LO + i·(HI−LO)/(N−1) gives
+            // 1.9999999999999998e-5).
             let m = (n.max(2) - 1) as f64;
-            let lin = |i: usize| if n == 1 { lo } else { (lo * (m - i as f64) + hi * i as f64) / m };
-            let geo = |i: usize| if n == 1 || i == n - 1 { if n == 1 { lo } else { hi } } else { lo * (hi / lo).powf(i as f64 / m) };
+            let lin = |i: usize| {
+                if n == 1 {
+                    lo
+                } else {
+                    (lo * (m - i as f64) + hi * i as f64) / m
+                }
+            };
+            let geo = |i: usize| {
+                if n == 1 || i == n - 1 {
+                    if n == 1 { lo } else { hi }
+                } else {
+                    lo * (hi / lo).powf(i as f64 / m)
+                }
+            };
             (0..n).map(|i| if log { geo(i) } else { lin(i) }).collect()
         }
     };
-    Ok(ParamSweep { key: key.to_string(), values })
+    Ok(ParamSweep {
+        key: key.to_string(),
+        values,
+    })
 }
 
 /// Parses every `--param`, refusing a parameter given twice.
 pub fn parse_params(texts: &[String]) -> Result<Vec<ParamSweep>> {
-    let params: Vec<ParamSweep> = texts.iter().map(|t| parse_param(t)).collect::<Result<_>>()?;
+    let params: Vec<ParamSweep> = texts
+        .iter()
+        .map(|t| parse_param(t))
+        .collect::<Result<_>>()?;
     for (i, p) in params.iter().enumerate() {
         if params[..i].iter().any(|q| q.key == p.key) {
             return Err(Error::arg("--param", format!("{} is given twice", p.key)));
@@ -108,14 +164,26 @@ pub fn parse_params(texts: &[String]) -> Result<Vec<ParamSweep>> {
 pub fn parse_ic(text: &str) -> Result<State<f64>> {
     let vals: Vec<&str> = text.split(',').collect();
     if vals.len() != DIM {
-        return Err(Error::arg("--ic", format!("expected {DIM} comma-separated values (m, m/s), got {}", vals.len())));
+        return Err(Error::arg(
+            "--ic",
+            format!(
+                "expected {DIM} comma-separated values (m, m/s), got {}",
+                vals.len()
+            ),
+        ));
     }
     let mut s = [0.0f64; DIM];
     for (i, v) in vals.iter().enumerate() {
         let name = STATE_COLUMNS[i];
-        s[i] = v.trim().parse().map_err(|_| Error::arg("--ic", format!("{name} `{v}` is not a number")))?;
+        s[i] = v
+            .trim()
+            .parse()
+            .map_err(|_| Error::arg("--ic", format!("{name} `{v}` is not a number")))?;
         if !s[i].is_finite() {
-            return Err(Error::arg("--ic", format!("{name} must be finite, got {v}")));
+            return Err(Error::arg(
+                "--ic",
+                format!("{name} must be finite, got {v}"),
+            ));
         }
     }
     Ok(s)
@@ -124,15 +192,35 @@ pub fn parse_ic(text: &str) -> Result<State<f64>> {
 /// Parses one axis `COORD=LO..HI:N` of option `arg`.
 pub fn parse_axis(arg: &str, text: &str) -> Result<Axis> {
     let bad = |m: String| Error::arg(arg, m);
-    let (name, rest) = text.split_once('=').ok_or_else(|| bad(format!("expected COORD=LO..HI:N, got `{text}`")))?;
-    let coord = coord_index(name).ok_or_else(|| bad(format!("unknown coordinate `{name}` (one of x_R, y_R, x_p, y_p, x_L, y_L, vx_R, …)")))?;
-    let (range, n) = rest.rsplit_once(':').ok_or_else(|| bad(format!("`{text}`: missing :N")))?;
-    let (lo, hi) = range.split_once("..").ok_or_else(|| bad(format!("`{text}`: expected LO..HI")))?;
+    let (name, rest) = text
+        .split_once('=')
+        .ok_or_else(|| bad(format!("expected COORD=LO..HI:N, got `{text}`")))?;
+    let coord = coord_index(name).ok_or_else(|| {
+        bad(format!(
+            "unknown coordinate `{name}` (one of x_R, y_R, x_p, y_p, x_L, y_L, vx_R, …)"
+        ))
+    })?;
+    let (range, n) = rest
+        .rsplit_once(':')
+        .ok_or_else(|| bad(format!("`{text}`: missing :N")))?;
+    let (lo, hi) = range
+        .split_once("..")
+        .ok_or_else(|| bad(format!("`{text}`: expected LO..HI")))?;
     let num = |s: &str| -> Result<f64> {
-        let v: f64 = s.trim().parse().map_err(|_| bad(format!("`{s}` is not a number")))?;
-        if v.is_finite() { Ok(v) } else { Err(bad(format!("`{s}` must be finite"))) }
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("`{s}` is not a number")))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(bad(format!("`{s}` must be finite")))
+        }
     };
-    let n: usize = n.trim().parse().map_err(|_| bad(format!("`{n}` is not a count")))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| bad(format!("`{n}` is not a count")))?;
     if n == 0 || n > 1 << 16 {
         return Err(bad(format!("count must be 1..=65536, got {n}")));
     }
@@ -180,12 +268,17 @@ pub fn parse_ics(text: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
     if let Some(path) = text.strip_prefix("file:") {
         return file_ics(path, base);
     }
-    Err(bad_ics(format!("expected grid:…, random:… or file:…, got `{text}`")))
+    Err(bad_ics(format!(
+        "expected grid:…, random:… or file:…, got `{text}`"
+    )))
 }
 
 /// Every combination of the axes' values; the last axis varies fastest.
 fn grid_ics(axes: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
-    let axes: Vec<Axis> = axes.split(',').map(|a| parse_axis("--ics", a)).collect::<Result<_>>()?;
+    let axes: Vec<Axis> = axes
+        .split(',')
+        .map(|a| parse_axis("--ics", a))
+        .collect::<Result<_>>()?;
     let total: usize = axes
         .iter()
         .try_fold(1usize, |acc, a| acc.checked_mul(a.n))
@@ -207,7 +300,11 @@ fn grid_ics(axes: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
 /// `N:seed=S:box=AXIS,…`: N states uniform in the box, from SplitMix64 seeded with S.
 fn random_ics(text: &str, rest: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
     let mut parts = rest.splitn(3, ':');
-    let n: usize = parts.next().unwrap_or("").parse().map_err(|_| bad_ics(format!("`{text}`: expected random:N:seed=S:box=…")))?;
+    let n: usize = parts
+        .next()
+        .unwrap_or("")
+        .parse()
+        .map_err(|_| bad_ics(format!("`{text}`: expected random:N:seed=S:box=…")))?;
     if n == 0 || n > MAX_ICS {
         return Err(bad_ics(format!("count must be 1..={MAX_ICS}, got {n}")));
     }
@@ -216,10 +313,22 @@ fn random_ics(text: &str, rest: &str, base: State<f64>) -> Result<Vec<State<f64>
         .and_then(|p| p.strip_prefix("seed="))
         .and_then(|v| v.parse().ok())
         .ok_or_else(|| bad_ics(format!("`{text}`: expected seed=S after the count")))?;
-    let boxed = parts.next().and_then(|p| p.strip_prefix("box=")).ok_or_else(|| bad_ics(format!("`{text}`: expected box=COORD=LO..HI,…")))?;
+    let boxed = parts
+        .next()
+        .and_then(|p| p.strip_prefix("box="))
+        .ok_or_else(|| bad_ics(format!("`{text}`: expected box=COORD=LO..HI,…")))?;
     let axes: Vec<Axis> = boxed
         .split(',')
-        .map(|a| parse_axis("--ics", &if a.contains(':') { a.to_string() } else { format!("{a}:2") }))
+        .map(|a| {
+            parse_axis(
+                "--ics",
+                &if a.contains(':') {
+                    a.to_string()
+                } else {
+                    format!("{a}:2")
+                },
+            )
+        })
         .collect::<Result<_>>()?;
     let mut rng = SplitMix64(seed);
     Ok((0..n)
@@ -238,14 +347,27 @@ fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
     let bad = |e: &dyn std::fmt::Display| bad_ics(format!("{path}: {e}"));
     let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(&e))?;
     let header = rdr.headers().map_err(|e| bad(&e))?.clone();
-    let cols: Vec<usize> = header.iter().map(|h| coord_index(h).ok_or_else(|| bad(&format!("unknown column `{h}`")))).collect::<Result<_>>()?;
+    let cols: Vec<usize> = header
+        .iter()
+        .map(|h| coord_index(h).ok_or_else(|| bad(&format!("unknown column `{h}`"))))
+        .collect::<Result<_>>()?;
     let mut out = Vec::new();
     for (line, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| bad(&e))?;
         let mut s = base;
         for (c, v) in cols.iter().zip(rec.iter()) {
-            let not_finite = || bad_ics(format!("{path} line {}: `{v}` is not a finite number", line + 2));
-            s[*c] = v.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(not_finite)?;
+            let not_finite = || {
+                bad_ics(format!(
+                    "{path} line {}: `{v}` is not a finite number",
+                    line + 2
+                ))
+            };
+            s[*c] = v
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(not_finite)?;
         }
         out.push(s);
         if out.len() > MAX_ICS {
@@ -261,9 +383,19 @@ fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
 /// Parses `--shard I/N`: shard I (from 0) of N.
 pub fn parse_shard(text: &str) -> Result<Shard> {
     let bad = |m: String| Error::arg("--shard", m);
-    let (i, n) = text.split_once('/').ok_or_else(|| bad(format!("expected I/N (shard I of N, I from 0), got `{text}`")))?;
-    let i: u32 = i.trim().parse().map_err(|_| bad(format!("I `{i}` is not a whole number")))?;
-    let n: u32 = n.trim().parse().map_err(|_| bad(format!("N `{n}` is not a whole number")))?;
+    let (i, n) = text.split_once('/').ok_or_else(|| {
+        bad(format!(
+            "expected I/N (shard I of N, I from 0), got `{text}`"
+        ))
+    })?;
+    let i: u32 = i
+        .trim()
+        .parse()
+        .map_err(|_| bad(format!("I `{i}` is not a whole number")))?;
+    let n: u32 = n
+        .trim()
+        .parse()
+        .map_err(|_| bad(format!("N `{n}` is not a whole number")))?;
     if n == 0 || i >= n {
         return Err(bad(format!("needs 0 <= I < N, got {i}/{n}")));
     }
@@ -273,10 +405,19 @@ pub fn parse_shard(text: &str) -> Result<Shard> {
 /// The shard of a Slurm array task: SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN of
 /// SLURM_ARRAY_TASK_COUNT, read through `var`; None outside an array job.
 pub fn shard_from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>> {
-    let Some(id) = var("SLURM_ARRAY_TASK_ID") else { return Ok(None) };
+    let Some(id) = var("SLURM_ARRAY_TASK_ID") else {
+        return Ok(None);
+    };
     let num = |name: &str, v: Option<String>| -> Result<u32> {
-        let v = v.ok_or_else(|| Error::arg(name, "unset while SLURM_ARRAY_TASK_ID is set (an array job sets both)"))?;
-        v.trim().parse().map_err(|_| Error::arg(name, format!("`{v}` is not a whole number")))
+        let v = v.ok_or_else(|| {
+            Error::arg(
+                name,
+                "unset while SLURM_ARRAY_TASK_ID is set (an array job sets both)",
+            )
+        })?;
+        v.trim()
+            .parse()
+            .map_err(|_| Error::arg(name, format!("`{v}` is not a whole number")))
     };
     let id = num("SLURM_ARRAY_TASK_ID", Some(id))?;
     let min = num("SLURM_ARRAY_TASK_MIN", var("SLURM_ARRAY_TASK_MIN"))?;
@@ -284,10 +425,17 @@ pub fn shard_from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<S
     if id < min || id - min >= count {
         return Err(Error::arg(
             "SLURM_ARRAY_TASK_ID",
-            format!("{id} is outside the array's {count} tasks from {min} (gpusweep's shards need a contiguous array, e.g. --array=0-{})", count.saturating_sub(1)),
+            format!(
+                "{id} is outside the array's {count} tasks from {min} (gpusweep's shards need a \
+                    contiguous array, e.g. --array=0-{})",
+                count.saturating_sub(1)
+            ),
         ));
     }
-    Ok(Some(Shard { index: id - min, count }))
+    Ok(Some(Shard {
+        index: id - min,
+        count,
+    }))
 }
 
 /// Parses `--devices all` or `--devices N,M,…` (adapter indices from 0, GPUs before CPU
@@ -298,11 +446,19 @@ pub fn parse_devices(text: &str) -> Result<Devices> {
     }
     let mut v = Vec::new();
     for t in text.split(',') {
-        let i: u8 = t.trim().parse().map_err(|_| Error::arg("--devices", format!("expected all or adapter indices N,M,… (0..255), got `{t}` in `{text}`")))?;
+        let i: u8 = t.trim().parse().map_err(|_| {
+            Error::arg(
+                "--devices",
+                format!("expected all or adapter indices N,M,… (0..255), got `{t}` in `{text}`"),
+            )
+        })?;
         v.push(i);
     }
     if v.len() > MAX_DEVICES {
-        return Err(Error::arg("--devices", format!("at most {MAX_DEVICES} devices, got {}", v.len())));
+        return Err(Error::arg(
+            "--devices",
+            format!("at most {MAX_DEVICES} devices, got {}", v.len()),
+        ));
     }
     Ok(Devices::list(&v))
 }
@@ -319,14 +475,30 @@ mod tests {
         assert_eq!((g[0][2], g[0][3]), (-60e-6, 0.0));
         assert_eq!((g[1][2], g[1][3]), (-60e-6, 1e-5));
         assert_eq!(g[5][2], 60e-6);
-        let a = parse_ics("random:5:seed=7:box=x_p=-1e-5..1e-5,vy_p=0..0.1", [0.0; DIM]).unwrap();
-        let b = parse_ics("random:5:seed=7:box=x_p=-1e-5..1e-5,vy_p=0..0.1", [0.0; DIM]).unwrap();
+        let a = parse_ics(
+            "random:5:seed=7:box=x_p=-1e-5..1e-5,vy_p=0..0.1",
+            [0.0; DIM],
+        )
+        .unwrap();
+        let b = parse_ics(
+            "random:5:seed=7:box=x_p=-1e-5..1e-5,vy_p=0..0.1",
+            [0.0; DIM],
+        )
+        .unwrap();
         assert_eq!(a, b);
-        assert!(a.iter().all(|s| s[2].abs() <= 1e-5 && (0.0..0.1).contains(&s[9])));
+        assert!(
+            a.iter()
+                .all(|s| s[2].abs() <= 1e-5 && (0.0..0.1).contains(&s[9]))
+        );
         assert_ne!(a[0], a[1]);
         assert_eq!(coord_index("vy_L"), Some(11));
         assert_eq!(coord_index("x_p_m"), Some(2));
-        for (t, want) in [("grid:q=0..1:2", "unknown coordinate"), ("grid:x_p=1..0:2", "empty range"), ("grid:x_p=0..1:0", "count"), ("nope", "expected grid")] {
+        for (t, want) in [
+            ("grid:q=0..1:2", "unknown coordinate"),
+            ("grid:x_p=1..0:2", "empty range"),
+            ("grid:x_p=0..1:0", "count"),
+            ("nope", "expected grid"),
+        ] {
             let e = parse_ics(t, [0.0; DIM]).unwrap_err().to_string();
             assert!(e.contains("--ics") && e.contains(want), "{t}: {e}");
         }
@@ -356,11 +528,26 @@ mod tests {
 
     #[test]
     fn param_specs_give_their_values_and_errors_name_the_parameter() {
-        assert_eq!(parse_param("gamma=20e-6").unwrap(), ParamSweep { key: "gamma".into(), values: vec![20e-6] });
-        assert_eq!(parse_param("c_b=500,1050,2000").unwrap().values, [500.0, 1050.0, 2000.0]);
-        assert_eq!(parse_param("e=1e-5..3e-5:3").unwrap().values, [1e-5, 2e-5, 3e-5]);
+        assert_eq!(
+            parse_param("gamma=20e-6").unwrap(),
+            ParamSweep {
+                key: "gamma".into(),
+                values: vec![20e-6]
+            }
+        );
+        assert_eq!(
+            parse_param("c_b=500,1050,2000").unwrap().values,
+            [500.0, 1050.0, 2000.0]
+        );
+        assert_eq!(
+            parse_param("e=1e-5..3e-5:3").unwrap().values,
+            [1e-5, 2e-5, 3e-5]
+        );
         let log = parse_param("k=1e6..1e8:3:log").unwrap().values;
-        assert!((log[1] - 1e7).abs() < 1e-6 && log[0] == 1e6 && (log[2] - 1e8).abs() < 1e-4, "{log:?}");
+        assert!(
+            (log[1] - 1e7).abs() < 1e-6 && log[0] == 1e6 && (log[2] - 1e8).abs() < 1e-4,
+            "{log:?}"
+        );
         assert_eq!(parse_param("N_b=7..9:3").unwrap().values, [7.0, 8.0, 9.0]);
         for (t, want) in [
             ("mass=1", "unknown parameter `mass`"),
@@ -375,35 +562,70 @@ mod tests {
             let e = parse_param(t).unwrap_err().to_string();
             assert!(e.contains("--param") && e.contains(want), "{t}: {e}");
         }
-        let twice = parse_params(&["e=1e-5".into(), "e=2e-5".into()]).unwrap_err().to_string();
+        let twice = parse_params(&["e=1e-5".into(), "e=2e-5".into()])
+            .unwrap_err()
+            .to_string();
         assert!(twice.contains("e is given twice"), "{twice}");
     }
 
     #[test]
     fn ic_parsing_names_the_component() {
         assert_eq!(parse_ic("0,0,1e-6,0,0,0,0,0,0,0,0,0.5").unwrap()[2], 1e-6);
-        assert!(parse_ic("0,0").unwrap_err().to_string().contains("12 comma-separated"));
-        assert!(parse_ic("0,0,x,0,0,0,0,0,0,0,0,0").unwrap_err().to_string().contains("x_p_m"));
-        assert!(parse_ic("0,0,0,0,0,0,0,0,0,0,0,nan").unwrap_err().to_string().contains("vy_L_m_s"));
+        assert!(
+            parse_ic("0,0")
+                .unwrap_err()
+                .to_string()
+                .contains("12 comma-separated")
+        );
+        assert!(
+            parse_ic("0,0,x,0,0,0,0,0,0,0,0,0")
+                .unwrap_err()
+                .to_string()
+                .contains("x_p_m")
+        );
+        assert!(
+            parse_ic("0,0,0,0,0,0,0,0,0,0,0,nan")
+                .unwrap_err()
+                .to_string()
+                .contains("vy_L_m_s")
+        );
     }
 
     #[test]
     fn shards_from_the_option_and_from_a_slurm_array() {
         assert_eq!(parse_shard("2/3").unwrap(), Shard { index: 2, count: 3 });
         for bad in ["3/3", "0/0", "1", "a/2", "-1/2"] {
-            assert!(parse_shard(bad).unwrap_err().to_string().contains("--shard"), "{bad}");
+            assert!(
+                parse_shard(bad)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("--shard"),
+                "{bad}"
+            );
         }
-        let env = |id: &'static str, min: &'static str, n: &'static str| move |k: &str| match k {
-            "SLURM_ARRAY_TASK_ID" => Some(id.to_string()),
-            "SLURM_ARRAY_TASK_MIN" => Some(min.to_string()),
-            "SLURM_ARRAY_TASK_COUNT" => Some(n.to_string()),
-            _ => None,
+        let env = |id: &'static str, min: &'static str, n: &'static str| {
+            move |k: &str| match k {
+                "SLURM_ARRAY_TASK_ID" => Some(id.to_string()),
+                "SLURM_ARRAY_TASK_MIN" => Some(min.to_string()),
+                "SLURM_ARRAY_TASK_COUNT" => Some(n.to_string()),
+                _ => None,
+            }
         };
-        assert_eq!(shard_from_slurm(env("12", "10", "3")).unwrap(), Some(Shard { index: 2, count: 3 }));
+        assert_eq!(
+            shard_from_slurm(env("12", "10", "3")).unwrap(),
+            Some(Shard { index: 2, count: 3 })
+        );
         assert_eq!(shard_from_slurm(|_| None).unwrap(), None);
-        let e = shard_from_slurm(env("13", "10", "3")).unwrap_err().to_string();
-        assert!(e.contains("SLURM_ARRAY_TASK_ID") && e.contains("contiguous"), "{e}");
-        let e = shard_from_slurm(|k| (k == "SLURM_ARRAY_TASK_ID").then(|| "1".to_string())).unwrap_err().to_string();
+        let e = shard_from_slurm(env("13", "10", "3"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("SLURM_ARRAY_TASK_ID") && e.contains("contiguous"),
+            "{e}"
+        );
+        let e = shard_from_slurm(|k| (k == "SLURM_ARRAY_TASK_ID").then(|| "1".to_string()))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("SLURM_ARRAY_TASK_MIN"), "{e}");
     }
 
@@ -412,7 +634,13 @@ mod tests {
         assert_eq!(parse_devices("all").unwrap(), Devices::All);
         assert_eq!(parse_devices("0,0,2").unwrap(), Devices::list(&[0, 0, 2]));
         for bad in ["", "x", "1,,2", "256", "-1"] {
-            assert!(parse_devices(bad).unwrap_err().to_string().contains("--devices"), "{bad}");
+            assert!(
+                parse_devices(bad)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("--devices"),
+                "{bad}"
+            );
         }
     }
 }

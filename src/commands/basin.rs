@@ -2,13 +2,18 @@
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
 //! legend, the label grid, and how fractal the boundary is.
 
-use super::pass::{BackendTally, PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, claim_out, failed_mid_run, finish_shard, part_backends, run_chunks};
+use super::pass::{
+    BackendTally, PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, claim_out,
+    failed_mid_run, finish_shard, part_backends, run_chunks,
+};
 use super::progress::Progress;
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{Thinned, boundary_fraction, thinned, uncertainty_exponent};
 use crate::analysis::classify::Motion;
 use crate::analysis::coexistence::{AttractorRow, COMPARED, attractor_rows, grouper};
-use crate::analysis::summary::{AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk};
+use crate::analysis::summary::{
+    AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk,
+};
 use crate::engine::backend::{BackendInfo, Engine};
 use crate::engine::select::select_engines;
 use crate::error::{Error, Result};
@@ -37,10 +42,16 @@ impl BasinSpec {
     pub fn new(sweep: SweepSpec, x: Axis, y: Axis) -> Result<BasinSpec> {
         let omega = sweep.speeds.lo;
         if !(omega.is_finite() && omega > 0.0) {
-            return Err(Error::arg("--speed", format!("must be a positive speed in rad/s, got {omega}")));
+            return Err(Error::arg(
+                "--speed",
+                format!("must be a positive speed in rad/s, got {omega}"),
+            ));
         }
         if x.coord == y.coord {
-            return Err(Error::arg("--y", "must name a different coordinate than --x"));
+            return Err(Error::arg(
+                "--y",
+                "must name a different coordinate than --x",
+            ));
         }
         Ok(BasinSpec { sweep, x, y })
     }
@@ -101,23 +112,46 @@ struct BasinPart {
 
 /// Integrates and analyses grid points `range` on `engine` (device-sized chunks, results on
 /// the host one batch at a time, as in commands::pass).
-fn compute(cfg: &Config, spec: &BasinSpec, engine: &mut dyn Engine, set: &AnalysisSettings, range: Range<u64>, progress: &AtomicU64) -> Result<BasinPart> {
-    let insts: Vec<Instance> = (range.start..range.end).map(|k| spec.instance(cfg, k as usize)).collect();
+fn compute(
+    cfg: &Config,
+    spec: &BasinSpec,
+    engine: &mut dyn Engine,
+    set: &AnalysisSettings,
+    range: Range<u64>,
+    progress: &AtomicU64,
+) -> Result<BasinPart> {
+    let insts: Vec<Instance> = (range.start..range.end)
+        .map(|k| spec.instance(cfg, k as usize))
+        .collect();
     let next = spec.sweep.engine.sched.total_revs();
     let batch = engine.batch_size().max(1);
     let mut pending = engine.integrate(&insts, progress)?;
-    let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+    let batches: Vec<Range<usize>> = (0..insts.len())
+        .step_by(batch)
+        .map(|a| a..(a + batch).min(insts.len()))
+        .collect();
     let mut inputs = Vec::with_capacity(insts.len());
     for r in &batches {
-        inputs.extend(lyapunov_inputs(&insts[r.clone()], &pending.take(r.clone())?, set));
+        inputs.extend(lyapunov_inputs(
+            &insts[r.clone()],
+            &pending.take(r.clone())?,
+            set,
+        ));
     }
     let (lyap, more) = lyapunov_chunk(engine, &insts, &inputs, next, set, progress)?;
     let mut part = BasinPart::default();
     for r in batches {
         let results = pending.take(r.clone())?;
-        let batch_rows = summarize_chunk(&insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], set);
+        let batch_rows = summarize_chunk(
+            &insts[r.clone()],
+            &results,
+            &lyap[r.clone()],
+            &more[r.clone()],
+            set,
+        );
         for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
-            part.sets.push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
+            part.sets
+                .push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
         }
         part.rows.extend(batch_rows);
     }
@@ -131,47 +165,106 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     let sw = &spec.sweep;
     sw.validate()?;
     let mut engines = select_engines(&sw.engine)?;
-    let mut engines: Vec<&mut dyn Engine> = engines.iter_mut().map(|e| e.as_mut() as &mut dyn Engine).collect();
+    let mut engines: Vec<&mut dyn Engine> = engines
+        .iter_mut()
+        .map(|e| e.as_mut() as &mut dyn Engine)
+        .collect();
     let info = engines[0].info();
     let total = (spec.x.n * spec.y.n) as u64;
     let estimate = super::estimate::estimate_basin(sw, &*engines[0], total);
     if !sw.quiet {
         eprintln!("{}", estimate.line());
-        eprintln!("gpusweep: backend {} ({})", info.adapter.clone().unwrap_or_else(|| "cpu".into()), info.reason);
+        eprintln!(
+            "gpusweep: backend {} ({})",
+            info.adapter.clone().unwrap_or_else(|| "cpu".into()),
+            info.reason
+        );
     }
     estimate.check(&sw.out)?;
     claim_out(sw)?;
     let started = Instant::now();
     let precision = engines[0].precision();
-    let set = AnalysisSettings { max_revs: sw.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, sw.lyapunov_revs.unwrap_or(100)) };
-    let key = BasinKey { run: RunKey::of(cfg, sw, precision, Some(set)), x: spec.x.clone(), y: spec.y.clone() };
+    let set = AnalysisSettings {
+        max_revs: sw.lyapunov_max_revs,
+        ..AnalysisSettings::for_precision(precision, sw.lyapunov_revs.unwrap_or(100))
+    };
+    let key = BasinKey {
+        run: RunKey::of(cfg, sw, precision, Some(set)),
+        x: spec.x.clone(),
+        y: spec.y.clone(),
+    };
     let command: Vec<String> = std::env::args().collect();
-    let header = Header { kind: "basin".into(), key: serde_json::to_value(&key).expect("serialises"), instances: total, group: 1, shard: sw.shard, command: command.clone() };
+    let header = Header {
+        kind: "basin".into(),
+        key: serde_json::to_value(&key).expect("serialises"),
+        instances: total,
+        group: 1,
+        shard: sw.shard,
+        command: command.clone(),
+    };
     let cp = Checkpoint::open(&sw.out, header, sw.resume)?;
     let mine = sw.shard.map_or(0..total, |s| s.units(total));
     let already = cp.done_in(&mine);
     if already > 0 && !sw.quiet {
-        eprintln!("gpusweep: resuming: {already} of {} grid points are in the checkpoint", mine.end - mine.start);
+        eprintln!(
+            "gpusweep: resuming: {already} of {} grid points are in the checkpoint",
+            mine.end - mine.start
+        );
     }
     let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
     let progress = Arc::new(AtomicU64::new(already * per));
     let bar = Progress::start((mine.end - mine.start) * per, sw.quiet, progress.clone());
-    let chunk = sw.chunk.unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start)).max(1);
+    let chunk = sw
+        .chunk
+        .unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start))
+        .max(1);
     let backends = part_backends(&engines);
-    run_chunks(&mut engines, chunks(cp.missing(mine.clone()), chunk), &|engine, k, r| {
-        checkpoint_boundary(&cp, &mine, &command)?;
-        let part = compute(cfg, spec, engine, &set, r.clone(), &progress).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
-        cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
-    })?;
+    run_chunks(
+        &mut engines,
+        chunks(cp.missing(mine.clone()), chunk),
+        &|engine, k, r| {
+            checkpoint_boundary(&cp, &mine, &command)?;
+            let part = compute(cfg, spec, engine, &set, r.clone(), &progress)
+                .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
+        },
+    )?;
     bar.finish();
     let info = engines[0].info();
     if let Some(s) = sw.shard.filter(|s| s.count > 1) {
-        let record = finish_shard(&cp, s, sw, command, info.clone(), started, mine.end - mine.start)?;
+        let record = finish_shard(
+            &cp,
+            s,
+            sw,
+            command,
+            info.clone(),
+            started,
+            mine.end - mine.start,
+        )?;
         let omega = sw.speeds.lo;
-        let (x, y) = (STATE_COLUMNS[spec.x.coord].into(), STATE_COLUMNS[spec.y.coord].into());
+        let (x, y) = (
+            STATE_COLUMNS[spec.x.coord].into(),
+            STATE_COLUMNS[spec.y.coord].into(),
+        );
         let (nx, ny) = (spec.x.n, spec.y.n);
         let blank = Vec::new();
-        return Ok(BasinRecord { omega_rad_s: omega, x, y, nx, ny, backend: info, attractors: blank, boundary_fractions: Vec::new(), uncertainty_exponent: None, wall_time_s: record.wall_time_s, config: cfg.clone(), shards: Vec::new(), computed_by: Vec::new(), labels: Vec::new(), shard_only: true });
+        return Ok(BasinRecord {
+            omega_rad_s: omega,
+            x,
+            y,
+            nx,
+            ny,
+            backend: info,
+            attractors: blank,
+            boundary_fractions: Vec::new(),
+            uncertainty_exponent: None,
+            wall_time_s: record.wall_time_s,
+            config: cfg.clone(),
+            shards: Vec::new(),
+            computed_by: Vec::new(),
+            labels: Vec::new(),
+            shard_only: true,
+        });
     }
     let record = finish(cfg, spec, &[&cp], info, Vec::new(), started)?;
     cp.remove()?;
@@ -179,7 +272,14 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
 }
 
 /// Writes a basin's files from the parts of `cps` (one checkpoint, or every shard's in order).
-fn finish(cfg: &Config, spec: &BasinSpec, cps: &[&Checkpoint], info: BackendInfo, shards: Vec<ShardRecord>, started: Instant) -> Result<BasinRecord> {
+fn finish(
+    cfg: &Config,
+    spec: &BasinSpec,
+    cps: &[&Checkpoint],
+    info: BackendInfo,
+    shards: Vec<ShardRecord>,
+    started: Instant,
+) -> Result<BasinRecord> {
     let sw = &spec.sweep;
     let (omega, (nx, ny)) = (sw.speeds.lo, (spec.x.n, spec.y.n));
     let total = nx * ny;
@@ -205,9 +305,22 @@ fn finish(cfg: &Config, spec: &BasinSpec, cps: &[&Checkpoint], info: BackendInfo
         None => vec![(1, boundary_fraction(&labels, nx, ny, 1))],
     };
     let value = |k: usize| (spec.x.value(k % nx), spec.y.value(k / nx));
-    let mut files = vec![csv::write_basin_grid(&sw.out, (spec.x.coord, spec.y.coord), &labels, nx, value)?];
+    let mut files = vec![csv::write_basin_grid(
+        &sw.out,
+        (spec.x.coord, spec.y.coord),
+        &labels,
+        nx,
+        value,
+    )?];
     files.push(csv::write_basin_attractors(&sw.out, &attractors)?);
-    let svg = basin_svg(&labels, &attractors, &spec.x, &spec.y, omega, unc.as_ref().map(|u| u.0))?;
+    let svg = basin_svg(
+        &labels,
+        &attractors,
+        &spec.x,
+        &spec.y,
+        omega,
+        unc.as_ref().map(|u| u.0),
+    )?;
     files.extend(write_basin_map(&sw.out, &svg)?);
     let record = BasinRecord {
         omega_rad_s: omega,
@@ -235,15 +348,28 @@ fn finish(cfg: &Config, spec: &BasinSpec, cps: &[&Checkpoint], info: BackendInfo
     let stray = record.attractors.iter().filter(|a| a.share < 0.01).count();
     if stray > 2 {
         // Many tiny groups are almost always trajectories still in their transient.
-        eprintln!("gpusweep: warning: {stray} attractors hold under 1 % of the grid each; they are probably unconverged transients: raise --transient-revs");
+        eprintln!(
+            "gpusweep: warning: {stray} attractors hold under 1 % of the grid each; they are \
+                probably unconverged transients: raise --transient-revs"
+        );
     }
     Ok(record)
 }
 
 /// Merges a basin's shards (merge has checked them) into `out`.
 #[allow(clippy::too_many_arguments)]
-pub fn merge(key: &serde_json::Value, cps: &[&Checkpoint], out: &Path, force: bool, quiet: bool, info: BackendInfo, shards: Vec<ShardRecord>, started: Instant) -> Result<Vec<PathBuf>> {
-    let key: BasinKey = serde_json::from_value(key.clone()).map_err(|e| Error::arg("merge", format!("unreadable basin key: {e}")))?;
+pub fn merge(
+    key: &serde_json::Value,
+    cps: &[&Checkpoint],
+    out: &Path,
+    force: bool,
+    quiet: bool,
+    info: BackendInfo,
+    shards: Vec<ShardRecord>,
+    started: Instant,
+) -> Result<Vec<PathBuf>> {
+    let key: BasinKey = serde_json::from_value(key.clone())
+        .map_err(|e| Error::arg("merge", format!("unreadable basin key: {e}")))?;
     let sweep = key.run.spec(out.to_path_buf(), force, quiet);
     let spec = BasinSpec::new(sweep, key.x, key.y)?;
     finish(&key.run.config, &spec, cps, info, shards, started)?;

@@ -14,7 +14,13 @@ use crate::report::pages::write_continuation_md;
 
 /// Runs the directions `c` asks for into `spec.out/up` and `spec.out/down`; returns the last
 /// direction's outcome with every file of the run.
-pub fn run_continuation(cfg: &Config, spec: &SweepSpec, c: Continuation, command: Vec<String>, engine: &mut dyn Engine) -> Result<SweepOutcome> {
+pub fn run_continuation(
+    cfg: &Config,
+    spec: &SweepSpec,
+    c: Continuation,
+    command: Vec<String>,
+    engine: &mut dyn Engine,
+) -> Result<SweepOutcome> {
     let dirs = match c {
         Continuation::Up => vec![Direction::Up],
         Continuation::Down => vec![Direction::Down],
@@ -22,12 +28,24 @@ pub fn run_continuation(cfg: &Config, spec: &SweepSpec, c: Continuation, command
     };
     let mut outcomes = Vec::new();
     for d in dirs {
-        let sub = SweepSpec { out: spec.out.join(d.name()), ..spec.clone() };
-        outcomes.push((d, run_pass(cfg, &sub, command.clone(), Some(d), &mut [&mut *engine])?));
+        let sub = SweepSpec {
+            out: spec.out.join(d.name()),
+            ..spec.clone()
+        };
+        outcomes.push((
+            d,
+            run_pass(cfg, &sub, command.clone(), Some(d), &mut [&mut *engine])?,
+        ));
     }
-    let jumps: Vec<_> = outcomes.iter().flat_map(|(d, o)| chain_jumps(d.name(), &o.summaries, spec.ics.len())).collect();
+    let jumps: Vec<_> = outcomes
+        .iter()
+        .flat_map(|(d, o)| chain_jumps(d.name(), &o.summaries, spec.ics.len()))
+        .collect();
     let mut files = vec![write_jumps(&spec.out, &jumps)?];
-    let passes: Vec<(&str, &[_])> = outcomes.iter().map(|(d, o)| (d.name(), &o.diagram[..])).collect();
+    let passes: Vec<(&str, &[_])> = outcomes
+        .iter()
+        .map(|(d, o)| (d.name(), &o.diagram[..]))
+        .collect();
     files.extend(write_continuation_plot(&spec.out, &passes)?);
     files.push(write_continuation_md(&spec.out, &jumps)?);
     let (_, mut last) = outcomes.pop().expect("at least one direction");

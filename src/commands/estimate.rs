@@ -59,7 +59,11 @@ pub struct Estimate {
 /// size is checkpointed in parts and a signal stops it within a sixteenth of its time.
 pub fn default_chunk(engine: &dyn Engine, instances: u64) -> u64 {
     let most = engine.chunk_size() as u64;
-    if engine.info().kind == "cpu" { (instances / 16).clamp(256, most.max(256)) } else { most }
+    if engine.info().kind == "cpu" {
+        (instances / 16).clamp(256, most.max(256))
+    } else {
+        most
+    }
 }
 
 /// The estimate for `spec` on `engine`.
@@ -79,31 +83,79 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
     let analysed = spec.lyapunov_revs.is_some();
-    let chunk = spec.chunk.unwrap_or_else(|| default_chunk(engine, n)).min(n);
+    let chunk = spec
+        .chunk
+        .unwrap_or_else(|| default_chunk(engine, n))
+        .min(n);
     let batch = (engine.batch_size() as u64).min(chunk);
     let per_result = record * (DIM as u64 * 8 + 8) + 300;
-    let driver = if engine.info().device_type.as_deref() == Some("Cpu") { CPU_DRIVER_MEMORY } else { 0 };
-    let mut memory = BASE_MEMORY + driver + batch * per_result + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
+    let driver = if engine.info().device_type.as_deref() == Some("Cpu") {
+        CPU_DRIVER_MEMORY
+    } else {
+        0
+    };
+    let mut memory = BASE_MEMORY
+        + driver
+        + batch * per_result
+        + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
     if analysed {
         // Summaries of every instance, and at most 2·10⁶ diagram points.
-        let points = if sweep_outputs { (n * record).min(2_000_000) } else { 0 };
+        let points = if sweep_outputs {
+            (n * record).min(2_000_000)
+        } else {
+            0
+        };
         let plots = if sweep_outputs { PLOT_MEMORY } else { 0 };
-        memory += n * std::mem::size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
+        memory +=
+            n * std::mem::size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
     }
-    let row = if engine.precision() == Precision::F32 { ROW_BYTES_F32 } else { ROW_BYTES_F64 } + 12 * spec.params.len() as u64;
+    let row = if engine.precision() == Precision::F32 {
+        ROW_BYTES_F32
+    } else {
+        ROW_BYTES_F64
+    } + 12 * spec.params.len() as u64;
     let samples = if sweep_outputs { n * record * row } else { 0 };
     let output = samples + if analysed { n * 700 } else { 0 };
     // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
     // analysis as MessagePack (about 1 kB; a basin's grouping sets up to 3 kB more).
-    let part_samples = if sweep_outputs { n * (record * DIM as u64 * 8 + 20) } else { 0 };
-    let checkpoint = part_samples + if analysed { n * if sweep_outputs || spec.map { 1000 } else { 4000 } } else { 0 };
-    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs { DENSE_REVS } else { 0 };
+    let part_samples = if sweep_outputs {
+        n * (record * DIM as u64 * 8 + 20)
+    } else {
+        0
+    };
+    let checkpoint = part_samples
+        + if analysed {
+            n * if sweep_outputs || spec.map {
+                1000
+            } else {
+                4000
+            }
+        } else {
+            0
+        };
+    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs {
+        DENSE_REVS
+    } else {
+        0
+    };
     let revs = s.total_revs() + 2 * spec.lyapunov_revs.unwrap_or(0) as u64 + dense;
     let instance_steps = n as f64 * revs as f64 * s.steps_per_rev as f64;
     let threads = rayon::current_num_threads() as f64;
-    let host = if analysed { n as f64 * ANALYSIS_THREAD_S / threads } else { 0.0 };
-    let seconds = rate(&engine.info(), engine.precision(), spec.engine.method).map(|r| instance_steps / r + host);
-    Estimate { instances: n, instance_steps, memory, output, checkpoint, seconds }
+    let host = if analysed {
+        n as f64 * ANALYSIS_THREAD_S / threads
+    } else {
+        0.0
+    };
+    let seconds = rate(&engine.info(), engine.precision(), spec.engine.method)
+        .map(|r| instance_steps / r + host);
+    Estimate {
+        instances: n,
+        instance_steps,
+        memory,
+        output,
+        checkpoint,
+        seconds,
+    }
 }
 
 /// Instance-steps per second of this backend, where measured.
@@ -114,14 +166,22 @@ fn rate(info: &BackendInfo, p: Precision, method: Method) -> Option<f64> {
     let k = usize::from(p == Precision::F32);
     match info.device_type.as_deref() {
         None => Some(CPU_RATE[k] * info.threads.unwrap_or(1) as f64),
-        Some("Cpu") => Some(CPU_DRIVER_RATE[k] * std::thread::available_parallelism().map_or(1, |v| v.get()) as f64),
+        Some("Cpu") => Some(
+            CPU_DRIVER_RATE[k] * std::thread::available_parallelism().map_or(1, |v| v.get()) as f64,
+        ),
         Some(_) => None,
     }
 }
 
 fn human(b: u64) -> String {
     let b = b as f64;
-    if b >= 1e9 { format!("{:.1} GB", b / 1e9) } else if b >= 1e6 { format!("{:.0} MB", b / 1e6) } else { format!("{:.0} kB", b / 1e3) }
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.0} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", b / 1e3)
+    }
 }
 
 impl Estimate {
@@ -133,7 +193,8 @@ impl Estimate {
             None => ", time not estimated (no benchmark figure for this adapter yet)".into(),
         };
         format!(
-            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of output (+{} of checkpoint while it runs){time}",
+            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of \
+                output (+{} of checkpoint while it runs){time}",
             self.instances,
             self.instance_steps,
             human(self.memory),
@@ -149,7 +210,12 @@ impl Estimate {
             if self.memory > avail {
                 return Err(Error::arg(
                     "--record-revs",
-                    format!("the run needs about {} of memory, more than the {} available; record fewer revolutions or run fewer instances", human(self.memory), human(avail)),
+                    format!(
+                        "the run needs about {} of memory, more than the {} available; record \
+                            fewer revolutions or run fewer instances",
+                        human(self.memory),
+                        human(avail)
+                    ),
                 ));
             }
         }
@@ -158,7 +224,9 @@ impl Estimate {
                 return Err(Error::arg(
                     "--out",
                     format!(
-                        "the run would write about {} into {} (its files and checkpoint), which has {} free; choose another --out, or record fewer revolutions (--record-revs) or fewer instances",
+                        "the run would write about {} into {} (its files and checkpoint), which \
+                            has {} free; choose another --out, or record fewer revolutions \
+                            (--record-revs) or fewer instances",
                         human(self.output + self.checkpoint),
                         out.display(),
                         human(free)

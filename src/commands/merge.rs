@@ -15,7 +15,14 @@ use std::time::Instant;
 /// Reads shard folder `dir`'s checkpoint, naming the folder when it has none.
 fn open(dir: &Path) -> Result<Checkpoint> {
     if !dir.join(parts::DIR).is_dir() {
-        return Err(Error::arg("merge", format!("{} holds no shard (no {} folder): run it with --shard I/N first", dir.display(), parts::DIR)));
+        return Err(Error::arg(
+            "merge",
+            format!(
+                "{} holds no shard (no {} folder): run it with --shard I/N first",
+                dir.display(),
+                parts::DIR
+            ),
+        ));
     }
     Checkpoint::read(&dir.join(parts::DIR))
 }
@@ -28,57 +35,139 @@ fn check(dirs: &[PathBuf], cps: Vec<Checkpoint>) -> Result<Vec<(Checkpoint, Shar
     for (d, cp) in dirs.iter().zip(&cps) {
         let h = &cp.header;
         let Some(s) = h.shard else {
-            return Err(Error::arg("merge", format!("{} is a whole run's checkpoint, not a shard", name(d))));
+            return Err(Error::arg(
+                "merge",
+                format!("{} is a whole run's checkpoint, not a shard", name(d)),
+            ));
         };
         if h.kind != first.kind {
-            return Err(Error::arg("merge", format!("{} is a {} shard and {} a {} shard", name(&dirs[0]), first.kind, name(d), h.kind)));
+            return Err(Error::arg(
+                "merge",
+                format!(
+                    "{} is a {} shard and {} a {} shard",
+                    name(&dirs[0]),
+                    first.kind,
+                    name(d),
+                    h.kind
+                ),
+            ));
         }
         let diff = differences(&first.key, &h.key);
         if !diff.is_empty() {
-            return Err(Error::arg("merge", format!("{} and {} are shards of different runs: {} differ", name(&dirs[0]), name(d), diff.join(", "))));
-        }
-        if (h.instances, h.group) != (first.instances, first.group) || Some(s.count) != first.shard.map(|f| f.count) {
             return Err(Error::arg(
                 "merge",
-                format!("{} and {} split different runs: {} and {} instances in {} and {} shards", name(&dirs[0]), name(d), first.instances, h.instances, first.shard.map_or(1, |f| f.count), s.count),
+                format!(
+                    "{} and {} are shards of different runs: {} differ",
+                    name(&dirs[0]),
+                    name(d),
+                    diff.join(", ")
+                ),
+            ));
+        }
+        if (h.instances, h.group) != (first.instances, first.group)
+            || Some(s.count) != first.shard.map(|f| f.count)
+        {
+            return Err(Error::arg(
+                "merge",
+                format!(
+                    "{} and {} split different runs: {} and {} instances in {} and {} shards",
+                    name(&dirs[0]),
+                    name(d),
+                    first.instances,
+                    h.instances,
+                    first.shard.map_or(1, |f| f.count),
+                    s.count
+                ),
             ));
         }
     }
     let count = first.shard.expect("checked").count;
-    let mut by_index: Vec<Option<(Checkpoint, ShardRecord, &PathBuf)>> = (0..count).map(|_| None).collect();
+    let mut by_index: Vec<Option<(Checkpoint, ShardRecord, &PathBuf)>> =
+        (0..count).map(|_| None).collect();
     for (d, cp) in dirs.iter().zip(cps) {
         let s = cp.header.shard.expect("checked");
         if let Some((_, _, other)) = &by_index[s.index as usize] {
-            return Err(Error::arg("merge", format!("shard {} is given twice: {} and {}", s.label(), name(other), name(d))));
+            return Err(Error::arg(
+                "merge",
+                format!(
+                    "shard {} is given twice: {} and {}",
+                    s.label(),
+                    name(other),
+                    name(d)
+                ),
+            ));
         }
         let units = cp.header.instances / cp.header.group;
         let r = s.units(units);
         let mine = r.start * cp.header.group..r.end * cp.header.group;
         let missing = cp.missing(mine);
         if !missing.is_empty() {
-            let shown: Vec<String> = missing.iter().take(3).map(|m| format!("{}..{}", m.start, m.end)).collect();
-            return Err(Error::arg("merge", format!("shard {} in {} is incomplete (instances {} missing): finish it with its command and --resume", s.label(), name(d), shown.join(", "))));
+            let shown: Vec<String> = missing
+                .iter()
+                .take(3)
+                .map(|m| format!("{}..{}", m.start, m.end))
+                .collect();
+            return Err(Error::arg(
+                "merge",
+                format!(
+                    "shard {} in {} is incomplete (instances {} missing): finish it with its \
+                        command and --resume",
+                    s.label(),
+                    name(d),
+                    shown.join(", ")
+                ),
+            ));
         }
         let record = read_shard_record(&cp)?;
         by_index[s.index as usize] = Some((cp, record, d));
     }
-    let absent: Vec<String> = by_index.iter().enumerate().filter(|(_, s)| s.is_none()).map(|(i, _)| format!("{i}/{count}")).collect();
+    let absent: Vec<String> = by_index
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.is_none())
+        .map(|(i, _)| format!("{i}/{count}"))
+        .collect();
     if !absent.is_empty() {
-        return Err(Error::arg("merge", format!("shard(s) {} missing: a merge needs every shard of the run", absent.join(", "))));
+        return Err(Error::arg(
+            "merge",
+            format!(
+                "shard(s) {} missing: a merge needs every shard of the run",
+                absent.join(", ")
+            ),
+        ));
     }
-    Ok(by_index.into_iter().map(|s| s.map(|(c, r, _)| (c, r)).expect("checked")).collect())
+    Ok(by_index
+        .into_iter()
+        .map(|s| s.map(|(c, r, _)| (c, r)).expect("checked"))
+        .collect())
 }
 
 /// Merges the shard folders `dirs` into `out`; returns the files written.
-pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, format: Format, command: Vec<String>) -> Result<Vec<PathBuf>> {
+pub fn run_merge(
+    dirs: &[PathBuf],
+    out: &Path,
+    force: bool,
+    quiet: bool,
+    format: Format,
+    command: Vec<String>,
+) -> Result<Vec<PathBuf>> {
     if dirs.is_empty() {
         return Err(Error::arg("merge", "needs the shard folders to combine"));
     }
     let started = Instant::now();
     // Merging into a shard's own folder would replace (with --force: delete) the parts it reads.
     let canon = |p: &Path| p.canonicalize().ok();
-    if let Some(d) = dirs.iter().find(|d| canon(d).is_some() && canon(d) == canon(out)) {
-        return Err(Error::arg("--out", format!("{} is one of the shard folders: merge into a folder of its own", d.display())));
+    if let Some(d) = dirs
+        .iter()
+        .find(|d| canon(d).is_some() && canon(d) == canon(out))
+    {
+        return Err(Error::arg(
+            "--out",
+            format!(
+                "{} is one of the shard folders: merge into a folder of its own",
+                d.display()
+            ),
+        ));
     }
     let cps = dirs.iter().map(|d| open(d)).collect::<Result<Vec<_>>>()?;
     let shards = check(dirs, cps)?;
@@ -91,13 +180,18 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, force: bool, quiet: bool, format:
     let files = match kind.as_str() {
         "basin" => basin::merge(&key, &refs, out, force, quiet, info, records, started)?,
         _ => {
-            let key: RunKey = serde_json::from_value(key).map_err(|e| Error::arg("merge", format!("unreadable run key: {e}")))?;
+            let key: RunKey = serde_json::from_value(key)
+                .map_err(|e| Error::arg("merge", format!("unreadable run key: {e}")))?;
             let spec = key.spec(out.to_path_buf(), force, quiet);
             // auto: by the CSV the samples would make (about 3 bytes of text per byte of part).
             let format = format.resolve(3 * refs.iter().map(|c| c.bytes()).sum::<u64>());
             let pass = Pass::new(&key.config, &spec, None, key.precision, format)?;
             let outcome = assemble(&pass, &refs, info, command, records, started)?;
-            if kind == "map" { finish_map(&spec, &outcome)?.files } else { outcome.files }
+            if kind == "map" {
+                finish_map(&spec, &outcome)?.files
+            } else {
+                outcome.files
+            }
         }
     };
     Ok(files)

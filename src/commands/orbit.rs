@@ -36,16 +36,31 @@ pub struct OrbitSpec {
 impl OrbitSpec {
     fn validate(&self) -> Result<()> {
         if !(self.omega.is_finite() && self.omega > 0.0) {
-            return Err(Error::arg("--speed", format!("must be a positive speed in rad/s, got {}", self.omega)));
+            return Err(Error::arg(
+                "--speed",
+                format!("must be a positive speed in rad/s, got {}", self.omega),
+            ));
         }
         if self.dense_revs == 0 || self.dense_revs > 4096 {
-            return Err(Error::arg("--dense-revs", format!("must be 1..=4096, got {}", self.dense_revs)));
+            return Err(Error::arg(
+                "--dense-revs",
+                format!("must be 1..=4096, got {}", self.dense_revs),
+            ));
         }
         if self.sched.record_revs == 0 || self.sched.steps_per_rev < 4 {
-            return Err(Error::arg("--record-revs", "record revolutions must be >= 1 and steps per revolution >= 4"));
+            return Err(Error::arg(
+                "--record-revs",
+                "record revolutions must be >= 1 and steps per revolution >= 4",
+            ));
         }
         if self.lyapunov_revs < 20 || self.lyapunov_revs % 10 != 0 {
-            return Err(Error::arg("--lyapunov-revs", format!("must be a multiple of 10 and >= 20, got {}", self.lyapunov_revs)));
+            return Err(Error::arg(
+                "--lyapunov-revs",
+                format!(
+                    "must be a multiple of 10 and >= 20, got {}",
+                    self.lyapunov_revs
+                ),
+            ));
         }
         Ok(())
     }
@@ -74,12 +89,29 @@ pub struct OrbitRecord {
 fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(InstanceResult, Summary)> {
     let res = fixed::run_scalar::<f64>(inst, spec.sched);
     if !res.status.is_ok() {
-        return Err(Error::arg("--speed", format!("the instance at {} rad/s failed: {:?}", spec.omega, res.status)));
+        return Err(Error::arg(
+            "--speed",
+            format!(
+                "the instance at {} rad/s failed: {:?}",
+                spec.omega, res.status
+            ),
+        ));
     }
     let mut engine = CpuEngine::rk4_f64(spec.sched, "orbit");
-    let set = AnalysisSettings { max_revs: spec.lyapunov_max_revs, ..AnalysisSettings::for_precision(Precision::F64, spec.lyapunov_revs) };
+    let set = AnalysisSettings {
+        max_revs: spec.lyapunov_max_revs,
+        ..AnalysisSettings::for_precision(Precision::F64, spec.lyapunov_revs)
+    };
     let (insts, results) = (std::slice::from_ref(inst), std::slice::from_ref(&res));
-    let summary = analyze_chunk(&mut engine, insts, results, spec.sched.total_revs(), &set, &AtomicU64::new(0))?.remove(0);
+    let summary = analyze_chunk(
+        &mut engine,
+        insts,
+        results,
+        spec.sched.total_revs(),
+        &set,
+        &AtomicU64::new(0),
+    )?
+    .remove(0);
     Ok((res, summary))
 }
 
@@ -92,20 +124,43 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     let (res, summary) = integrate(spec, &inst)?;
     let (n, total) = (sched.steps_per_rev as u64, sched.total_revs());
     let period = std::f64::consts::TAU / spec.omega;
-    let dense = fixed::dense(&inst, *res.samples.last().expect("samples"), total, spec.dense_revs, sched.steps_per_rev);
-    let contacts = fixed::dense_contacts(&inst, *res.samples.last().expect("samples"), total, spec.dense_revs, sched.steps_per_rev);
+    let dense = fixed::dense(
+        &inst,
+        *res.samples.last().expect("samples"),
+        total,
+        spec.dense_revs,
+        sched.steps_per_rev,
+    );
+    let contacts = fixed::dense_contacts(
+        &inst,
+        *res.samples.last().expect("samples"),
+        total,
+        spec.dense_revs,
+        sched.steps_per_rev,
+    );
     let t_of = |k: usize| (total * n + k as u64) as f64 * period / n as f64;
 
     let mut pw = PoincareWriter::create(&spec.out, Precision::F64, Default::default())?;
-    pw.write_chunk(std::slice::from_ref(&inst), std::slice::from_ref(&res), &sched)?;
-    let mut files = vec![pw.commit()?, csv::write_dense_window(&spec.out, &dense, t_of)?, csv::write_contact_trace(&spec.out, &contacts, t_of)?];
+    pw.write_chunk(
+        std::slice::from_ref(&inst),
+        std::slice::from_ref(&res),
+        &sched,
+    )?;
+    let mut files = vec![
+        pw.commit()?,
+        csv::write_dense_window(&spec.out, &dense, t_of)?,
+        csv::write_contact_trace(&spec.out, &contacts, t_of)?,
+    ];
 
     // Spectrum of x_p over the dense window, frequency in Hz and in multiples of ω/2π.
     let xp: Vec<f64> = dense.iter().map(|s| s[XP]).collect();
     let (fr, amp) = amplitude_spectrum(&xp[..xp.len() - 1], period / n as f64);
     let f_rev = spec.omega / std::f64::consts::TAU;
     files.push(csv::write_spectrum(&spec.out, &fr, &amp, f_rev)?);
-    let lines: Vec<(f64, f64)> = dominant_lines(&fr, &amp, 5).into_iter().map(|(a, b)| (a / f_rev, b)).collect();
+    let lines: Vec<(f64, f64)> = dominant_lines(&fr, &amp, 5)
+        .into_iter()
+        .map(|(a, b)| (a / f_rev, b))
+        .collect();
 
     let vc = cfg.bearing.n_b as f64 * cfg.cage_ratio();
     let plots = OrbitPlots {

@@ -6,9 +6,11 @@
 use super::progress::Progress;
 use super::spec::{Cell, Direction, ParamSweep, SpeedGrid, SweepSpec};
 use crate::analysis::coexistence::{AttractorRow, identify_attractors};
-use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
 use crate::analysis::lyapunov::LyapunovEstimate;
-use crate::analysis::summary::{self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS};
+use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
+use crate::analysis::summary::{
+    self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS,
+};
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
@@ -16,9 +18,9 @@ use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, 
 use crate::integrate::reference::Tolerances;
 use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
+use crate::report::columnar::{self, Format, SamplesParquet};
 use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_plot};
 use crate::report::pages::{Report, write_regimes_md, write_report};
-use crate::report::columnar::{self, Format, SamplesParquet};
 use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
 use serde::{Deserialize, Serialize};
@@ -116,18 +118,30 @@ pub struct Pass<'a> {
 }
 
 impl<'a> Pass<'a> {
-    pub fn new(cfg: &'a Config, spec: &'a SweepSpec, direction: Option<Direction>, precision: Precision, format: Format) -> Result<Pass<'a>> {
+    pub fn new(
+        cfg: &'a Config,
+        spec: &'a SweepSpec,
+        direction: Option<Direction>,
+        precision: Precision,
+        format: Format,
+    ) -> Result<Pass<'a>> {
         let sched = spec.engine.sched;
         let n = spec.instance_count();
         let cells = spec.cells(cfg)?;
-        let columns = csv::ParamColumns { names: spec.params.iter().map(|p| p.column()).collect(), values: cells.iter().map(|c| c.values.clone()).collect() };
+        let columns = csv::ParamColumns {
+            names: spec.params.iter().map(|p| p.column()).collect(),
+            values: cells.iter().map(|c| c.values.clone()).collect(),
+        };
         Ok(Pass {
             cfg,
             spec,
             direction,
             precision,
             format,
-            analysis: spec.lyapunov_revs.map(|l| AnalysisSettings { max_revs: spec.lyapunov_max_revs, ..AnalysisSettings::for_precision(precision, l) }),
+            analysis: spec.lyapunov_revs.map(|l| AnalysisSettings {
+                max_revs: spec.lyapunov_max_revs,
+                ..AnalysisSettings::for_precision(precision, l)
+            }),
             cells,
             columns,
             n,
@@ -146,7 +160,14 @@ impl<'a> Pass<'a> {
     /// Integrates and analyses instances `range` on `engine`: samples into a part of `cp`, the
     /// rest returned. With a direction, `carried` holds the previous chunk's instances and
     /// results and is replaced by this chunk's.
-    fn compute(&self, engine: &mut dyn Engine, range: Range<u64>, cp: &Checkpoint, progress: &AtomicU64, carried: &mut Option<(Vec<Instance>, Vec<InstanceResult>)>) -> Result<(PartData, SamplesWriter)> {
+    fn compute(
+        &self,
+        engine: &mut dyn Engine,
+        range: Range<u64>,
+        cp: &Checkpoint,
+        progress: &AtomicU64,
+        carried: &mut Option<(Vec<Instance>, Vec<InstanceResult>)>,
+    ) -> Result<(PartData, SamplesWriter)> {
         let sched = self.spec.engine.sched;
         let mut insts = self.instances(range.start, range.end);
         if let Some(prev) = carried.as_ref() {
@@ -156,9 +177,16 @@ impl<'a> Pass<'a> {
         let mut d = PartData::default();
         let mut pending = engine.integrate(&insts, progress)?;
         // Whole groups per batch (a batch is what is on the host at once: bounded memory).
-        let group = if self.direction.is_some() { self.per_speed } else { self.n_ic } as usize;
+        let group = if self.direction.is_some() {
+            self.per_speed
+        } else {
+            self.n_ic
+        } as usize;
         let batch = ((engine.batch_size() / group) * group).max(group);
-        let batches: Vec<Range<usize>> = (0..insts.len()).step_by(batch).map(|a| a..(a + batch).min(insts.len())).collect();
+        let batches: Vec<Range<usize>> = (0..insts.len())
+            .step_by(batch)
+            .map(|a| a..(a + batch).min(insts.len()))
+            .collect();
         // First read: samples written, failures counted, what λ1 needs kept; the batch is dropped.
         let mut inputs = Vec::new();
         let mut kept = Vec::new();
@@ -167,7 +195,11 @@ impl<'a> Pass<'a> {
             for (inst, res) in insts[r.clone()].iter().zip(&results) {
                 d.stats += res.stats;
                 if !res.status.is_ok() {
-                    d.failures.push(Failure { omega_rad_s: inst.omega, ic: inst.ic, status: res.status });
+                    d.failures.push(Failure {
+                        omega_rad_s: inst.omega,
+                        ic: inst.ic,
+                        status: res.status,
+                    });
                 }
                 if !self.spec.map {
                     samples.write(inst.omega, inst.ic, inst.cell, &res.samples)?;
@@ -184,14 +216,37 @@ impl<'a> Pass<'a> {
         // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
         // of each batch for the classes.
         if let Some(set) = &self.analysis {
-            let (lyap, more) = summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, progress)?;
+            let (lyap, more) = summary::lyapunov_chunk(
+                engine,
+                &insts,
+                &inputs,
+                sched.total_revs(),
+                set,
+                progress,
+            )?;
             let mut picks = Vec::new();
             for r in &batches {
                 let results = pending.take(r.clone())?;
-                self.analyze(engine, set, &insts[r.clone()], &results, &lyap[r.clone()], &more[r.clone()], range.start + r.start as u64, &mut d, &mut picks)?;
+                self.analyze(
+                    engine,
+                    set,
+                    &insts[r.clone()],
+                    &results,
+                    &lyap[r.clone()],
+                    &more[r.clone()],
+                    range.start + r.start as u64,
+                    &mut d,
+                    &mut picks,
+                )?;
             }
             if !self.spec.map {
-                d.waterfall = summary::waterfall_spectra(engine, &picks, sched.total_revs(), DENSE_REVS, sched.steps_per_rev)?;
+                d.waterfall = summary::waterfall_spectra(
+                    engine,
+                    &picks,
+                    sched.total_revs(),
+                    DENSE_REVS,
+                    sched.steps_per_rev,
+                )?;
             }
         }
         if self.direction.is_some() {
@@ -205,7 +260,9 @@ impl<'a> Pass<'a> {
         let (n, m) = (self.n, self.per_speed);
         let at = |i: u64| self.spec.instance(self.cfg, &self.cells, i);
         match self.direction {
-            Some(Direction::Down) => (start..end).map(|i| at((n - m - (i - i % m)) + i % m)).collect(),
+            Some(Direction::Down) => (start..end)
+                .map(|i| at((n - m - (i - i % m)) + i % m))
+                .collect(),
             _ => (start..end).map(at).collect(),
         }
     }
@@ -218,7 +275,8 @@ impl<'a> Pass<'a> {
         for ((inst, pi), pr) in insts.iter_mut().zip(&prev.0).zip(&prev.1) {
             if let (true, Some(last)) = (pr.status.is_ok(), pr.samples.last()) {
                 inst.state0 = *last;
-                inst.cage_phase0 = (pi.cage_phase0 + eq::cage_phase_at_rev(ratio, revs)).rem_euclid(std::f64::consts::TAU);
+                inst.cage_phase0 = (pi.cage_phase0 + eq::cage_phase_at_rev(ratio, revs))
+                    .rem_euclid(std::f64::consts::TAU);
             }
         }
     }
@@ -226,21 +284,59 @@ impl<'a> Pass<'a> {
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
     /// each and its continued x_p, into `g`.
     #[allow(clippy::too_many_arguments)]
-    fn analyze(&self, engine: &mut dyn Engine, set: &AnalysisSettings, insts: &[Instance], results: &[InstanceResult], lyap: &[Option<LyapunovEstimate>], more: &[Vec<f64>], start: u64, g: &mut PartData, picks: &mut Vec<(Instance, State<f64>)>) -> Result<()> {
+    fn analyze(
+        &self,
+        engine: &mut dyn Engine,
+        set: &AnalysisSettings,
+        insts: &[Instance],
+        results: &[InstanceResult],
+        lyap: &[Option<LyapunovEstimate>],
+        more: &[Vec<f64>],
+        start: u64,
+        g: &mut PartData,
+        picks: &mut Vec<(Instance, State<f64>)>,
+    ) -> Result<()> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
         if self.n <= DENSE_LIMIT && !self.spec.map {
-            summary::add_dense_lines(engine, insts, results, &mut rows, sched.total_revs(), sched.steps_per_rev)?;
+            summary::add_dense_lines(
+                engine,
+                insts,
+                results,
+                &mut rows,
+                sched.total_revs(),
+                sched.steps_per_rev,
+            )?;
         }
-        g.attractors.extend(identify_attractors(insts, results, &mut rows, self.n_ic as usize));
+        g.attractors.extend(identify_attractors(
+            insts,
+            results,
+            &mut rows,
+            self.n_ic as usize,
+        ));
         for (k, (r, res)) in rows.iter().zip(results).enumerate() {
             let idx = start + k as u64;
-            if idx % self.per_speed == 0 && (idx / self.per_speed) % self.stride == 0 && res.status.is_ok() {
-                picks.push((insts[k].clone(), *res.samples.last().expect("ok has samples")));
+            if idx % self.per_speed == 0
+                && (idx / self.per_speed) % self.stride == 0
+                && res.status.is_ok()
+            {
+                picks.push((
+                    insts[k].clone(),
+                    *res.samples.last().expect("ok has samples"),
+                ));
             }
-            let label = if self.n_ic > 1 { format!("A{} {}", r.attractor, r.motion.label()) } else { r.motion.label() };
+            let label = if self.n_ic > 1 {
+                format!("A{} {}", r.attractor, r.motion.label())
+            } else {
+                r.motion.label()
+            };
             if !self.spec.map {
-                g.diagram.extend(res.samples.iter().step_by(self.thin).map(|s| (r.omega, s[self.spec.diagram] * 1e6, label.clone())));
+                g.diagram.extend(
+                    res.samples
+                        .iter()
+                        .step_by(self.thin)
+                        .map(|s| (r.omega, s[self.spec.diagram] * 1e6, label.clone())),
+                );
             }
         }
         g.summaries.extend(rows);
@@ -295,7 +391,12 @@ pub struct RunKey {
 }
 
 impl RunKey {
-    pub fn of(cfg: &Config, spec: &SweepSpec, precision: Precision, analysis: Option<AnalysisSettings>) -> RunKey {
+    pub fn of(
+        cfg: &Config,
+        spec: &SweepSpec,
+        precision: Precision,
+        analysis: Option<AnalysisSettings>,
+    ) -> RunKey {
         RunKey {
             config: cfg.clone(),
             method: spec.engine.method,
@@ -322,8 +423,18 @@ impl RunKey {
             dispatch_steps: None,
             devices: None,
         };
-        let lyap = self.analysis.map_or((0, 0), |a| (a.lyapunov_revs, a.max_revs));
-        let mut spec = SweepSpec::analysed(self.speeds.clone(), self.initial_conditions.clone(), self.parameters.clone(), engine, lyap, out, quiet);
+        let lyap = self
+            .analysis
+            .map_or((0, 0), |a| (a.lyapunov_revs, a.max_revs));
+        let mut spec = SweepSpec::analysed(
+            self.speeds.clone(),
+            self.initial_conditions.clone(),
+            self.parameters.clone(),
+            engine,
+            lyap,
+            out,
+            quiet,
+        );
         spec.lyapunov_revs = self.analysis.map(|a| a.lyapunov_revs);
         spec.diagram = self.diagram;
         spec.map = self.map;
@@ -358,7 +469,10 @@ impl BackendTally {
         let n = part.end - part.start;
         match self.0.iter_mut().find(|b| b.backend == part.backend) {
             Some(b) => b.instances += n,
-            None => self.0.push(PartBackend { backend: part.backend.clone(), instances: n }),
+            None => self.0.push(PartBackend {
+                backend: part.backend.clone(),
+                instances: n,
+            }),
         }
     }
 
@@ -371,7 +485,11 @@ impl BackendTally {
 /// Claims `spec.out` for this run: a resumed run's folder as it is, any other as prepare_dir
 /// does (refusing another run's files unless --force).
 pub fn claim_out(spec: &SweepSpec) -> Result<()> {
-    if spec.resume { atomic::prepare_dir_resume(&spec.out) } else { atomic::prepare_dir(&spec.out, spec.force) }
+    if spec.resume {
+        atomic::prepare_dir_resume(&spec.out)
+    } else {
+        atomic::prepare_dir(&spec.out, spec.force)
+    }
 }
 
 /// What a shard leaves beside its parts for merge: how it ran.
@@ -379,7 +497,15 @@ const SHARD_RECORD: &str = "shard.json";
 
 /// The command line as a shell would read it back, with --resume added.
 fn resume_command(command: &[String]) -> String {
-    let quote = |a: &String| if a.chars().all(|c| c.is_ascii_alphanumeric() || "-_=:.,/+@".contains(c)) { a.clone() } else { format!("'{}'", a.replace('\'', "'\\''")) };
+    let quote = |a: &String| {
+        if a.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_=:.,/+@".contains(c))
+        {
+            a.clone()
+        } else {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        }
+    };
     let mut words: Vec<String> = command.iter().map(quote).collect();
     if !command.iter().any(|a| a == "--resume") {
         words.push("--resume".into());
@@ -392,7 +518,13 @@ fn resume_command(command: &[String]) -> String {
 /// the checkpoint in `spec.out` (report::parts); with `spec.resume` the parts already there are
 /// kept, and with a shard of several only this shard's parts are computed (merge writes the
 /// files). The final files are assembled from the parts, then the checkpoint is removed.
-pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction: Option<Direction>, engines: &mut [&mut dyn Engine]) -> Result<SweepOutcome> {
+pub fn run_pass(
+    cfg: &Config,
+    spec: &SweepSpec,
+    command: Vec<String>,
+    direction: Option<Direction>,
+    engines: &mut [&mut dyn Engine],
+) -> Result<SweepOutcome> {
     let info = engines[0].info();
     let precision = engines[0].precision();
     let estimate = super::estimate::estimate(spec, &*engines[0]);
@@ -405,30 +537,60 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     let started = Instant::now();
     let format = spec.format.resolve(estimate.output);
     if format != spec.format && format == Format::Parquet && !spec.quiet {
-        eprintln!("gpusweep: the samples would take {:.1} GB as CSV: writing Parquet (--format csv to keep CSV)", estimate.output as f64 / 1e9);
+        eprintln!(
+            "gpusweep: the samples would take {:.1} GB as CSV: writing Parquet (--format csv to \
+                keep CSV)",
+            estimate.output as f64 / 1e9
+        );
     }
     let pass = Pass::new(cfg, spec, direction, precision, format)?;
     let (n, per_speed) = (pass.n, pass.per_speed);
     // A unit is never split: a speed's cell with all its ICs (attractor grouping), or a whole
     // speed when each speed continues from the last.
-    let group = if direction.is_some() { per_speed } else { pass.n_ic };
+    let group = if direction.is_some() {
+        per_speed
+    } else {
+        pass.n_ic
+    };
     let kind = if spec.map { "map" } else { "sweep" };
-    let key = serde_json::to_value(RunKey::of(cfg, spec, precision, pass.analysis)).expect("the key serialises");
-    let header = Header { kind: kind.into(), key, instances: n, group, shard: spec.shard, command: command.clone() };
+    let key = serde_json::to_value(RunKey::of(cfg, spec, precision, pass.analysis))
+        .expect("the key serialises");
+    let header = Header {
+        kind: kind.into(),
+        key,
+        instances: n,
+        group,
+        shard: spec.shard,
+        command: command.clone(),
+    };
     let cp = Checkpoint::open(&spec.out, header, spec.resume)?;
     let units = n / group;
     let mine = spec.shard.map_or(0..units, |s| s.units(units));
     let mine = mine.start * group..mine.end * group;
     let already = cp.done_in(&mine);
     if already > 0 && !spec.quiet {
-        eprintln!("gpusweep: resuming: {already} of {} instances are in the checkpoint", mine.end - mine.start);
+        eprintln!(
+            "gpusweep: resuming: {already} of {} instances are in the checkpoint",
+            mine.end - mine.start
+        );
     }
     let progress = Arc::new(AtomicU64::new(already * pass.per_instance()));
-    let bar = Progress::start((mine.end - mine.start) * pass.per_instance(), spec.quiet, progress.clone());
+    let bar = Progress::start(
+        (mine.end - mine.start) * pass.per_instance(),
+        spec.quiet,
+        progress.clone(),
+    );
     // A chunk is what the engine integrates at once (on a GPU: sized to the device), and one
     // part of the checkpoint; one speed per chunk when each speed continues from the last.
     let whole = |k: u64| ((k / group) * group).max(group);
-    let chunk = if direction.is_some() { per_speed } else { whole(spec.chunk.unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start))) };
+    let chunk =
+        if direction.is_some() {
+            per_speed
+        } else {
+            whole(spec.chunk.unwrap_or_else(|| {
+                super::estimate::default_chunk(&*engines[0], mine.end - mine.start)
+            }))
+        };
     let todo = chunks(cp.missing(mine.clone()), chunk);
     let backends = part_backends(engines);
     if direction.is_some() {
@@ -436,13 +598,17 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
         let mut carried: Option<(Vec<Instance>, Vec<InstanceResult>)> = None;
         for r in todo {
             checkpoint_boundary(&cp, &mine, &command)?;
-            let (data, samples) = pass.compute(&mut *engines[0], r.clone(), &cp, &progress, &mut carried).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            let (data, samples) = pass
+                .compute(&mut *engines[0], r.clone(), &cp, &progress, &mut carried)
+                .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
             cp.commit(r, &backends[0], &data, samples)?;
         }
     } else {
         run_chunks(engines, todo, &|engine, k, r| {
             checkpoint_boundary(&cp, &mine, &command)?;
-            let (data, samples) = pass.compute(engine, r.clone(), &cp, &progress, &mut None).map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            let (data, samples) = pass
+                .compute(engine, r.clone(), &cp, &progress, &mut None)
+                .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
             cp.commit(r, &backends[k], &data, samples)
         })?;
     }
@@ -450,8 +616,24 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
     // Taken again at the end: a GPU's device-busy time has accumulated by now.
     let info = engines[0].info();
     if let Some(s) = spec.shard.filter(|s| s.count > 1) {
-        finish_shard(&cp, s, spec, command.clone(), info.clone(), started, mine.end - mine.start)?;
-        return Ok(SweepOutcome { record: pass.record(info, command, started), files: Vec::new(), summaries: Vec::new(), diagram: Vec::new(), attractors: Vec::new(), context: None, shard_only: true });
+        finish_shard(
+            &cp,
+            s,
+            spec,
+            command.clone(),
+            info.clone(),
+            started,
+            mine.end - mine.start,
+        )?;
+        return Ok(SweepOutcome {
+            record: pass.record(info, command, started),
+            files: Vec::new(),
+            summaries: Vec::new(),
+            diagram: Vec::new(),
+            attractors: Vec::new(),
+            context: None,
+            shard_only: true,
+        });
     }
     let outcome = assemble(&pass, &[&cp], info, command, Vec::new(), started)?;
     cp.remove()?;
@@ -461,7 +643,17 @@ pub fn run_pass(cfg: &Config, spec: &SweepSpec, command: Vec<String>, direction:
 /// What each engine's parts record as their backend (with several devices, which device).
 pub fn part_backends(engines: &[&mut dyn Engine]) -> Vec<String> {
     let several = engines.len() > 1;
-    engines.iter().enumerate().map(|(k, e)| if several { format!("{} [device {k}]", e.info().describe()) } else { e.info().describe() }).collect()
+    engines
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            if several {
+                format!("{} [device {k}]", e.info().describe())
+            } else {
+                e.info().describe()
+            }
+        })
+        .collect()
 }
 
 /// What is done with one chunk: (the engine, its index, the chunk's instances).
@@ -470,7 +662,11 @@ pub type ChunkWork<'a> = dyn Fn(&mut dyn Engine, usize, Range<u64>) -> Result<()
 /// Runs `work(engine, k, chunk)` over the chunks `todo`: in order on one engine, or on a
 /// thread per engine, each taking the next chunk from a shared queue (--devices); the first
 /// error stops every engine before its next chunk and is returned.
-pub fn run_chunks(engines: &mut [&mut dyn Engine], todo: Vec<Range<u64>>, work: &ChunkWork) -> Result<()> {
+pub fn run_chunks(
+    engines: &mut [&mut dyn Engine],
+    todo: Vec<Range<u64>>,
+    work: &ChunkWork,
+) -> Result<()> {
     if let [engine] = engines {
         return todo.into_iter().try_for_each(|r| work(&mut **engine, 0, r));
     }
@@ -484,7 +680,9 @@ pub fn run_chunks(engines: &mut [&mut dyn Engine], todo: Vec<Range<u64>>, work: 
                 let (queue, failed) = (&queue, &failed);
                 sc.spawn(move || -> Result<()> {
                     while !failed.load(std::sync::atomic::Ordering::Relaxed) {
-                        let Some(r) = queue.lock().unwrap().next() else { break };
+                        let Some(r) = queue.lock().unwrap().next() else {
+                            break;
+                        };
                         if let Err(e) = work(&mut **engine, k, r) {
                             failed.store(true, std::sync::atomic::Ordering::Relaxed);
                             return Err(e);
@@ -507,38 +705,83 @@ pub fn run_chunks(engines: &mut [&mut dyn Engine], todo: Vec<Range<u64>>, work: 
 
 /// `missing` cut into chunks of at most `chunk` instances (a multiple of the unit).
 pub fn chunks(missing: Vec<Range<u64>>, chunk: u64) -> Vec<Range<u64>> {
-    missing.into_iter().flat_map(|r| (r.start..r.end).step_by(chunk as usize).map(move |a| a..(a + chunk).min(r.end))).collect()
+    missing
+        .into_iter()
+        .flat_map(|r| {
+            (r.start..r.end)
+                .step_by(chunk as usize)
+                .map(move |a| a..(a + chunk).min(r.end))
+        })
+        .collect()
 }
 
 /// The error of a run that stops with `cp` kept: why, how much is kept, how to resume.
 fn stopped(why: String, cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Error {
     let done = cp.done_in(mine);
-    Error::Stopped(format!("{why}\n  {done} of {} instances are kept in the checkpoint {}; finish the run with:\n  {}", mine.end - mine.start, cp.dir.display(), resume_command(command)))
+    Error::Stopped(format!(
+        "{why}\n  {done} of {} instances are kept in the checkpoint {}; finish the run with:\n  {}",
+        mine.end - mine.start,
+        cp.dir.display(),
+        resume_command(command)
+    ))
 }
 
 /// Between chunks: a SIGINT or SIGTERM stops the run here, with every completed part kept.
 pub fn checkpoint_boundary(cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Result<()> {
     match super::stop::requested() {
-        Some(signal) => Err(stopped(format!("stopped by {signal} at a chunk boundary"), cp, mine, command)),
+        Some(signal) => Err(stopped(
+            format!("stopped by {signal} at a chunk boundary"),
+            cp,
+            mine,
+            command,
+        )),
         None => Ok(()),
     }
 }
 
 /// A chunk that failed (a device lost, a map error): the error, with the checkpoint kept.
-pub fn failed_mid_run(e: Error, info: &BackendInfo, cp: &Checkpoint, mine: &Range<u64>, command: &[String]) -> Error {
-    let hint = if info.kind == "gpu" { " (add --backend cpu to finish on the CPU)" } else { "" };
+pub fn failed_mid_run(
+    e: Error,
+    info: &BackendInfo,
+    cp: &Checkpoint,
+    mine: &Range<u64>,
+    command: &[String],
+) -> Error {
+    let hint = if info.kind == "gpu" {
+        " (add --backend cpu to finish on the CPU)"
+    } else {
+        ""
+    };
     stopped(format!("{e}{hint}"), cp, mine, command)
 }
 
 /// Records a finished shard beside its parts (what merge reads) and says how to merge.
-pub fn finish_shard(cp: &Checkpoint, s: Shard, spec: &SweepSpec, command: Vec<String>, backend: BackendInfo, started: Instant, instances: u64) -> Result<ShardRecord> {
-    let record = ShardRecord { shard: s, folder: spec.out.clone(), command, backend, wall_time_s: started.elapsed().as_secs_f64() };
+pub fn finish_shard(
+    cp: &Checkpoint,
+    s: Shard,
+    spec: &SweepSpec,
+    command: Vec<String>,
+    backend: BackendInfo,
+    started: Instant,
+    instances: u64,
+) -> Result<ShardRecord> {
+    let record = ShardRecord {
+        shard: s,
+        folder: spec.out.clone(),
+        command,
+        backend,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
     let text = serde_json::to_string_pretty(&record).expect("serialises") + "\n";
     let mut f = atomic::AtomicFile::create(&cp.dir, SHARD_RECORD)?;
     f.write_str(&text)?;
     f.commit_unlisted()?;
     if !spec.quiet {
-        eprintln!("gpusweep: shard {} done ({instances} instances); combine the shards with: gpusweep merge SHARD_FOLDERS… --out DIR", s.label());
+        eprintln!(
+            "gpusweep: shard {} done ({instances} instances); combine the shards with: gpusweep \
+                merge SHARD_FOLDERS… --out DIR",
+            s.label()
+        );
     }
     Ok(record)
 }
@@ -550,7 +793,14 @@ enum SampleTable {
 }
 
 impl SampleTable {
-    fn write_instance(&mut self, omega: f64, ic: u32, cell: u32, samples: &[State<f64>], sched: &Schedule) -> Result<()> {
+    fn write_instance(
+        &mut self,
+        omega: f64,
+        ic: u32,
+        cell: u32,
+        samples: &[State<f64>],
+        sched: &Schedule,
+    ) -> Result<()> {
         match self {
             SampleTable::Csv(w) => w.write_instance(omega, ic, cell, samples, sched),
             SampleTable::Parquet(w) => w.write_instance(omega, ic, cell, samples, sched),
@@ -569,20 +819,43 @@ impl SampleTable {
 pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
     let path = cp.dir.join(SHARD_RECORD);
     let text = std::fs::read_to_string(&path).map_err(|_| {
-        Error::arg("merge", format!("{} is not a finished shard (no {SHARD_RECORD}): finish it with its command and --resume", cp.dir.parent().unwrap_or(&cp.dir).display()))
+        Error::arg(
+            "merge",
+            format!(
+                "{} is not a finished shard (no {SHARD_RECORD}): finish it \
+            with its command and --resume",
+                cp.dir.parent().unwrap_or(&cp.dir).display()
+            ),
+        )
     })?;
-    serde_json::from_str(&text).map_err(|e| Error::arg(path.display().to_string(), format!("unreadable: {e}")))
+    serde_json::from_str(&text)
+        .map_err(|e| Error::arg(path.display().to_string(), format!("unreadable: {e}")))
 }
 
 /// Writes the final files of a pass from the parts of `cps` (one checkpoint, or every shard's
 /// in shard order), which together cover every instance.
-pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Vec<String>, shards: Vec<ShardRecord>, started: Instant) -> Result<SweepOutcome> {
+pub fn assemble(
+    pass: &Pass,
+    cps: &[&Checkpoint],
+    info: BackendInfo,
+    command: Vec<String>,
+    shards: Vec<ShardRecord>,
+    started: Instant,
+) -> Result<SweepOutcome> {
     let spec = pass.spec;
     let sched = spec.engine.sched;
     let mut writer = match (spec.map, pass.format) {
         (true, _) => None,
-        (false, Format::Parquet) => Some(SampleTable::Parquet(SamplesParquet::create(&spec.out, pass.precision, pass.columns.clone())?)),
-        (false, _) => Some(SampleTable::Csv(PoincareWriter::create(&spec.out, pass.precision, pass.columns.clone())?)),
+        (false, Format::Parquet) => Some(SampleTable::Parquet(SamplesParquet::create(
+            &spec.out,
+            pass.precision,
+            pass.columns.clone(),
+        )?)),
+        (false, _) => Some(SampleTable::Csv(PoincareWriter::create(
+            &spec.out,
+            pass.precision,
+            pass.columns.clone(),
+        )?)),
     };
     let mut g = PartData::default();
     let mut backends = BackendTally::default();
@@ -603,14 +876,24 @@ pub fn assemble(pass: &Pass, cps: &[&Checkpoint], info: BackendInfo, command: Ve
         Some(w) => vec![w.commit()?],
         None => Vec::new(),
     };
-    finish_pass(pass, g, info, command, started, files, shards, backends.computed_by())
+    finish_pass(
+        pass,
+        g,
+        info,
+        command,
+        started,
+        files,
+        shards,
+        backends.computed_by(),
+    )
 }
 
 /// The run description at the head of regimes.md and index.html.
 fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> String {
     let (s, e) = (&spec.speeds, &spec.engine);
     format!(
-        "gpusweep {} on {}: speeds {}:{}:{} rad/s, initial condition 0, method {:?}, precision {:?}, {} steps/rev, {} transient + {} recorded revolutions, λ1 from {} revolutions.",
+        "gpusweep {} on {}: speeds {}:{}:{} rad/s, initial condition 0, method {:?}, precision \
+            {:?}, {} steps/rev, {} transient + {} recorded revolutions, λ1 from {} revolutions.",
         env!("CARGO_PKG_VERSION"),
         info.describe(),
         s.lo,
@@ -626,17 +909,32 @@ fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> S
 }
 
 /// Writes the analysis outputs of a pass: summary, attractors, regimes, diagram, waterfall.
-fn write_analysis(pass: &Pass, g: &PartData, context: &str, files: &mut Vec<PathBuf>) -> Result<(Vec<Regime>, Vec<Transition>)> {
+fn write_analysis(
+    pass: &Pass,
+    g: &PartData,
+    context: &str,
+    files: &mut Vec<PathBuf>,
+) -> Result<(Vec<Regime>, Vec<Transition>)> {
     let (cfg, out) = (pass.cfg, &pass.spec.out);
     let (header, rows) = csv::summary_table(&g.summaries, &pass.columns);
-    files.push(columnar::write_as(out, "summary", pass.format, &header, rows)?);
+    files.push(columnar::write_as(
+        out,
+        "summary",
+        pass.format,
+        &header,
+        rows,
+    )?);
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
     let (reg, tr) = regimes(&points_of(&g.summaries));
     files.push(csv::write_regimes(out, &reg)?);
     files.push(write_regimes_md(out, context, &reg, &tr)?);
     files.extend(write_bifurcation(out, &g.diagram, pass.spec.diagram)?);
     files.push(csv::write_waterfall(out, &g.waterfall)?);
-    files.extend(write_waterfall_plot(out, &g.waterfall, cfg.bearing.n_b as f64 * cfg.cage_ratio())?);
+    files.extend(write_waterfall_plot(
+        out,
+        &g.waterfall,
+        cfg.bearing.n_b as f64 * cfg.cage_ratio(),
+    )?);
     Ok((reg, tr))
 }
 
@@ -652,7 +950,9 @@ fn finish_pass(
     computed_by: Vec<PartBackend>,
 ) -> Result<SweepOutcome> {
     let spec = pass.spec;
-    let context = pass.analysis.map(|_| context_line(spec, &info, pass.precision));
+    let context = pass
+        .analysis
+        .map(|_| context_line(spec, &info, pass.precision));
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
         Some(c) => write_analysis(pass, &g, c, &mut files)?,
         None => (Vec::new(), Vec::new()),
@@ -662,13 +962,33 @@ fn finish_pass(
     record.samples_written = g.samples;
     record.step_stats = g.stats;
     record.failures = std::mem::take(&mut g.failures);
-    (record.regimes, record.bifurcations, record.shards, record.computed_by) = (regimes, bifurcations, shards, computed_by);
+    (
+        record.regimes,
+        record.bifurcations,
+        record.shards,
+        record.computed_by,
+    ) = (regimes, bifurcations, shards, computed_by);
     files.push(atomic::write_json(&spec.out, "run.json", &record)?);
     if let Some(context) = context.as_ref().filter(|_| !spec.map) {
-        let report = Report { context, regimes: &record.regimes, transitions: &record.bifurcations, attractors: &g.attractors, basins: &[], files: &files };
+        let report = Report {
+            context,
+            regimes: &record.regimes,
+            transitions: &record.bifurcations,
+            attractors: &g.attractors,
+            basins: &[],
+            files: &files,
+        };
         files.push(write_report(&spec.out, &report)?);
     }
-    Ok(SweepOutcome { record, files, summaries: g.summaries, diagram: g.diagram, attractors: g.attractors, context, shard_only: false })
+    Ok(SweepOutcome {
+        record,
+        files,
+        summaries: g.summaries,
+        diagram: g.diagram,
+        attractors: g.attractors,
+        context,
+        shard_only: false,
+    })
 }
 
 impl Pass<'_> {

@@ -21,9 +21,12 @@ impl Progress {
         let handle = std::thread::spawn(move || {
             let bar = indicatif::ProgressBar::new(total);
             bar.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent:>3}% instance-revs {pos}/{len}  ETA {eta}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] \
+                    {percent:>3}% instance-revs {pos}/{len}  ETA {eta}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             while !d.load(Ordering::Relaxed) {
                 bar.set_position(counter.load(Ordering::Relaxed).min(total));
@@ -32,7 +35,10 @@ impl Progress {
             bar.set_position(counter.load(Ordering::Relaxed).min(total));
             bar.finish_and_clear();
         });
-        Progress { done, handle: Some(handle) }
+        Progress {
+            done,
+            handle: Some(handle),
+        }
     }
 
     pub fn finish(mut self) {
@@ -52,4 +58,3 @@ impl Drop for Progress {
         self.stop();
     }
 }
-

@@ -26,7 +26,12 @@ pub struct SpeedGrid {
 impl SpeedGrid {
     /// A grid of the single speed `omega`.
     pub fn single(omega: f64) -> SpeedGrid {
-        SpeedGrid { lo: omega, hi: omega, step: 1.0, count: 1 }
+        SpeedGrid {
+            lo: omega,
+            hi: omega,
+            step: 1.0,
+            count: 1,
+        }
     }
 
     /// The i-th speed, computed from the index (never by accumulating STEP).
@@ -71,7 +76,11 @@ pub struct ParamSweep {
 impl ParamSweep {
     /// The CSV column of this parameter: its key and SI unit, e.g. `gamma_m`.
     pub fn column(&self) -> &'static str {
-        PARAMS.iter().find(|p| p.0 == self.key).map(|p| p.2).expect("parsed keys are in PARAMS")
+        PARAMS
+            .iter()
+            .find(|p| p.0 == self.key)
+            .map(|p| p.2)
+            .expect("parsed keys are in PARAMS")
     }
 }
 
@@ -128,7 +137,15 @@ pub struct SweepSpec {
 impl SweepSpec {
     /// An analysed run with no continuation, linked basins or map output (what basin and map
     /// start from); the Lyapunov run lengths are (first run, longest extension).
-    pub fn analysed(speeds: SpeedGrid, ics: Vec<State<f64>>, params: Vec<ParamSweep>, engine: EngineSpec, lyap: (u32, u32), out: PathBuf, quiet: bool) -> SweepSpec {
+    pub fn analysed(
+        speeds: SpeedGrid,
+        ics: Vec<State<f64>>,
+        params: Vec<ParamSweep>,
+        engine: EngineSpec,
+        lyap: (u32, u32),
+        out: PathBuf,
+        quiet: bool,
+    ) -> SweepSpec {
         SweepSpec {
             speeds,
             ics,
@@ -167,15 +184,23 @@ impl SweepSpec {
     /// Every parameter combination (the first --param varies slowest), each value validated
     /// like a config value; the error names the parameter.
     pub fn cells(&self, cfg: &Config) -> Result<Vec<Cell>> {
-        let mut cells = vec![Cell { values: Vec::new(), params: cfg.params() }];
+        let mut cells = vec![Cell {
+            values: Vec::new(),
+            params: cfg.params(),
+        }];
         let mut configs = vec![cfg.clone()];
         for p in &self.params {
             let (mut next, mut next_cfg) = (Vec::new(), Vec::new());
             for (cell, c) in cells.iter().zip(&configs) {
                 for &v in &p.values {
-                    let changed = c.with_value(&p.key, v).map_err(|e| Error::arg("--param", format!("{}={v}: {e}", p.key)))?;
+                    let changed = c
+                        .with_value(&p.key, v)
+                        .map_err(|e| Error::arg("--param", format!("{}={v}: {e}", p.key)))?;
                     let values = cell.values.iter().copied().chain([v]).collect();
-                    next.push(Cell { values, params: changed.params() });
+                    next.push(Cell {
+                        values,
+                        params: changed.params(),
+                    });
                     next_cfg.push(changed);
                 }
             }
@@ -199,7 +224,11 @@ impl SweepSpec {
     /// conditions.
     pub fn instance(&self, cfg: &Config, cells: &[Cell], idx: u64) -> Instance {
         let n_ic = self.ics.len() as u64;
-        let (si, ci, ii) = ((idx / self.per_speed()) as usize, ((idx / n_ic) % cells.len() as u64) as usize, (idx % n_ic) as usize);
+        let (si, ci, ii) = (
+            (idx / self.per_speed()) as usize,
+            ((idx / n_ic) % cells.len() as u64) as usize,
+            (idx % n_ic) as usize,
+        );
         let mut inst = Instance::new(cfg, self.speeds.speed(si), ii as u32, self.ics[ii]);
         inst.cell = ci as u32;
         inst.params = cells[ci].params;
@@ -210,38 +239,71 @@ impl SweepSpec {
     pub fn validate(&self) -> Result<()> {
         let e = &self.engine;
         if e.sched.steps_per_rev < 4 {
-            return Err(Error::arg("--steps-per-rev", format!("must be >= 4, got {}", e.sched.steps_per_rev)));
+            return Err(Error::arg(
+                "--steps-per-rev",
+                format!("must be >= 4, got {}", e.sched.steps_per_rev),
+            ));
         }
-        if !self.basins.speeds.is_empty() && (self.basins.axes.is_none() || self.lyapunov_revs.is_none() || self.continuation.is_some()) {
-            return Err(Error::arg("--basin-speeds", "needs --basin-x and --basin-y, the analysis, and no --continuation"));
+        if !self.basins.speeds.is_empty()
+            && (self.basins.axes.is_none()
+                || self.lyapunov_revs.is_none()
+                || self.continuation.is_some())
+        {
+            return Err(Error::arg(
+                "--basin-speeds",
+                "needs --basin-x and --basin-y, the analysis, and no --continuation",
+            ));
         }
         if let Some(l) = self.lyapunov_revs {
             if l < 20 || l % 10 != 0 {
-                return Err(Error::arg("--lyapunov-revs", format!("must be a multiple of 10 and >= 20 (10 equal blocks for the error estimate), got {l}")));
+                return Err(Error::arg(
+                    "--lyapunov-revs",
+                    format!(
+                        "must be a multiple of 10 and >= 20 (10 equal blocks for the error \
+                            estimate), got {l}"
+                    ),
+                ));
             }
         }
         if self.continuation.is_some() && (self.shard.is_some_and(|s| s.count > 1) || self.resume) {
             let opt = if self.resume { "--resume" } else { "--shard" };
-            return Err(Error::arg(opt, "a continuation is one chain per initial condition through every speed in turn, so it is neither split into shards nor checkpointed"));
+            return Err(Error::arg(
+                opt,
+                "a continuation is one chain per initial condition through every speed in turn, so \
+                    it is neither split into shards nor checkpointed",
+            ));
         }
         if !self.basins.speeds.is_empty() && self.shard.is_some_and(|s| s.count > 1) {
-            return Err(Error::arg("--shard", "cannot be combined with --basin-speeds: map those basins with `gpusweep basin --shard` and merge them on their own"));
+            return Err(Error::arg(
+                "--shard",
+                "cannot be combined with --basin-speeds: map those basins with `gpusweep basin \
+                    --shard` and merge them on their own",
+            ));
         }
         if self.continuation.is_some() && e.devices.is_some() {
-            return Err(Error::arg("--devices", "a continuation follows its chains speed by speed on one device"));
+            return Err(Error::arg(
+                "--devices",
+                "a continuation follows its chains speed by speed on one device",
+            ));
         }
         if self.chunk == Some(0) {
             return Err(Error::arg("--chunk", "must be >= 1 instance"));
         }
         if self.resume && self.force {
-            return Err(Error::arg("--resume", "cannot be combined with --force (which would clear the checkpoint)"));
+            return Err(Error::arg(
+                "--resume",
+                "cannot be combined with --force (which would clear the checkpoint)",
+            ));
         }
         if e.sched.record_revs == 0 {
             return Err(Error::arg("--record-revs", "must be >= 1"));
         }
         if e.method == Method::Adaptive {
             if e.precision == Some(Precision::F32) {
-                return Err(Error::arg("--precision", "the adaptive reference integrator runs in f64 only"));
+                return Err(Error::arg(
+                    "--precision",
+                    "the adaptive reference integrator runs in f64 only",
+                ));
             }
             for (name, v) in [("--rtol", e.tol.rtol), ("--atol", e.tol.atol)] {
                 if !(v.is_finite() && v > 0.0 && v < 1.0) {
@@ -256,7 +318,10 @@ impl SweepSpec {
     fn validate_size(&self) -> Result<()> {
         let n = self.instance_count();
         if n > MAX_INSTANCES {
-            return Err(Error::arg("--speeds", format!("{n} instances exceed the limit of {MAX_INSTANCES}")));
+            return Err(Error::arg(
+                "--speeds",
+                format!("{n} instances exceed the limit of {MAX_INSTANCES}"),
+            ));
         }
         // Resident memory per instance: its description and status (samples are streamed out).
         let need = n.saturating_mul(std::mem::size_of::<Instance>() as u64 + 64);
@@ -266,7 +331,8 @@ impl SweepSpec {
                 return Err(Error::arg(
                     "--speeds",
                     format!(
-                        "{n} instances need about {:.1} GiB of memory for their bookkeeping, more than half of the {:.1} GiB available; use a coarser STEP or fewer ICs",
+                        "{n} instances need about {:.1} GiB of memory for their bookkeeping, more \
+                            than half of the {:.1} GiB available; use a coarser STEP or fewer ICs",
                         gib(need),
                         gib(avail)
                     ),

@@ -10,7 +10,12 @@ static FLAGS: OnceLock<[(Arc<AtomicBool>, &'static str); 2]> = OnceLock::new();
 /// Installs the handlers (the binary does, once; a library caller may not want them).
 pub fn install() -> std::io::Result<()> {
     use signal_hook::consts::{SIGINT, SIGTERM};
-    let flags = FLAGS.get_or_init(|| [(Arc::new(AtomicBool::new(false)), "SIGINT"), (Arc::new(AtomicBool::new(false)), "SIGTERM")]);
+    let flags = FLAGS.get_or_init(|| {
+        [
+            (Arc::new(AtomicBool::new(false)), "SIGINT"),
+            (Arc::new(AtomicBool::new(false)), "SIGTERM"),
+        ]
+    });
     // A second Ctrl-C while the first waits for the chunk to end exits with 130 straight away.
     signal_hook::flag::register_conditional_shutdown(SIGINT, 130, flags[0].0.clone())?;
     signal_hook::flag::register(SIGINT, flags[0].0.clone())?;
@@ -20,5 +25,9 @@ pub fn install() -> std::io::Result<()> {
 
 /// The signal that asked the run to stop, if one has.
 pub fn requested() -> Option<&'static str> {
-    FLAGS.get()?.iter().find(|(f, _)| f.load(Ordering::Relaxed)).map(|(_, n)| *n)
+    FLAGS
+        .get()?
+        .iter()
+        .find(|(f, _)| f.load(Ordering::Relaxed))
+        .map(|(_, n)| *n)
 }

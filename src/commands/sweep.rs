@@ -21,7 +21,10 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
     if let Some(c) = spec.continuation {
         return run_continuation(cfg, spec, c, command, engines[0].as_mut());
     }
-    let mut refs: Vec<&mut dyn Engine> = engines.iter_mut().map(|e| e.as_mut() as &mut dyn Engine).collect();
+    let mut refs: Vec<&mut dyn Engine> = engines
+        .iter_mut()
+        .map(|e| e.as_mut() as &mut dyn Engine)
+        .collect();
     let out = run_pass(cfg, spec, command, None, &mut refs)?;
     drop(refs);
     if out.shard_only {
@@ -32,13 +35,28 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         let mut linked = Vec::new();
         for &w in &spec.basins.speeds {
             let folder = format!("basin-{w}");
-            let sweep = SweepSpec { out: spec.out.join(&folder), ics: vec![spec.ics[0]], params: Vec::new(), speeds: SpeedGrid::single(w), resume: false, force: spec.force || spec.resume, ..spec.clone() };
+            let sweep = SweepSpec {
+                out: spec.out.join(&folder),
+                ics: vec![spec.ics[0]],
+                params: Vec::new(),
+                speeds: SpeedGrid::single(w),
+                resume: false,
+                force: spec.force || spec.resume,
+                ..spec.clone()
+            };
             run_basin(cfg, &BasinSpec::new(sweep, x.clone(), y.clone())?)?;
             linked.push((w, folder));
         }
         let context = out.context.clone().unwrap_or_default();
         let r = out.record.clone();
-        let report = Report { context: &context, regimes: &r.regimes, transitions: &r.bifurcations, attractors: &out.attractors, basins: &linked, files: &out.files };
+        let report = Report {
+            context: &context,
+            regimes: &r.regimes,
+            transitions: &r.bifurcations,
+            attractors: &out.attractors,
+            basins: &linked,
+            files: &out.files,
+        };
         write_report(&spec.out, &report)?;
     }
     Ok(out)

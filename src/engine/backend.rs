@@ -60,7 +60,10 @@ impl Devices {
     pub fn list(v: &[u8]) -> Devices {
         let mut idx = [0u8; MAX_DEVICES];
         idx[..v.len()].copy_from_slice(v);
-        Devices::List { n: v.len() as u8, idx }
+        Devices::List {
+            n: v.len() as u8,
+            idx,
+        }
     }
 }
 
@@ -96,21 +99,49 @@ impl BackendInfo {
     /// This machine's CPU: its SIMD level and worker threads.
     pub fn cpu(simd: &str, reason: &str) -> BackendInfo {
         let threads = Some(rayon::current_num_threads());
-        BackendInfo { kind: "cpu".into(), adapter: None, driver: None, device_type: None, simd: Some(simd.into()), threads, dispatch_steps: None, device_busy_s: None, kernel_runs: None, dispatches: None, reason: reason.into() }
+        BackendInfo {
+            kind: "cpu".into(),
+            adapter: None,
+            driver: None,
+            device_type: None,
+            simd: Some(simd.into()),
+            threads,
+            dispatch_steps: None,
+            device_busy_s: None,
+            kernel_runs: None,
+            dispatches: None,
+            reason: reason.into(),
+        }
     }
 
     /// A GPU adapter.
     pub fn gpu(a: &wgpu::AdapterInfo, reason: &str) -> BackendInfo {
         let driver = Some(format!("{} {}", a.driver, a.driver_info));
         let device_type = Some(format!("{:?}", a.device_type));
-        BackendInfo { kind: "gpu".into(), adapter: Some(a.name.clone()), driver, device_type, simd: None, threads: None, dispatch_steps: None, device_busy_s: None, kernel_runs: None, dispatches: None, reason: reason.into() }
+        BackendInfo {
+            kind: "gpu".into(),
+            adapter: Some(a.name.clone()),
+            driver,
+            device_type,
+            simd: None,
+            threads: None,
+            dispatch_steps: None,
+            device_busy_s: None,
+            kernel_runs: None,
+            dispatches: None,
+            reason: reason.into(),
+        }
     }
 
     /// One line for stderr and the report: the adapter, or the CPU's threads and SIMD level.
     pub fn describe(&self) -> String {
         match &self.adapter {
             Some(a) => format!("gpu: {a}"),
-            None => format!("cpu: {} threads, {}", self.threads.unwrap_or(1), self.simd.as_deref().unwrap_or("")),
+            None => format!(
+                "cpu: {} threads, {}",
+                self.threads.unwrap_or(1),
+                self.simd.as_deref().unwrap_or("")
+            ),
         }
     }
 }
@@ -149,7 +180,11 @@ pub trait Engine: Send {
     fn batch_size(&self) -> usize {
         self.chunk_size()
     }
-    fn run_chunk(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>>;
+    fn run_chunk(
+        &mut self,
+        insts: &[Instance],
+        progress: &AtomicU64,
+    ) -> Result<Vec<InstanceResult>>;
     /// Integrates a chunk (at most `chunk_size` instances); its results are taken from the
     /// returned Pending, at most `batch_size` at a time.
     fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
@@ -162,7 +197,14 @@ pub trait Engine: Send {
     /// start of revolution `rev0`), per instance: the dense window behind the spectra. This
     /// default integrates it on the CPU in f64 (whatever the engine's precision); the GPU engine
     /// captures it in its kernel.
-    fn dense_xp(&mut self, insts: &[Instance], starts: &[State<f64>], rev0: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<Vec<f64>>> {
+    fn dense_xp(
+        &mut self,
+        insts: &[Instance],
+        starts: &[State<f64>],
+        rev0: u64,
+        revs: u64,
+        steps_per_rev: u32,
+    ) -> Result<Vec<Vec<f64>>> {
         use rayon::prelude::*;
         Ok(insts
             .par_iter()
@@ -178,7 +220,15 @@ pub trait Engine: Send {
     /// reference's x_p (m) is appended to `xp[i]` until it holds `xp_cap` values (the 0–1
     /// test's continuation). This default advances one period at a time through `advance` and
     /// renormalises on the host; the GPU engine runs the whole round in its kernel.
-    fn benettin_round(&mut self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+    fn benettin_round(
+        &mut self,
+        insts: &[Instance],
+        pairs: &mut Pairs<DIM>,
+        rev0: u64,
+        round: Round,
+        xp: &mut [Vec<f64>],
+        xp_cap: usize,
+    ) -> Result<()> {
         let both: Vec<Instance> = insts.iter().chain(insts).cloned().collect();
         pairs.by_period(round, |batch, k| {
             self.advance(&both, batch, rev0 + k as u64)?;

@@ -19,7 +19,13 @@ pub struct CpuEngine {
 impl CpuEngine {
     /// The f64 RK4 engine the single-speed analyses (orbit) run on.
     pub fn rk4_f64(sched: Schedule, reason: &str) -> CpuEngine {
-        CpuEngine { method: Method::Rk4, precision: Precision::F64, sched, tol: Tolerances::DEFAULT, reason: reason.into() }
+        CpuEngine {
+            method: Method::Rk4,
+            precision: Precision::F64,
+            sched,
+            tol: Tolerances::DEFAULT,
+            reason: reason.into(),
+        }
     }
 }
 
@@ -42,7 +48,11 @@ impl Engine for CpuEngine {
         }
         Ok(())
     }
-    fn run_chunk(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
+    fn run_chunk(
+        &mut self,
+        insts: &[Instance],
+        progress: &AtomicU64,
+    ) -> Result<Vec<InstanceResult>> {
         Ok(match (self.method, self.precision) {
             (Method::Adaptive, _) => reference::run(insts, self.sched, self.tol, progress),
             (Method::Rk4, Precision::F64) => fixed::run::<f64>(insts, self.sched, progress),

@@ -13,7 +13,13 @@ use crate::integrate::ensemble::Precision;
 pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
     let cpu = |reason: String| -> Box<dyn Engine> {
         let precision = spec.precision.unwrap_or(Precision::F64);
-        Box::new(CpuEngine { method: spec.method, precision, sched: spec.sched, tol: spec.tol, reason })
+        Box::new(CpuEngine {
+            method: spec.method,
+            precision,
+            sched: spec.sched,
+            tol: spec.tol,
+            reason,
+        })
     };
     let gpu_engine = |g: Gpu, reason: String| -> Result<Box<dyn Engine>> {
         let precision = spec.precision.unwrap_or(Precision::F32);
@@ -26,21 +32,29 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
         BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
         BackendChoice::Gpu => {
             if spec.method == Method::Adaptive {
-                return Err(Error::arg("--backend", "gpu: the adaptive reference integrator runs on the CPU only (use --method rk4)"));
+                return Err(Error::arg(
+                    "--backend",
+                    "gpu: the adaptive reference integrator runs on the CPU only (use --method \
+                        rk4)",
+                ));
             }
-            let g = Gpu::open(need_f64).map_err(|r| Error::arg("--backend", format!("gpu: {r}")))?;
+            let g =
+                Gpu::open(need_f64).map_err(|r| Error::arg("--backend", format!("gpu: {r}")))?;
             let reason = format!("--backend gpu: {}", g.describe());
             gpu_engine(g, reason)
         }
         BackendChoice::Auto => {
             if spec.method == Method::Adaptive {
-                return Ok(cpu("--backend auto: the adaptive integrator runs on the CPU".into()));
+                return Ok(cpu(
+                    "--backend auto: the adaptive integrator runs on the CPU".into(),
+                ));
             }
             match Gpu::open(need_f64) {
                 // A CPU Vulkan driver (lavapipe) runs the kernel several times slower than the
                 // SIMD CPU path on the same cores (docs/PERFORMANCE.md), so auto skips it.
                 Ok(g) if g.info.device_type == wgpu::DeviceType::Cpu => Ok(cpu(format!(
-                    "--backend auto: only a CPU Vulkan driver ({}) found, and the SIMD CPU path is faster on the same cores; --backend gpu runs it anyway",
+                    "--backend auto: only a CPU Vulkan driver ({}) found, and the SIMD CPU path is \
+                        faster on the same cores; --backend gpu runs it anyway",
                     g.info.name
                 ))),
                 Ok(g) => {
@@ -56,34 +70,74 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
 /// The engines `spec` asks for: the one of `select_engine`, or with --devices one GPU engine
 /// per listed device (an adapter listed twice is opened as two devices).
 pub fn select_engines(spec: &EngineSpec) -> Result<Vec<Box<dyn Engine>>> {
-    let Some(devices) = spec.devices else { return Ok(vec![select_engine(spec)?]) };
+    let Some(devices) = spec.devices else {
+        return Ok(vec![select_engine(spec)?]);
+    };
     if spec.backend == BackendChoice::Cpu || spec.method == Method::Adaptive {
-        return Err(Error::arg("--devices", "splits a run across GPU adapters: it needs --backend gpu (or auto) and --method rk4"));
+        return Err(Error::arg(
+            "--devices",
+            "splits a run across GPU adapters: it needs --backend gpu (or auto) and --method rk4",
+        ));
     }
     let adapters = Gpu::adapters();
-    let names: Vec<String> = adapters.iter().enumerate().map(|(i, a)| format!("{i}: {} ({:?})", a.get_info().name, a.get_info().device_type)).collect();
+    let names: Vec<String> = adapters
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            format!(
+                "{i}: {} ({:?})",
+                a.get_info().name,
+                a.get_info().device_type
+            )
+        })
+        .collect();
     let picks: Vec<usize> = match devices {
         Devices::All => {
-            let gpus: Vec<usize> = (0..adapters.len()).filter(|&i| adapters[i].get_info().device_type != wgpu::DeviceType::Cpu).collect();
-            if gpus.is_empty() { (0..adapters.len()).collect() } else { gpus }
+            let gpus: Vec<usize> = (0..adapters.len())
+                .filter(|&i| adapters[i].get_info().device_type != wgpu::DeviceType::Cpu)
+                .collect();
+            if gpus.is_empty() {
+                (0..adapters.len()).collect()
+            } else {
+                gpus
+            }
         }
         Devices::List { n, idx } => idx[..n as usize].iter().map(|&i| i as usize).collect(),
     };
     if adapters.is_empty() {
-        return Err(Error::arg("--devices", "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)"));
+        return Err(Error::arg(
+            "--devices",
+            "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)",
+        ));
     }
     if let Some(bad) = picks.iter().find(|&&i| i >= adapters.len()) {
-        return Err(Error::arg("--devices", format!("adapter {bad} does not exist; the adapters are {}", names.join(", "))));
+        return Err(Error::arg(
+            "--devices",
+            format!(
+                "adapter {bad} does not exist; the adapters are {}",
+                names.join(", ")
+            ),
+        ));
     }
     let precision = spec.precision.unwrap_or(Precision::F32);
     let mut engines: Vec<Box<dyn Engine>> = Vec::new();
     for (k, &i) in picks.iter().enumerate() {
         let adapter = adapters[i].clone();
         if precision == Precision::F64 && !adapter.features().contains(wgpu::Features::SHADER_F64) {
-            return Err(Error::arg("--devices", format!("adapter {} has no SHADER_F64 (use --precision f32)", names[i])));
+            return Err(Error::arg(
+                "--devices",
+                format!(
+                    "adapter {} has no SHADER_F64 (use --precision f32)",
+                    names[i]
+                ),
+            ));
         }
         let g = Gpu::open_adapter(adapter).map_err(|r| Error::arg("--devices", r))?;
-        let reason = format!("--devices: adapter {i} as device {k} of {}: {}", picks.len(), g.describe());
+        let reason = format!(
+            "--devices: adapter {i} as device {k} of {}: {}",
+            picks.len(),
+            g.describe()
+        );
         let mut e = GpuEngine::new(g, precision, spec.sched, reason)?;
         e.dispatch_steps = spec.dispatch_steps;
         engines.push(Box::new(e));

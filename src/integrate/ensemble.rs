@@ -27,7 +27,14 @@ pub struct Instance {
 impl Instance {
     /// An instance of `cfg` at speed `omega` (rad/s) from `state0`, cage phase 0.
     pub fn new(cfg: &Config, omega: f64, ic: u32, state0: State<f64>) -> Instance {
-        Instance { omega, ic, cell: 0, state0, params: cfg.params(), cage_phase0: 0.0 }
+        Instance {
+            omega,
+            ic,
+            cell: 0,
+            state0,
+            params: cfg.params(),
+            cage_phase0: 0.0,
+        }
     }
 }
 
@@ -37,7 +44,9 @@ pub fn table_groups(insts: &[Instance]) -> Vec<std::ops::Range<usize>> {
     let mut out: Vec<std::ops::Range<usize>> = Vec::new();
     for (i, inst) in insts.iter().enumerate() {
         match out.last_mut() {
-            Some(r) if insts[r.start].params.table_key() == inst.params.table_key() => r.end = i + 1,
+            Some(r) if insts[r.start].params.table_key() == inst.params.table_key() => {
+                r.end = i + 1
+            }
             _ => out.push(i..i + 1),
         }
     }
@@ -56,7 +65,11 @@ pub struct Axis {
 
 impl Axis {
     pub fn value(&self, i: usize) -> f64 {
-        if self.n == 1 { self.lo } else { self.lo + (self.hi - self.lo) * i as f64 / (self.n - 1) as f64 }
+        if self.n == 1 {
+            self.lo
+        } else {
+            self.lo + (self.hi - self.lo) * i as f64 / (self.n - 1) as f64
+        }
     }
 }
 
@@ -94,11 +107,17 @@ pub fn is_sane(s: impl IntoIterator<Item = f64>) -> bool {
 pub enum Status {
     Ok,
     /// During revolution `rev` (0-based) the state became NaN/inf or left |s_i| < DIVERGED_SI.
-    Diverged { rev: u64 },
+    Diverged {
+        rev: u64,
+    },
     /// Adaptive step size underflow at time t_s.
-    StepUnderflow { t_s: f64 },
+    StepUnderflow {
+        t_s: f64,
+    },
     /// Adaptive step limit hit at time t_s.
-    StepLimit { t_s: f64 },
+    StepLimit {
+        t_s: f64,
+    },
 }
 
 impl Status {
@@ -129,12 +148,22 @@ pub struct InstanceResult {
 
 impl InstanceResult {
     pub fn failed(status: Status, stats: StepStats) -> Self {
-        InstanceResult { status, samples: Vec::new(), stats, loads: None }
+        InstanceResult {
+            status,
+            samples: Vec::new(),
+            stats,
+            loads: None,
+        }
     }
 
     /// An ok result with room for `record` samples, to be filled.
     pub fn recording(record: u32) -> Self {
-        InstanceResult { status: Status::Ok, samples: Vec::with_capacity(record as usize), stats: StepStats::default(), loads: None }
+        InstanceResult {
+            status: Status::Ok,
+            samples: Vec::with_capacity(record as usize),
+            stats: StepStats::default(),
+            loads: None,
+        }
     }
 }
 

@@ -36,8 +36,12 @@ impl<E: Scalar> PhaseTable<E> {
             steps_per_rev,
             force_cos: (0..=m).map(|q| E::from_f64(ang(q).cos())).collect(),
             force_sin: (0..=m).map(|q| E::from_f64(ang(q).sin())).collect(),
-            cage_cos: (0..=m).map(|q| E::from_f64((cage_ratio * ang(q)).cos())).collect(),
-            cage_sin: (0..=m).map(|q| E::from_f64((cage_ratio * ang(q)).sin())).collect(),
+            cage_cos: (0..=m)
+                .map(|q| E::from_f64((cage_ratio * ang(q)).cos()))
+                .collect(),
+            cage_sin: (0..=m)
+                .map(|q| E::from_f64((cage_ratio * ang(q)).sin()))
+                .collect(),
         }
     }
 }
@@ -99,12 +103,24 @@ pub fn integrate_rev<T: Real>(
     s: &mut State<T>,
     mut on_step: impl FnMut(&State<T>, (T, T)),
 ) {
-    let cage = |q: usize| rotate(rc, rs, T::splat(table.cage_cos[q]), T::splat(table.cage_sin[q]));
+    let cage = |q: usize| {
+        rotate(
+            rc,
+            rs,
+            T::splat(table.cage_cos[q]),
+            T::splat(table.cage_sin[q]),
+        )
+    };
     for j in 0..table.steps_per_rev as usize {
         *s = rk4_step(h, s, |stage, y| {
             let q = 2 * j + RK4_C_HALF_STEPS[stage];
             let (cc, cs) = cage(q);
-            let ph = Phase { fc: T::splat(table.force_cos[q]), fs: T::splat(table.force_sin[q]), cc, cs };
+            let ph = Phase {
+                fc: T::splat(table.force_cos[q]),
+                fs: T::splat(table.force_sin[q]),
+                cc,
+                cs,
+            };
             eq::deriv(c, balls, &ph, y)
         });
         on_step(s, cage(2 * j + 2));
@@ -123,10 +139,17 @@ struct LaneBlock<E: Scalar, const L: usize> {
 
 /// Packs up to L instances (unused lanes repeat the last) starting from `start` states.
 #[inline(always)]
-fn load_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], start: &[State<f64>]) -> LaneBlock<E, L> {
+fn load_block<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    start: &[State<f64>],
+) -> LaneBlock<E, L> {
     let n = insts.len();
     debug_assert!(n >= 1 && n <= L && start.len() == n);
-    let prep: Vec<KernelInputs<E>> = insts.iter().map(|i| KernelInputs::new(i, sh.sched.steps_per_rev)).collect();
+    let prep: Vec<KernelInputs<E>> = insts
+        .iter()
+        .map(|i| KernelInputs::new(i, sh.sched.steps_per_rev))
+        .collect();
     let mut b = LaneBlock {
         c: Consts::<Lanes<E, L>>::splat_from(&prep[0].consts),
         h: Lanes::splat(prep[0].h),
@@ -157,15 +180,28 @@ impl<E: Scalar, const L: usize> LaneBlock<E, L> {
         let (c, balls) = (&self.c, &sh.balls);
         match loads {
             None => integrate_rev(c, balls, sh.table, self.h, rc, rs, &mut self.s, |_, _| {}),
-            Some(acc) => integrate_rev(c, balls, sh.table, self.h, rc, rs, &mut self.s, |s, (cc, cs)| {
-                acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
-            }),
+            Some(acc) => integrate_rev(
+                c,
+                balls,
+                sh.table,
+                self.h,
+                rc,
+                rs,
+                &mut self.s,
+                |s, (cc, cs)| {
+                    acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
+                },
+            ),
         }
     }
 }
 
 #[inline(always)]
-fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], out: &mut [InstanceResult]) {
+fn integrate_block<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    out: &mut [InstanceResult],
+) {
     let n = insts.len();
     let start: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
     let mut b = load_block::<E, L>(sh, insts, &start);
@@ -179,7 +215,8 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
         if rev >= sh.sched.transient_revs {
             for (l, o) in out.iter_mut().enumerate() {
                 if o.status.is_ok() {
-                    o.samples.push(std::array::from_fn(|i| b.s[i].0[l].to_f64()));
+                    o.samples
+                        .push(std::array::from_fn(|i| b.s[i].0[l].to_f64()));
                 }
             }
         }
@@ -201,7 +238,11 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
     }
     let steps = total * sh.sched.steps_per_rev as u64;
     for (o, t) in out.iter_mut().zip(&totals) {
-        o.stats = StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps };
+        o.stats = StepStats {
+            accepted: steps,
+            rejected: 0,
+            evaluations: 4 * steps,
+        };
         if o.status.is_ok() {
             o.loads = t.finish();
         }
@@ -212,7 +253,10 @@ fn integrate_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[In
 /// revolution (the Benettin pairs).
 enum BlockJob<'a> {
     Run(&'a mut [InstanceResult]),
-    Advance { states: &'a mut [State<f64>], rev: u64 },
+    Advance {
+        states: &'a mut [State<f64>],
+        rev: u64,
+    },
 }
 
 #[inline(always)]
@@ -225,18 +269,30 @@ fn do_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance]
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn block_avx512<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], job: BlockJob) {
+unsafe fn block_avx512<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    job: BlockJob,
+) {
     do_block::<E, L>(sh, insts, job)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn block_avx2<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], job: BlockJob) {
+unsafe fn block_avx2<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    job: BlockJob,
+) {
     do_block::<E, L>(sh, insts, job)
 }
 
 /// Runs a block with the widest instruction set this machine has.
-fn dispatch_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], job: BlockJob) {
+fn dispatch_block<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    job: BlockJob,
+) {
     #[cfg(target_arch = "x86_64")]
     {
         // SAFETY: the features were detected at run time. Enabling them changes no result: Rust
@@ -257,7 +313,8 @@ pub fn simd_level() -> &'static str {
         if std::arch::is_x86_feature_detected!("avx512f") {
             return "avx512f";
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             return "avx2";
         }
     }
@@ -265,7 +322,12 @@ pub fn simd_level() -> &'static str {
 }
 
 #[inline(always)]
-fn advance_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance], states: &mut [State<f64>], rev: u64) {
+fn advance_block<E: Scalar, const L: usize>(
+    sh: &EnsembleSetup<E>,
+    insts: &[Instance],
+    states: &mut [State<f64>],
+    rev: u64,
+) {
     let mut b = load_block::<E, L>(sh, insts, states);
     b.rev(sh, rev, None);
     for (l, st) in states.iter_mut().enumerate() {
@@ -287,16 +349,29 @@ fn for_each_block<E: Scalar, T: Send>(
     job: &(impl for<'b> Fn(&'b mut [T]) -> BlockJob<'b> + Sync),
 ) {
     let n = lanes::<E>();
-    per.par_chunks_mut(n).zip(insts.par_chunks(n)).for_each(|(p, i)| match n {
-        16 => dispatch_block::<E, 16>(sh, i, job(p)),
-        _ => dispatch_block::<E, 8>(sh, i, job(p)),
-    });
+    per.par_chunks_mut(n)
+        .zip(insts.par_chunks(n))
+        .for_each(|(p, i)| match n {
+            16 => dispatch_block::<E, 16>(sh, i, job(p)),
+            _ => dispatch_block::<E, 8>(sh, i, job(p)),
+        });
 }
 
 impl<'a, E: Scalar> EnsembleSetup<'a, E> {
     /// For instances with the tables of `p` (ModelParams::table_key).
-    fn new(p: &ModelParams, table: &'a PhaseTable<E>, sched: Schedule, progress: &'a AtomicU64) -> Self {
-        EnsembleSetup { table, balls: Balls::new(p.n_b), cage_ratio: p.cage_ratio, sched, progress }
+    fn new(
+        p: &ModelParams,
+        table: &'a PhaseTable<E>,
+        sched: Schedule,
+        progress: &'a AtomicU64,
+    ) -> Self {
+        EnsembleSetup {
+            table,
+            balls: Balls::new(p.n_b),
+            cage_ratio: p.cage_ratio,
+            sched,
+            progress,
+        }
     }
 }
 
@@ -317,14 +392,30 @@ fn for_each_group<E: Scalar, T: Send>(
 }
 
 /// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution.
-pub fn advance<E: Scalar>(instances: &[Instance], states: &mut [State<f64>], rev: u64, steps_per_rev: u32) {
+pub fn advance<E: Scalar>(
+    instances: &[Instance],
+    states: &mut [State<f64>],
+    rev: u64,
+    steps_per_rev: u32,
+) {
     let progress = AtomicU64::new(0);
-    let sched = Schedule { steps_per_rev, transient_revs: 0, record_revs: 1 };
-    for_each_group::<E, _>(instances, states, sched, &progress, |s| BlockJob::Advance { states: s, rev });
+    let sched = Schedule {
+        steps_per_rev,
+        transient_revs: 0,
+        record_revs: 1,
+    };
+    for_each_group::<E, _>(instances, states, sched, &progress, |s| BlockJob::Advance {
+        states: s,
+        rev,
+    });
 }
 
 /// Integrates every instance with fixed-step RK4 in precision E, in parallel.
-pub fn run<E: Scalar>(instances: &[Instance], sched: Schedule, progress: &AtomicU64) -> Vec<InstanceResult> {
+pub fn run<E: Scalar>(
+    instances: &[Instance],
+    sched: Schedule,
+    progress: &AtomicU64,
+) -> Vec<InstanceResult> {
     let mut out = vec![InstanceResult::failed(Status::Ok, StepStats::default()); instances.len()];
     for_each_group::<E, _>(instances, &mut out, sched, progress, |o| BlockJob::Run(o));
     out
@@ -332,7 +423,13 @@ pub fn run<E: Scalar>(instances: &[Instance], sched: Schedule, progress: &Atomic
 
 /// Every step's state (f64) over `revs` revolutions from `start` at the beginning of revolution
 /// `rev0`, the start included: a densely sampled window for orbits, time histories and spectra.
-pub fn dense(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32) -> Vec<State<f64>> {
+pub fn dense(
+    inst: &Instance,
+    start: State<f64>,
+    rev0: u64,
+    revs: u64,
+    steps_per_rev: u32,
+) -> Vec<State<f64>> {
     let mut out = Vec::with_capacity((revs * steps_per_rev as u64 + 1) as usize);
     out.push(start);
     dense_with(inst, start, rev0, revs, steps_per_rev, |s, _| out.push(*s));
@@ -340,17 +437,32 @@ pub fn dense(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per
 }
 
 /// Bearing contacts (R, L) at every step end of the same window as `dense` (its start excluded).
-pub fn dense_contacts(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32) -> Vec<[eq::Contact<f64>; 2]> {
+pub fn dense_contacts(
+    inst: &Instance,
+    start: State<f64>,
+    rev0: u64,
+    revs: u64,
+    steps_per_rev: u32,
+) -> Vec<[eq::Contact<f64>; 2]> {
     let c = Consts::<f64>::new(&inst.params, inst.omega);
     let balls = Balls::<f64>::new(inst.params.n_b);
     let mut out = Vec::with_capacity((revs * steps_per_rev as u64) as usize);
-    dense_with(inst, start, rev0, revs, steps_per_rev, |s, (cc, cs)| out.push(eq::contacts(&c, &balls, cc, cs, eq::journals(s))));
+    dense_with(inst, start, rev0, revs, steps_per_rev, |s, (cc, cs)| {
+        out.push(eq::contacts(&c, &balls, cc, cs, eq::journals(s)))
+    });
     out
 }
 
 /// f64 RK4 from `start` at revolution `rev0` for `revs` revolutions; `on_step` sees every step
 /// end's state and cage orientation (cos, sin).
-fn dense_with(inst: &Instance, start: State<f64>, rev0: u64, revs: u64, steps_per_rev: u32, mut on_step: impl FnMut(&State<f64>, (f64, f64))) {
+fn dense_with(
+    inst: &Instance,
+    start: State<f64>,
+    rev0: u64,
+    revs: u64,
+    steps_per_rev: u32,
+    mut on_step: impl FnMut(&State<f64>, (f64, f64)),
+) {
     let cage_ratio = inst.params.cage_ratio;
     let table = PhaseTable::<f64>::new(steps_per_rev, cage_ratio);
     let balls = Balls::<f64>::new(inst.params.n_b);

@@ -75,7 +75,10 @@ impl LoadTotals {
             contact_loss: self.unloaded[b] as f64 / n,
             mean_force_n: (self.sum_fx[b] / n, self.sum_fy[b] / n),
         };
-        Some(Loads { bearings: [bearing(0), bearing(1)], instants: self.instants })
+        Some(Loads {
+            bearings: [bearing(0), bearing(1)],
+            instants: self.instants,
+        })
     }
 }
 
@@ -96,7 +99,15 @@ pub struct LaneLoads<T> {
 impl<E: Scalar, const L: usize> LaneLoads<Lanes<E, L>> {
     pub fn new() -> Self {
         let z = [Lanes::splat(E::zero()); 2];
-        LaneLoads { peak_f2: z, peak_q: z, sum_fx: z, sum_fy: z, loaded: z, unloaded: z, instants: 0 }
+        LaneLoads {
+            peak_f2: z,
+            peak_q: z,
+            sum_fx: z,
+            sum_fy: z,
+            loaded: z,
+            unloaded: z,
+            instants: 0,
+        }
     }
 
     /// Adds one instant of both bearings, in the kernel's operation order.
@@ -137,7 +148,12 @@ mod tests {
     use super::*;
 
     fn contact(fx: f64, fy: f64, q: f64, n: f64) -> Contact<f64> {
-        Contact { fx, fy, q_max: q, loaded: n }
+        Contact {
+            fx,
+            fy,
+            q_max: q,
+            loaded: n,
+        }
     }
 
     #[test]
@@ -150,15 +166,29 @@ mod tests {
         let l = t.finish().unwrap();
         let [r, lft] = l.bearings;
         assert_eq!(l.instants, 4);
-        assert_eq!((r.peak_force_n, r.peak_ball_n, r.mean_loaded, r.contact_loss), (5.0, 4.0, 1.0, 0.25));
+        assert_eq!(
+            (r.peak_force_n, r.peak_ball_n, r.mean_loaded, r.contact_loss),
+            (5.0, 4.0, 1.0, 0.25)
+        );
         assert_eq!(r.mean_force_n, (0.0, 2.0));
-        assert_eq!((lft.peak_force_n, lft.peak_ball_n, lft.mean_loaded, lft.contact_loss), (4.0, 3.0, 1.25, 0.25));
+        assert_eq!(
+            (
+                lft.peak_force_n,
+                lft.peak_ball_n,
+                lft.mean_loaded,
+                lft.contact_loss
+            ),
+            (4.0, 3.0, 1.25, 0.25)
+        );
         assert_eq!(LoadTotals::default().finish(), None);
     }
 
     #[test]
     fn lanes_accumulate_like_the_f64_totals() {
-        let seq = [[contact(3.0, 4.0, 2.0, 2.0), contact(0.0, 0.0, 0.0, 0.0)], [contact(-1.0, 0.5, 1.0, 1.0), contact(0.0, 2.0, 2.0, 1.0)]];
+        let seq = [
+            [contact(3.0, 4.0, 2.0, 2.0), contact(0.0, 0.0, 0.0, 0.0)],
+            [contact(-1.0, 0.5, 1.0, 1.0), contact(0.0, 2.0, 2.0, 1.0)],
+        ];
         let mut want = LoadTotals::default();
         let mut lanes = LaneLoads::<Lanes<f64, 2>>::new();
         for c in &seq {

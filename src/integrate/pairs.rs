@@ -54,7 +54,10 @@ impl<const D: usize> Pairs<'_, D> {
         let n = self.len();
         for i in 0..n {
             let (r, p) = (self.batch[i], self.batch[n + i]);
-            let d = (0..D).map(|c| ((p[c] - r[c]) / self.scales[i][c]).powi(2)).sum::<f64>().sqrt();
+            let d = (0..D)
+                .map(|c| ((p[c] - r[c]) / self.scales[i][c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
             if !(d.is_finite() && d > 0.0) || !self.ok[i] {
                 self.ok[i] = false;
                 continue;
@@ -66,7 +69,11 @@ impl<const D: usize> Pairs<'_, D> {
 
     /// Runs `round` one period at a time: `advance(batch, k)` advances every state of the batch
     /// by the k-th period since the start of the whole run.
-    pub fn by_period<E>(&mut self, round: Round, mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>) -> Result<(), E> {
+    pub fn by_period<E>(
+        &mut self,
+        round: Round,
+        mut advance: impl FnMut(&mut [[f64; D]], u32) -> Result<(), E>,
+    ) -> Result<(), E> {
         for k in 0..round.periods {
             advance(self.batch, round.first + k)?;
             self.renormalise(round.block(k));
@@ -88,10 +95,28 @@ mod tests {
 
     #[test]
     fn rounds_put_periods_in_their_blocks_and_the_last_block_takes_the_rest() {
-        let r = Round { first: 0, periods: 25, per_block: 2, block0: 0, n_blocks: 10 };
-        assert_eq!((0..25).map(|k| r.block(k)).collect::<Vec<_>>()[18..], [9, 9, 9, 9, 9, 9, 9]);
-        let ext = Round { first: 40, periods: 40, per_block: 8, block0: 5, n_blocks: 5 };
-        assert_eq!((ext.block(0), ext.block(7), ext.block(8), ext.block(39)), (5, 5, 6, 9));
+        let r = Round {
+            first: 0,
+            periods: 25,
+            per_block: 2,
+            block0: 0,
+            n_blocks: 10,
+        };
+        assert_eq!(
+            (0..25).map(|k| r.block(k)).collect::<Vec<_>>()[18..],
+            [9, 9, 9, 9, 9, 9, 9]
+        );
+        let ext = Round {
+            first: 40,
+            periods: 40,
+            per_block: 8,
+            block0: 5,
+            n_blocks: 5,
+        };
+        assert_eq!(
+            (ext.block(0), ext.block(7), ext.block(8), ext.block(39)),
+            (5, 5, 6, 9)
+        );
     }
 
     #[test]

@@ -15,7 +15,11 @@ pub const RK4_C_HALF_STEPS: [usize; 4] = [0, 1, 1, 2];
 /// One classical RK4 step of size `h` for y' = f(stage, y); `f` receives the stage index so a
 /// caller can supply tabulated time-dependent terms at node RK4_C[stage].
 #[inline(always)]
-pub fn rk4_step<T: Real, const D: usize>(h: T, y: &[T; D], mut f: impl FnMut(usize, &[T; D]) -> [T; D]) -> [T; D] {
+pub fn rk4_step<T: Real, const D: usize>(
+    h: T,
+    y: &[T; D],
+    mut f: impl FnMut(usize, &[T; D]) -> [T; D],
+) -> [T; D] {
     let a = RK4_A.map(|v| T::splat(<T::Elem as Scalar>::from_f64(v)));
     let b = RK4_B.map(|v| T::splat(<T::Elem as Scalar>::from_f64(v)));
     let k1 = f(0, y);
@@ -27,7 +31,6 @@ pub fn rk4_step<T: Real, const D: usize>(h: T, y: &[T; D], mut f: impl FnMut(usi
     let k4 = f(3, &y4);
     std::array::from_fn(|i| y[i] + h * (b[0] * k1[i] + b[1] * k2[i] + b[2] * k3[i] + b[3] * k4[i]))
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -42,7 +45,8 @@ mod tests {
         assert!((sum(&|i| b[i] * c[i]) - 0.5).abs() < 1e-15);
         assert!((sum(&|i| b[i] * c[i] * c[i]) - 1.0 / 3.0).abs() < 1e-15);
         assert!((sum(&|i| b[i] * c[i].powi(3)) - 0.25).abs() < 1e-15);
-        // a_{i+1,i} = c_{i+1} (row sums), Σ b_i a_ij c_j = 1/6, Σ b_i c_i a_ij c_j = 1/8, Σ b a a c = 1/24
+        // a_{i+1,i} = c_{i+1} (row sums), Σ b_i a_ij c_j = 1/6, Σ b_i c_i a_ij c_j = 1/8,
+        // Σ b a a c = 1/24
         for i in 0..3 {
             assert_eq!(RK4_A[i], c[i + 1]);
             assert_eq!(RK4_C_HALF_STEPS[i + 1] as f64, 2.0 * c[i + 1]);
@@ -51,7 +55,9 @@ mod tests {
         assert!((bac - 1.0 / 6.0).abs() < 1e-15);
         let bcac: f64 = (1..4).map(|i| b[i] * c[i] * RK4_A[i - 1] * c[i - 1]).sum();
         assert!((bcac - 1.0 / 8.0).abs() < 1e-15);
-        let baac: f64 = (2..4).map(|i| b[i] * RK4_A[i - 1] * RK4_A[i - 2] * c[i - 2]).sum();
+        let baac: f64 = (2..4)
+            .map(|i| b[i] * RK4_A[i - 1] * RK4_A[i - 2] * c[i - 2])
+            .sum();
         assert!((baac - 1.0 / 24.0).abs() < 1e-15);
     }
 
@@ -71,7 +77,10 @@ mod tests {
         }
         for w in errs.windows(2) {
             let ratio = w[0] / w[1];
-            assert!((14.0..18.5).contains(&ratio), "ratio {ratio}, errors {errs:?}");
+            assert!(
+                (14.0..18.5).contains(&ratio),
+                "ratio {ratio}, errors {errs:?}"
+            );
         }
     }
 }

@@ -87,11 +87,16 @@ impl Config {
             source_name: name.to_string(),
             msg: e.message().to_string(),
         };
-        let mut base: toml::Table = DEFAULT_TOML.parse().map_err(|e| syntax("<embedded preset>", e))?;
+        let mut base: toml::Table = DEFAULT_TOML
+            .parse()
+            .map_err(|e| syntax("<embedded preset>", e))?;
         let user: toml::Table = text.parse().map_err(|e| syntax(source_name, e))?;
         for (section, value) in user {
             let Some(base_section) = base.get_mut(&section).and_then(|v| v.as_table_mut()) else {
-                return Err(Error::field(&section, "unknown section (expected bearing, rotor or environment)"));
+                return Err(Error::field(
+                    &section,
+                    "unknown section (expected bearing, rotor or environment)",
+                ));
             };
             let Some(table) = value.as_table() else {
                 return Err(Error::field(&section, "must be a table, e.g. [rotor]"));
@@ -108,17 +113,27 @@ impl Config {
                 let value = match (&base_section[key], v) {
                     (toml::Value::Float(_), toml::Value::Float(x)) => toml::Value::Float(*x),
                     // `m_p = 32` means 32.0 kg.
-                    (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+                    (toml::Value::Float(_), toml::Value::Integer(i)) => {
+                        toml::Value::Float(*i as f64)
+                    }
                     (toml::Value::Integer(_), toml::Value::Integer(i)) => {
                         if *i < 0 || *i > u32::MAX as i64 {
-                            return Err(Error::field(name, format!("must be a non-negative whole number, got {i}")));
+                            return Err(Error::field(
+                                name,
+                                format!("must be a non-negative whole number, got {i}"),
+                            ));
                         }
                         toml::Value::Integer(*i)
                     }
                     (toml::Value::Integer(_), other) => {
-                        return Err(Error::field(name, format!("must be a whole number, got {other}")));
+                        return Err(Error::field(
+                            name,
+                            format!("must be a whole number, got {other}"),
+                        ));
                     }
-                    (_, other) => return Err(Error::field(name, format!("must be a number, got {other}"))),
+                    (_, other) => {
+                        return Err(Error::field(name, format!("must be a number, got {other}")));
+                    }
                 };
                 base_section.insert(key.clone(), value);
             }
@@ -150,7 +165,10 @@ impl Config {
         let finite = [("environment.g", self.environment.g)];
         for (name, v) in positive.iter().chain(&non_negative).chain(&finite) {
             if !v.is_finite() {
-                return Err(Error::field(*name, format!("must be a finite number, got {v}")));
+                return Err(Error::field(
+                    *name,
+                    format!("must be a finite number, got {v}"),
+                ));
             }
         }
         for (name, v) in positive {
@@ -164,7 +182,10 @@ impl Config {
             }
         }
         if b.n_b == 0 || b.n_b > MAX_BALLS {
-            return Err(Error::field("bearing.N_b", format!("must be 1..={MAX_BALLS}, got {}", b.n_b)));
+            return Err(Error::field(
+                "bearing.N_b",
+                format!("must be 1..={MAX_BALLS}, got {}", b.n_b),
+            ));
         }
         Ok(())
     }
@@ -238,12 +259,21 @@ impl Config {
     pub fn with_value(&self, key: &str, v: f64) -> Result<Config> {
         let (_, section, _) = PARAMS.iter().find(|p| p.0 == key).ok_or_else(|| {
             let known: Vec<&str> = PARAMS.iter().map(|p| p.0).collect();
-            Error::field(key, format!("not a numeric model parameter (known: {})", known.join(", ")))
+            Error::field(
+                key,
+                format!(
+                    "not a numeric model parameter (known: {})",
+                    known.join(", ")
+                ),
+            )
         })?;
         let mut c = self.clone();
         if key == "N_b" {
             if v.fract() != 0.0 || !(0.0..=u32::MAX as f64).contains(&v) {
-                return Err(Error::field(format!("{section}.{key}"), format!("must be a whole number, got {v}")));
+                return Err(Error::field(
+                    format!("{section}.{key}"),
+                    format!("must be a whole number, got {v}"),
+                ));
             }
             c.bearing.n_b = v as u32;
         } else {
@@ -313,7 +343,9 @@ mod tests {
     }
 
     fn err(text: &str) -> String {
-        Config::from_overrides("t.toml", text).unwrap_err().to_string()
+        Config::from_overrides("t.toml", text)
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -333,6 +365,12 @@ mod tests {
         assert!(err("[rotor\nm_p = 1").contains("t.toml"));
         assert!(err("rotor = 3").contains("rotor"));
         // An integer is accepted where a float is expected.
-        assert_eq!(Config::from_overrides("t", "[rotor]\nm_p = 32").unwrap().rotor.m_p, 32.0);
+        assert_eq!(
+            Config::from_overrides("t", "[rotor]\nm_p = 32")
+                .unwrap()
+                .rotor
+                .m_p,
+            32.0
+        );
     }
 }

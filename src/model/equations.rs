@@ -14,13 +14,15 @@ use super::real::{Lanes, Real, Scalar};
 pub const DIM: usize = 12;
 /// Column names of the state, in state order, with SI units (CSV headers use these).
 pub const STATE_COLUMNS: [&str; DIM] = [
-    "x_R_m", "y_R_m", "x_p_m", "y_p_m", "x_L_m", "y_L_m", "vx_R_m_s", "vy_R_m_s", "vx_p_m_s", "vy_p_m_s",
-    "vx_L_m_s", "vy_L_m_s",
+    "x_R_m", "y_R_m", "x_p_m", "y_p_m", "x_L_m", "y_L_m", "vx_R_m_s", "vy_R_m_s", "vx_p_m_s",
+    "vy_p_m_s", "vx_L_m_s", "vy_L_m_s",
 ];
 /// The state index of a coordinate name (`x_p`, `vy_L`, … or the CSV column name `x_p_m`).
 pub fn coord_index(name: &str) -> Option<usize> {
     let n = name.trim();
-    STATE_COLUMNS.iter().position(|c| *c == n || c.trim_end_matches("_m_s").trim_end_matches("_m") == n)
+    STATE_COLUMNS
+        .iter()
+        .position(|c| *c == n || c.trim_end_matches("_m_s").trim_end_matches("_m") == n)
 }
 
 /// Index of x_p in the state.
@@ -130,7 +132,11 @@ impl<E: Scalar> Balls<E> {
             cos[i] = E::from_f64(a.cos());
             sin[i] = E::from_f64(a.sin());
         }
-        Balls { n: n_b as usize, cos, sin }
+        Balls {
+            n: n_b as usize,
+            cos,
+            sin,
+        }
     }
 }
 
@@ -179,9 +185,20 @@ pub struct Contact<T> {
 /// only other copy, held to this one by the twin tests). Journals sit in the inner loop so each
 /// ball's direction is computed once for all.
 #[inline(always)]
-pub fn contacts<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, cc: T, cs: T, xy: [(T, T); J]) -> [Contact<T>; J] {
+pub fn contacts<T: Real, const J: usize>(
+    c: &Consts<T>,
+    balls: &Balls<T::Elem>,
+    cc: T,
+    cs: T,
+    xy: [(T, T); J],
+) -> [Contact<T>; J] {
     let zero = T::splat(<T::Elem as Scalar>::zero());
-    let mut f = [Contact { fx: zero, fy: zero, q_max: zero, loaded: zero }; J];
+    let mut f = [Contact {
+        fx: zero,
+        fy: zero,
+        q_max: zero,
+        loaded: zero,
+    }; J];
     for i in 0..balls.n {
         let (ci, si) = ball_direction(balls, i, cc, cs);
         for j in 0..J {
@@ -199,7 +216,13 @@ pub fn contacts<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, 
 /// The contact forces (f_x, f_y) of `contacts`, N: what the equations of motion need (the unused
 /// load statistics are dead code there and compile away).
 #[inline(always)]
-pub fn bearing_forces<T: Real, const J: usize>(c: &Consts<T>, balls: &Balls<T::Elem>, cc: T, cs: T, xy: [(T, T); J]) -> [(T, T); J] {
+pub fn bearing_forces<T: Real, const J: usize>(
+    c: &Consts<T>,
+    balls: &Balls<T::Elem>,
+    cc: T,
+    cs: T,
+    xy: [(T, T); J],
+) -> [(T, T); J] {
     contacts(c, balls, cc, cs, xy).map(|k| (k.fx, k.fy))
 }
 
@@ -211,7 +234,12 @@ pub fn journals<T: Copy>(s: &State<T>) -> [(T, T); 2] {
 
 /// ds/dt for the 12-state model (eq. 13).
 #[inline(always)]
-pub fn deriv<T: Real>(c: &Consts<T>, balls: &Balls<T::Elem>, ph: &Phase<T>, s: &State<T>) -> State<T> {
+pub fn deriv<T: Real>(
+    c: &Consts<T>,
+    balls: &Balls<T::Elem>,
+    ph: &Phase<T>,
+    s: &State<T>,
+) -> State<T> {
     let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *s;
     let [(fxr, fyr), (fxl, fyl)] = bearing_forces(c, balls, ph.cc, ph.cs, journals(s));
     let axr = (fxr - c.c_b * vxr - c.k * (xr - xp)) * c.inv_m_r;
@@ -239,10 +267,20 @@ pub fn cage_phase_at_rev(cage_ratio: f64, n: u64) -> f64 {
 
 /// Energy terms of a state (J), for the energy balance: kinetic, shaft strain, contact potential
 /// Σ (2/5) k_b [δ]₊^2.5 over both bearings, and gravitational potential Σ m g y.
-pub fn energies(cfg: &Config, gamma: f64, balls: &Balls<f64>, cc: f64, cs: f64, s: &State<f64>) -> [f64; 4] {
+pub fn energies(
+    cfg: &Config,
+    gamma: f64,
+    balls: &Balls<f64>,
+    cc: f64,
+    cs: f64,
+    s: &State<f64>,
+) -> [f64; 4] {
     let r = &cfg.rotor;
     let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *s;
-    let kin = 0.5 * (r.m_r * (vxr * vxr + vyr * vyr) + r.m_p * (vxp * vxp + vyp * vyp) + r.m_l * (vxl * vxl + vyl * vyl));
+    let kin = 0.5
+        * (r.m_r * (vxr * vxr + vyr * vyr)
+            + r.m_p * (vxp * vxp + vyp * vyp)
+            + r.m_l * (vxl * vxl + vyl * vyl));
     let sq = |a: f64| a * a;
     let shaft = 0.5 * r.k * (sq(xr - xp) + sq(yr - yp) + sq(xl - xp) + sq(yl - yp));
     let mut contact = 0.0;
@@ -259,7 +297,14 @@ pub fn energies(cfg: &Config, gamma: f64, balls: &Balls<f64>, cc: f64, cs: f64, 
 
 /// ∂V_contact/∂(cage phase) (N·m): the moving cage's work rate per unit cage speed. The contact
 /// potential depends on time through the ball angles, so energy changes by this times ω_c.
-pub fn contact_phase_derivative(k_b: f64, gamma: f64, balls: &Balls<f64>, cc: f64, cs: f64, s: &State<f64>) -> f64 {
+pub fn contact_phase_derivative(
+    k_b: f64,
+    gamma: f64,
+    balls: &Balls<f64>,
+    cc: f64,
+    cs: f64,
+    s: &State<f64>,
+) -> f64 {
     let mut p = 0.0;
     for i in 0..balls.n {
         let (ci, si) = ball_direction(balls, i, cc, cs);
@@ -277,7 +322,9 @@ mod tests {
     use super::*;
 
     fn sample_state() -> State<f64> {
-        [6e-6, -7e-6, 2e-5, -3e-5, -4e-6, 5.5e-6, 0.01, -0.02, 0.03, 0.04, -0.01, 0.005]
+        [
+            6e-6, -7e-6, 2e-5, -3e-5, -4e-6, 5.5e-6, 0.01, -0.02, 0.03, 0.04, -0.01, 0.005,
+        ]
     }
 
     #[test]
@@ -287,7 +334,12 @@ mod tests {
         let c = Consts::<f64>::new(&cfg.params(), omega);
         let balls = Balls::<f64>::new(cfg.bearing.n_b);
         let (t, ratio) = (1.234e-3, cfg.cage_ratio());
-        let ph = Phase { fc: (omega * t).cos(), fs: (omega * t).sin(), cc: (ratio * omega * t).cos(), cs: (ratio * omega * t).sin() };
+        let ph = Phase {
+            fc: (omega * t).cos(),
+            fs: (omega * t).sin(),
+            cc: (ratio * omega * t).cos(),
+            cs: (ratio * omega * t).sin(),
+        };
         let s = sample_state();
         let d = deriv(&c, &balls, &ph, &s);
         // The paper's eq. 12 with θ_i computed directly from the angle.
@@ -309,16 +361,33 @@ mod tests {
         let want = [
             (fxr - cb * s[6] - k * (s[0] - s[2])) / mr,
             (fyr - mr * g - cb * s[7] - k * (s[1] - s[3])) / mr,
-            (mp * e * omega * omega * (omega * t).cos() - cp * s[8] - k * (s[2] - s[0]) - k * (s[2] - s[4])) / mp,
-            (mp * e * omega * omega * (omega * t).sin() - mp * g - cp * s[9] - k * (s[3] - s[1]) - k * (s[3] - s[5])) / mp,
+            (mp * e * omega * omega * (omega * t).cos()
+                - cp * s[8]
+                - k * (s[2] - s[0])
+                - k * (s[2] - s[4]))
+                / mp,
+            (mp * e * omega * omega * (omega * t).sin()
+                - mp * g
+                - cp * s[9]
+                - k * (s[3] - s[1])
+                - k * (s[3] - s[5]))
+                / mp,
             (fxl - cb * s[10] - k * (s[4] - s[2])) / ml,
             (fyl - ml * g - cb * s[11] - k * (s[5] - s[3])) / ml,
         ];
-        assert!(fxr.abs() > 1.0 && fxl.abs() > 1.0, "test state must load both bearings");
+        assert!(
+            fxr.abs() > 1.0 && fxl.abs() > 1.0,
+            "test state must load both bearings"
+        );
         for i in 0..6 {
             assert_eq!(d[i], s[6 + i]);
             let rel = (d[6 + i] - want[i]).abs() / want[i].abs();
-            assert!(rel < 1e-12, "component {i}: {} vs {} (rel {rel})", d[6 + i], want[i]);
+            assert!(
+                rel < 1e-12,
+                "component {i}: {} vs {} (rel {rel})",
+                d[6 + i],
+                want[i]
+            );
         }
     }
 
@@ -328,7 +397,13 @@ mod tests {
         let balls64 = Balls::<f64>::new(8);
         let mut lanes_s = [Lanes::<f64, 4>([0.0; 4]); DIM];
         let omegas = [1700.0, 1900.0, 2100.0, 2500.0];
-        let mut cl = Consts::<Lanes<f64, 4>>::splat_from(&Consts::<f64>::new(&ModelParams { e: 0.0, ..cfg.params() }, 0.0));
+        let mut cl = Consts::<Lanes<f64, 4>>::splat_from(&Consts::<f64>::new(
+            &ModelParams {
+                e: 0.0,
+                ..cfg.params()
+            },
+            0.0,
+        ));
         for l in 0..4 {
             let s = sample_state();
             for i in 0..DIM {
@@ -336,12 +411,22 @@ mod tests {
             }
             cl.a_unb.0[l] = cfg.rotor.e * omegas[l] * omegas[l];
         }
-        let ph = Phase { fc: Lanes([0.3; 4]), fs: Lanes([0.953_939_201_416_945_6; 4]), cc: Lanes([0.8; 4]), cs: Lanes([-0.6; 4]) };
+        let ph = Phase {
+            fc: Lanes([0.3; 4]),
+            fs: Lanes([0.953_939_201_416_945_6; 4]),
+            cc: Lanes([0.8; 4]),
+            cs: Lanes([-0.6; 4]),
+        };
         let dl = deriv(&cl, &balls64, &ph, &lanes_s);
         for l in 0..4 {
             let c = Consts::<f64>::new(&cfg.params(), omegas[l]);
             let s: State<f64> = std::array::from_fn(|i| lanes_s[i].0[l]);
-            let p1 = Phase { fc: 0.3, fs: 0.953_939_201_416_945_6, cc: 0.8, cs: -0.6 };
+            let p1 = Phase {
+                fc: 0.3,
+                fs: 0.953_939_201_416_945_6,
+                cc: 0.8,
+                cs: -0.6,
+            };
             let d = deriv(&c, &balls64, &p1, &s);
             for i in 0..DIM {
                 assert_eq!(d[i].to_bits(), dl[i].0[l].to_bits(), "lane {l} comp {i}");
@@ -353,7 +438,13 @@ mod tests {
     fn contact_force_is_minus_gradient_of_contact_potential() {
         let cfg = Config::preset();
         let balls = Balls::<f64>::new(8);
-        let c = Consts::<f64>::new(&ModelParams { e: 0.0, ..cfg.params() }, 2000.0);
+        let c = Consts::<f64>::new(
+            &ModelParams {
+                e: 0.0,
+                ..cfg.params()
+            },
+            2000.0,
+        );
         let s = sample_state();
         let (cc, cs) = (0.8, -0.6);
         let [(fx, _)] = bearing_forces(&c, &balls, cc, cs, [(s[0], s[1])]);
@@ -362,7 +453,9 @@ mod tests {
         sp[0] += h;
         let mut sm = s;
         sm[0] -= h;
-        let dv = (energies(&cfg, 5e-6, &balls, cc, cs, &sp)[2] - energies(&cfg, 5e-6, &balls, cc, cs, &sm)[2]) / (2.0 * h);
+        let dv = (energies(&cfg, 5e-6, &balls, cc, cs, &sp)[2]
+            - energies(&cfg, 5e-6, &balls, cc, cs, &sm)[2])
+            / (2.0 * h);
         assert!((dv + fx).abs() < 1e-6 * fx.abs(), "{dv} vs {fx}");
     }
 }

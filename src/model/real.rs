@@ -32,7 +32,9 @@ pub trait Real:
 }
 
 /// A scalar floating-point type usable as a lane element.
-pub trait Scalar: Real<Elem = Self> + PartialOrd + std::fmt::Debug + std::fmt::Display + Send + Sync + 'static {
+pub trait Scalar:
+    Real<Elem = Self> + PartialOrd + std::fmt::Debug + std::fmt::Display + Send + Sync + 'static
+{
     fn from_f64(x: f64) -> Self;
     fn to_f64(self) -> f64;
     fn is_finite(self) -> bool;

@@ -1,7 +1,9 @@
 //! The figures: bifurcation diagram, waterfall of spectra, continuation overlay, basin map, and
 //! the single-speed plots of `orbit`, each written as SVG and PNG.
 
-use super::plot::{Series, Style, chart_svg, draw_legend, motion_color, scatter_svg, svg_to_png, write_svg_png};
+use super::plot::{
+    Series, Style, chart_svg, draw_legend, motion_color, scatter_svg, svg_to_png, write_svg_png,
+};
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::summary::Line;
 use crate::error::{Error, Result};
@@ -22,17 +24,29 @@ pub type DiagramPoint = (f64, f64, String);
 /// Keeps one point per pixel and label: a sweep's samples overlap heavily, and an SVG of every
 /// one of them would be tens of megabytes for the same picture.
 fn one_per_pixel(points: &[DiagramPoint], size: (f64, f64)) -> Vec<&DiagramPoint> {
-    let (xr, yr) = points.iter().fold(((f64::INFINITY, f64::NEG_INFINITY), (f64::INFINITY, f64::NEG_INFINITY)), |(x, y), p| {
-        ((x.0.min(p.0), x.1.max(p.0)), (y.0.min(p.1), y.1.max(p.1)))
-    });
-    let bin = |v: f64, (lo, hi): (f64, f64), n: f64| (((v - lo) / (hi - lo).max(1e-300)) * n) as i64;
+    let (xr, yr) = points.iter().fold(
+        (
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::NEG_INFINITY),
+        ),
+        |(x, y), p| ((x.0.min(p.0), x.1.max(p.0)), (y.0.min(p.1), y.1.max(p.1))),
+    );
+    let bin =
+        |v: f64, (lo, hi): (f64, f64), n: f64| (((v - lo) / (hi - lo).max(1e-300)) * n) as i64;
     let mut seen = HashSet::new();
-    points.iter().filter(|p| seen.insert((bin(p.0, xr, size.0), bin(p.1, yr, size.1), p.2.clone()))).collect()
+    points
+        .iter()
+        .filter(|p| seen.insert((bin(p.0, xr, size.0), bin(p.1, yr, size.1), p.2.clone())))
+        .collect()
 }
 
 /// The bifurcation diagram of displacement `coord` (a state index) against ω, points coloured by
 /// motion class (or attractor).
-pub fn write_bifurcation(dir: &Path, points: &[DiagramPoint], coord: usize) -> Result<Vec<PathBuf>> {
+pub fn write_bifurcation(
+    dir: &Path,
+    points: &[DiagramPoint],
+    coord: usize,
+) -> Result<Vec<PathBuf>> {
     let name = STATE_COLUMNS[coord].trim_end_matches("_m");
     let points = one_per_pixel(points, (1200.0, 700.0));
     let mut labels: Vec<String> = points.iter().map(|p| p.2.clone()).collect();
@@ -40,58 +54,127 @@ pub fn write_bifurcation(dir: &Path, points: &[DiagramPoint], coord: usize) -> R
     labels.dedup();
     let series: Vec<Series> = labels
         .iter()
-        .map(|l| Series { label: l.clone(), color: motion_color(l), points: points.iter().filter(|p| &p.2 == l).map(|p| (p.0, p.1)).collect() })
+        .map(|l| Series {
+            label: l.clone(),
+            color: motion_color(l),
+            points: points
+                .iter()
+                .filter(|p| &p.2 == l)
+                .map(|p| (p.0, p.1))
+                .collect(),
+        })
         .collect();
-    let svg = scatter_svg(&format!("Bifurcation diagram of {name} (stroboscopic samples)"), "ω (rad/s)", &format!("{name} (μm)"), &series, (1200, 700), 1)?;
+    let svg = scatter_svg(
+        &format!("Bifurcation diagram of {name} (stroboscopic samples)"),
+        "ω (rad/s)",
+        &format!("{name} (μm)"),
+        &series,
+        (1200, 700),
+        1,
+    )?;
     write_svg_png(dir, "bifurcation", &svg)
 }
 
 /// Spectra stacked by speed, each scaled so the largest peak spans 2.5 rows; `ball_pass` is
 /// N_b ω_c / ω, marked with ω and 2ω.
-pub fn write_waterfall_plot(dir: &Path, spectra: &[(f64, Vec<Line>)], ball_pass: f64) -> Result<Vec<PathBuf>> {
-    let amax = spectra.iter().flat_map(|s| s.1.iter().map(|p| p.1)).fold(0.0, f64::max).max(1e-300);
-    let spacing = if spectra.len() > 1 { (spectra[spectra.len() - 1].0 - spectra[0].0) / (spectra.len() - 1) as f64 } else { 1.0 };
+pub fn write_waterfall_plot(
+    dir: &Path,
+    spectra: &[(f64, Vec<Line>)],
+    ball_pass: f64,
+) -> Result<Vec<PathBuf>> {
+    let amax = spectra
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let spacing = if spectra.len() > 1 {
+        (spectra[spectra.len() - 1].0 - spectra[0].0) / (spectra.len() - 1) as f64
+    } else {
+        1.0
+    };
     let series: Vec<Series> = spectra
         .iter()
-        .map(|(w, sp)| Series { label: String::new(), color: BLUE, points: sp.iter().map(|(f, a)| (*f, w + a / amax * 2.5 * spacing)).collect() })
+        .map(|(w, sp)| Series {
+            label: String::new(),
+            color: BLUE,
+            points: sp
+                .iter()
+                .map(|(f, a)| (*f, w + a / amax * 2.5 * spacing))
+                .collect(),
+        })
         .collect();
     let svg = chart_svg(
-        &format!("Waterfall: x_p spectra against speed (peak {:.2} μm = 2.5 rows)", amax * 1e6),
+        &format!(
+            "Waterfall: x_p spectra against speed (peak {:.2} μm = 2.5 rows)",
+            amax * 1e6
+        ),
         "frequency / (ω/2π)",
         "ω (rad/s), spectrum offset",
         &series,
         (1000, 900),
         Style::Lines,
-        &[(1.0, "ω".into()), (2.0, "2ω".into()), (ball_pass, "N_b ω_c".into())],
+        &[
+            (1.0, "ω".into()),
+            (2.0, "2ω".into()),
+            (ball_pass, "N_b ω_c".into()),
+        ],
     )?;
     write_svg_png(dir, "waterfall", &svg)
 }
 
 /// The up and down sweeps' diagrams on one plot: `passes` are (direction name, points).
-pub fn write_continuation_plot(dir: &Path, passes: &[(&str, &[DiagramPoint])]) -> Result<Vec<PathBuf>> {
+pub fn write_continuation_plot(
+    dir: &Path,
+    passes: &[(&str, &[DiagramPoint])],
+) -> Result<Vec<PathBuf>> {
     let colors = [BLUE, RED];
     let series: Vec<Series> = passes
         .iter()
         .enumerate()
-        .map(|(k, (d, pts))| Series { label: format!("sweep {d}"), color: colors[k % 2], points: pts.iter().map(|p| (p.0, p.1)).collect() })
+        .map(|(k, (d, pts))| Series {
+            label: format!("sweep {d}"),
+            color: colors[k % 2],
+            points: pts.iter().map(|p| (p.0, p.1)).collect(),
+        })
         .collect();
-    let svg = scatter_svg("Continuation: up and down sweeps (stroboscopic samples)", "ω (rad/s)", "x_p (μm)", &series, (1200, 700), 1)?;
+    let svg = scatter_svg(
+        "Continuation: up and down sweeps (stroboscopic samples)",
+        "ω (rad/s)",
+        "x_p (μm)",
+        &series,
+        (1200, 700),
+        1,
+    )?;
     write_svg_png(dir, "continuation", &svg)
 }
 
 /// Grid spacing of an axis (SI); a nominal one for a single point.
 fn spacing(a: &Axis) -> f64 {
-    if a.n > 1 { (a.hi - a.lo) / (a.n - 1) as f64 } else { 1e-9 }
+    if a.n > 1 {
+        (a.hi - a.lo) / (a.n - 1) as f64
+    } else {
+        1e-9
+    }
 }
 
 /// Axis title and the factor from SI to the plotted unit (μm or mm/s).
 fn axis_label(a: &Axis) -> (String, f64) {
     let name = STATE_COLUMNS[a.coord];
-    if name.ends_with("_m_s") { (format!("{} (mm/s)", name.trim_end_matches("_m_s")), 1e3) } else { (format!("{} (μm)", name.trim_end_matches("_m")), 1e6) }
+    if name.ends_with("_m_s") {
+        (format!("{} (mm/s)", name.trim_end_matches("_m_s")), 1e3)
+    } else {
+        (format!("{} (μm)", name.trim_end_matches("_m")), 1e6)
+    }
 }
 
 /// Rectangles of one attractor's basin: runs of equal labels along a row become one rectangle.
-fn basin_rects(labels: &[usize], id: usize, x: &Axis, y: &Axis, color: RGBColor) -> Vec<Rectangle<(f64, f64)>> {
+fn basin_rects(
+    labels: &[usize],
+    id: usize,
+    x: &Axis,
+    y: &Axis,
+    color: RGBColor,
+) -> Vec<Rectangle<(f64, f64)>> {
     let ((_, xs), (_, ys)) = (axis_label(x), axis_label(y));
     let (dx, dy) = (spacing(x), spacing(y));
     let mut rects = Vec::new();
@@ -106,16 +189,29 @@ fn basin_rects(labels: &[usize], id: usize, x: &Axis, y: &Axis, color: RGBColor)
             while i < x.n && labels[j * x.n + i] == id {
                 i += 1;
             }
-            let (xa, xb) = ((x.value(start) - dx / 2.0) * xs, (x.value(i - 1) + dx / 2.0) * xs);
+            let (xa, xb) = (
+                (x.value(start) - dx / 2.0) * xs,
+                (x.value(i - 1) + dx / 2.0) * xs,
+            );
             let yc = y.value(j) * ys;
-            rects.push(Rectangle::new([(xa, yc - dy * ys / 2.0), (xb, yc + dy * ys / 2.0)], color.filled()));
+            rects.push(Rectangle::new(
+                [(xa, yc - dy * ys / 2.0), (xb, yc + dy * ys / 2.0)],
+                color.filled(),
+            ));
         }
     }
     rects
 }
 
 /// The basin map at speed `omega`: each attractor's basin in its colour, with a legend.
-pub fn basin_svg(labels: &[usize], atts: &[AttractorRow], x: &Axis, y: &Axis, omega: f64, alpha: Option<f64>) -> Result<String> {
+pub fn basin_svg(
+    labels: &[usize],
+    atts: &[AttractorRow],
+    x: &Axis,
+    y: &Axis,
+    omega: f64,
+    alpha: Option<f64>,
+) -> Result<String> {
     let err = |e: &dyn std::fmt::Debug| Error::Plot(format!("{e:?}"));
     let ((xl, xs), (yl, ys)) = (axis_label(x), axis_label(y));
     let (dx, dy) = (spacing(x), spacing(y));
@@ -132,17 +228,33 @@ pub fn basin_svg(labels: &[usize], atts: &[AttractorRow], x: &Axis, y: &Axis, om
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d(((x.lo - dx / 2.0) * xs)..((x.hi + dx / 2.0) * xs), ((y.lo - dy / 2.0) * ys)..((y.hi + dy / 2.0) * ys))
+            .build_cartesian_2d(
+                ((x.lo - dx / 2.0) * xs)..((x.hi + dx / 2.0) * xs),
+                ((y.lo - dy / 2.0) * ys)..((y.hi + dy / 2.0) * ys),
+            )
             .map_err(|e| err(&e))?;
-        chart.configure_mesh().x_desc(xl).y_desc(yl).disable_mesh().draw().map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(xl)
+            .y_desc(yl)
+            .disable_mesh()
+            .draw()
+            .map_err(|e| err(&e))?;
         for a in atts {
             let color = motion_color(&format!("A{} ", a.attractor));
             let amp = a.x_p_extent_m * 1e6;
             chart
                 .draw_series(basin_rects(labels, a.attractor, x, y, color))
                 .map_err(|e| err(&e))?
-                .label(format!("A{}: {}, x_p extent {amp:.3} μm, basin {:.1} %", a.attractor, a.motion, 100.0 * a.share))
-                .legend(move |(x, y)| Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], color.filled()));
+                .label(format!(
+                    "A{}: {}, x_p extent {amp:.3} μm, basin {:.1} %",
+                    a.attractor,
+                    a.motion,
+                    100.0 * a.share
+                ))
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], color.filled())
+                });
         }
         draw_legend(&mut chart, 0.9)?;
         root.present().map_err(|e| err(&e))?;
@@ -153,7 +265,10 @@ pub fn basin_svg(labels: &[usize], atts: &[AttractorRow], x: &Axis, y: &Axis, om
 /// basin.svg and basin.png.
 pub fn write_basin_map(dir: &Path, svg: &str) -> Result<Vec<PathBuf>> {
     let png = svg_to_png(svg)?;
-    Ok(vec![super::atomic::write_bytes(dir, "basin.svg", svg.as_bytes())?, super::atomic::write_bytes(dir, "basin.png", &png)?])
+    Ok(vec![
+        super::atomic::write_bytes(dir, "basin.svg", svg.as_bytes())?,
+        super::atomic::write_bytes(dir, "basin.png", &png)?,
+    ])
 }
 
 /// What the single-speed plots show: the dense window with its times (s), the Poincaré samples,
@@ -176,27 +291,95 @@ pub struct OrbitPlots<'a> {
 pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     let um = 1e6;
     let title = |what: &str| format!("{what} at ω = {} rad/s ({})", p.omega, p.motion);
-    let one = |label: &str, color: RGBColor, pts: Vec<(f64, f64)>| Series { label: label.into(), color, points: pts };
+    let one = |label: &str, color: RGBColor, pts: Vec<(f64, f64)>| Series {
+        label: label.into(),
+        color,
+        points: pts,
+    };
     let t_ms = |k: usize| p.times[k] * 1e3;
     let d = p.dense;
     let plots = [
-        ("time_history", title("Time history"), "t (ms)", "displacement (μm)", (1100, 500), Style::Lines, vec![
-            one("x_p", BLUE, d.iter().enumerate().map(|(k, s)| (t_ms(k), s[XP] * um)).collect()),
-            one("y_p", ORANGE, d.iter().enumerate().map(|(k, s)| (t_ms(k), s[YP] * um)).collect()),
-        ]),
-        ("phase_portrait", title("Phase portrait"), "x_p (μm)", "ẋ_p (mm/s)", (800, 700), Style::Lines, vec![one("", BLUE, d.iter().map(|s| (s[XP] * um, s[8] * 1e3)).collect())]),
-        ("orbits", title("Orbits"), "x (μm)", "y (μm)", (800, 700), Style::Lines, vec![
-            one("disk (x_p, y_p)", BLUE, d.iter().map(|s| (s[XP] * um, s[YP] * um)).collect()),
-            one("right journal (x_R, y_R)", ORANGE, d.iter().map(|s| (s[0] * um, s[1] * um)).collect()),
-        ]),
-        ("poincare_map", title("Poincaré map (once per revolution)"), "x_p (μm)", "ẋ_p (mm/s)", (800, 700), Style::Points(2), vec![one(
-            "",
-            BLUE,
-            p.samples.iter().map(|s| (s[XP] * um, s[8] * 1e3)).collect(),
-        )]),
+        (
+            "time_history",
+            title("Time history"),
+            "t (ms)",
+            "displacement (μm)",
+            (1100, 500),
+            Style::Lines,
+            vec![
+                one(
+                    "x_p",
+                    BLUE,
+                    d.iter()
+                        .enumerate()
+                        .map(|(k, s)| (t_ms(k), s[XP] * um))
+                        .collect(),
+                ),
+                one(
+                    "y_p",
+                    ORANGE,
+                    d.iter()
+                        .enumerate()
+                        .map(|(k, s)| (t_ms(k), s[YP] * um))
+                        .collect(),
+                ),
+            ],
+        ),
+        (
+            "phase_portrait",
+            title("Phase portrait"),
+            "x_p (μm)",
+            "ẋ_p (mm/s)",
+            (800, 700),
+            Style::Lines,
+            vec![one(
+                "",
+                BLUE,
+                d.iter().map(|s| (s[XP] * um, s[8] * 1e3)).collect(),
+            )],
+        ),
+        (
+            "orbits",
+            title("Orbits"),
+            "x (μm)",
+            "y (μm)",
+            (800, 700),
+            Style::Lines,
+            vec![
+                one(
+                    "disk (x_p, y_p)",
+                    BLUE,
+                    d.iter().map(|s| (s[XP] * um, s[YP] * um)).collect(),
+                ),
+                one(
+                    "right journal (x_R, y_R)",
+                    ORANGE,
+                    d.iter().map(|s| (s[0] * um, s[1] * um)).collect(),
+                ),
+            ],
+        ),
+        (
+            "poincare_map",
+            title("Poincaré map (once per revolution)"),
+            "x_p (μm)",
+            "ẋ_p (mm/s)",
+            (800, 700),
+            Style::Points(2),
+            vec![one(
+                "",
+                BLUE,
+                p.samples.iter().map(|s| (s[XP] * um, s[8] * 1e3)).collect(),
+            )],
+        ),
     ];
     let force = |k: &Contact<f64>| (k.fx * k.fx + k.fy * k.fy).sqrt();
-    let over_time = |f: &dyn Fn(&[Contact<f64>; 2]) -> f64| p.contacts.iter().enumerate().map(|(k, c)| (t_ms(k + 1), f(c))).collect::<Vec<_>>();
+    let over_time = |f: &dyn Fn(&[Contact<f64>; 2]) -> f64| {
+        p.contacts
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (t_ms(k + 1), f(c)))
+            .collect::<Vec<_>>()
+    };
     let contact = (
         "contact_force",
         title("Bearing contact forces"),
@@ -207,16 +390,44 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
         vec![
             one("right bearing |f|", BLUE, over_time(&|c| force(&c[0]))),
             one("left bearing |f|", ORANGE, over_time(&|c| force(&c[1]))),
-            one("right bearing, largest ball load", RGBColor(44, 160, 44), over_time(&|c| c[0].q_max)),
+            one(
+                "right bearing, largest ball load",
+                RGBColor(44, 160, 44),
+                over_time(&|c| c[0].q_max),
+            ),
         ],
     );
     let mut files = Vec::new();
     for (stem, t, xl, yl, size, style, series) in plots.into_iter().chain([contact]) {
-        files.extend(write_svg_png(dir, stem, &chart_svg(&t, xl, yl, &series, size, style, &[])?)?);
+        files.extend(write_svg_png(
+            dir,
+            stem,
+            &chart_svg(&t, xl, yl, &series, size, style, &[])?,
+        )?);
     }
-    let spec = vec![one("", BLUE, p.spectrum.iter().filter(|(f, _)| *f <= 8.0).map(|(f, a)| (*f, a * um)).collect())];
-    let markers = [(1.0, "ω".into()), (2.0, "2ω".into()), (p.ball_pass, "N_b ω_c".into())];
-    let svg = chart_svg(&title("Amplitude spectrum of x_p (Hann window)"), "frequency / (ω/2π)", "amplitude (μm)", &spec, (1100, 500), Style::Lines, &markers)?;
+    let spec = vec![one(
+        "",
+        BLUE,
+        p.spectrum
+            .iter()
+            .filter(|(f, _)| *f <= 8.0)
+            .map(|(f, a)| (*f, a * um))
+            .collect(),
+    )];
+    let markers = [
+        (1.0, "ω".into()),
+        (2.0, "2ω".into()),
+        (p.ball_pass, "N_b ω_c".into()),
+    ];
+    let svg = chart_svg(
+        &title("Amplitude spectrum of x_p (Hann window)"),
+        "frequency / (ω/2π)",
+        "amplitude (μm)",
+        &spec,
+        (1100, 500),
+        Style::Lines,
+        &markers,
+    )?;
     files.extend(write_svg_png(dir, "spectrum", &svg)?);
     Ok(files)
 }

@@ -70,14 +70,38 @@ fn map_color(c: &MapCell) -> RGBColor {
     // Greens and teals for period-k, purples and pinks for k-piece tori: one colour per k up to
     // MAX_PIECES, so that no two classes on one map share a colour.
     const PERIODIC: [RGBColor; 15] = [
-        RGBColor(44, 160, 44), RGBColor(23, 190, 207), RGBColor(188, 189, 34), RGBColor(152, 223, 138), RGBColor(0, 109, 44),
-        RGBColor(158, 218, 229), RGBColor(127, 127, 0), RGBColor(65, 171, 93), RGBColor(0, 128, 128), RGBColor(199, 233, 192),
-        RGBColor(35, 139, 69), RGBColor(102, 194, 164), RGBColor(0, 68, 27), RGBColor(173, 221, 142), RGBColor(49, 163, 84),
+        RGBColor(44, 160, 44),
+        RGBColor(23, 190, 207),
+        RGBColor(188, 189, 34),
+        RGBColor(152, 223, 138),
+        RGBColor(0, 109, 44),
+        RGBColor(158, 218, 229),
+        RGBColor(127, 127, 0),
+        RGBColor(65, 171, 93),
+        RGBColor(0, 128, 128),
+        RGBColor(199, 233, 192),
+        RGBColor(35, 139, 69),
+        RGBColor(102, 194, 164),
+        RGBColor(0, 68, 27),
+        RGBColor(173, 221, 142),
+        RGBColor(49, 163, 84),
     ];
     const PIECES: [RGBColor; 15] = [
-        RGBColor(148, 103, 189), RGBColor(197, 176, 213), RGBColor(247, 182, 210), RGBColor(106, 61, 154), RGBColor(227, 119, 194),
-        RGBColor(140, 86, 75), RGBColor(196, 156, 148), RGBColor(84, 39, 143), RGBColor(218, 112, 214), RGBColor(63, 0, 125),
-        RGBColor(188, 128, 189), RGBColor(128, 0, 128), RGBColor(231, 41, 138), RGBColor(158, 154, 200), RGBColor(201, 148, 199),
+        RGBColor(148, 103, 189),
+        RGBColor(197, 176, 213),
+        RGBColor(247, 182, 210),
+        RGBColor(106, 61, 154),
+        RGBColor(227, 119, 194),
+        RGBColor(140, 86, 75),
+        RGBColor(196, 156, 148),
+        RGBColor(84, 39, 143),
+        RGBColor(218, 112, 214),
+        RGBColor(63, 0, 125),
+        RGBColor(188, 128, 189),
+        RGBColor(128, 0, 128),
+        RGBColor(231, 41, 138),
+        RGBColor(158, 154, 200),
+        RGBColor(201, 148, 199),
     ];
     match c.motion {
         Motion::Periodic(1) => RGBColor(31, 119, 180),
@@ -100,12 +124,20 @@ fn mix(a: (f64, f64, f64), b: (f64, f64, f64), t: f64) -> RGBColor {
 /// Diverging blue–white–red, centred on 0, for t in [−1, 1].
 fn diverging(t: f64) -> RGBColor {
     let t = ((t.clamp(-1.0, 1.0) * LEVELS).round()) / LEVELS;
-    if t < 0.0 { mix((255.0, 255.0, 255.0), (59.0, 76.0, 192.0), -t) } else { mix((255.0, 255.0, 255.0), (180.0, 4.0, 38.0), t) }
+    if t < 0.0 {
+        mix((255.0, 255.0, 255.0), (59.0, 76.0, 192.0), -t)
+    } else {
+        mix((255.0, 255.0, 255.0), (180.0, 4.0, 38.0), t)
+    }
 }
 
 /// Sequential white–dark blue for t in [0, 1].
 fn sequential(t: f64) -> RGBColor {
-    mix((247.0, 251.0, 255.0), (8.0, 48.0, 107.0), ((t.clamp(0.0, 1.0) * LEVELS).round()) / LEVELS)
+    mix(
+        (247.0, 251.0, 255.0),
+        (8.0, 48.0, 107.0),
+        ((t.clamp(0.0, 1.0) * LEVELS).round()) / LEVELS,
+    )
 }
 
 const GREY: RGBColor = RGBColor(160, 160, 160);
@@ -117,14 +149,29 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap, format: Format) -> Result<PathBu
     for c in &m.param_columns {
         header += &format!(",{c}");
     }
-    header += ",motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,peak_ball_load_N,contact_loss";
+    header += ",motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,\
+        peak_ball_load_N,contact_loss";
     if with_ics {
         header += ",attractors";
     }
     let rows = m.cells.iter().map(|c| {
         let params: String = c.params.iter().map(|v| format!(",{v:e}")).collect();
-        let mut line = format!("{}{params},{},{},{},{},{},{:e}", c.omega, c.motion.label(), c.motion.period(), c.pieces, num(c.lyapunov.0), num(c.lyapunov.1), c.xp_extent);
-        line += &format!(",{},{},{}", num(c.peak_force_n), num(c.peak_ball_n), num(c.contact_loss));
+        let mut line = format!(
+            "{}{params},{},{},{},{},{},{:e}",
+            c.omega,
+            c.motion.label(),
+            c.motion.period(),
+            c.pieces,
+            num(c.lyapunov.0),
+            num(c.lyapunov.1),
+            c.xp_extent
+        );
+        line += &format!(
+            ",{},{},{}",
+            num(c.peak_force_n),
+            num(c.peak_ball_n),
+            num(c.contact_loss)
+        );
         if let Some(a) = c.attractors {
             line += &format!(",{a}");
         }
@@ -145,27 +192,120 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
         }
     }
     labels.sort_by(|a, b| a.0.cmp(&b.0));
-    files.extend(write_heatmap(dir, "map_motion", "Motion", m, &|c| map_color(c), &labels)?);
+    files.extend(write_heatmap(
+        dir,
+        "map_motion",
+        "Motion",
+        m,
+        &|c| map_color(c),
+        &labels,
+    )?);
     // λ1, diverging about 0, scaled to the 98th percentile of |λ1|.
-    let mut mags: Vec<f64> = m.cells.iter().map(|c| c.lyapunov.0.abs()).filter(|v| v.is_finite()).collect();
+    let mut mags: Vec<f64> = m
+        .cells
+        .iter()
+        .map(|c| c.lyapunov.0.abs())
+        .filter(|v| v.is_finite())
+        .collect();
     mags.sort_by(f64::total_cmp);
-    let lmax = mags.get((mags.len() as f64 * 0.98) as usize).or(mags.last()).copied().unwrap_or(1.0).max(1e-9);
-    let lyap = |c: &MapCell| if c.lyapunov.0.is_finite() { diverging(c.lyapunov.0 / lmax) } else { GREY };
-    let scale: Vec<(String, RGBColor)> = [-1.0, -0.5, 0.0, 0.5, 1.0].iter().map(|t| (format!("λ1 = {:+.1} 1/s", t * lmax), diverging(*t))).collect();
-    files.extend(write_heatmap(dir, "map_lyapunov", "Largest Lyapunov exponent", m, &lyap, &scale)?);
+    let lmax = mags
+        .get((mags.len() as f64 * 0.98) as usize)
+        .or(mags.last())
+        .copied()
+        .unwrap_or(1.0)
+        .max(1e-9);
+    let lyap = |c: &MapCell| {
+        if c.lyapunov.0.is_finite() {
+            diverging(c.lyapunov.0 / lmax)
+        } else {
+            GREY
+        }
+    };
+    let scale: Vec<(String, RGBColor)> = [-1.0, -0.5, 0.0, 0.5, 1.0]
+        .iter()
+        .map(|t| (format!("λ1 = {:+.1} 1/s", t * lmax), diverging(*t)))
+        .collect();
+    files.extend(write_heatmap(
+        dir,
+        "map_lyapunov",
+        "Largest Lyapunov exponent",
+        m,
+        &lyap,
+        &scale,
+    )?);
     // x_p extent.
-    let amax = m.cells.iter().map(|c| c.xp_extent).filter(|v| v.is_finite()).fold(0.0, f64::max).max(1e-300);
-    let amp = |c: &MapCell| if c.xp_extent.is_finite() { sequential(c.xp_extent / amax) } else { GREY };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.3} μm", t * amax * 1e6), sequential(*t))).collect();
-    files.extend(write_heatmap(dir, "map_amplitude", "Extent of the x_p Poincaré set", m, &amp, &scale)?);
+    let amax = m
+        .cells
+        .iter()
+        .map(|c| c.xp_extent)
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let amp = |c: &MapCell| {
+        if c.xp_extent.is_finite() {
+            sequential(c.xp_extent / amax)
+        } else {
+            GREY
+        }
+    };
+    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
+        .iter()
+        .map(|t| (format!("{:.3} μm", t * amax * 1e6), sequential(*t)))
+        .collect();
+    files.extend(write_heatmap(
+        dir,
+        "map_amplitude",
+        "Extent of the x_p Poincaré set",
+        m,
+        &amp,
+        &scale,
+    )?);
     // Bearing loads: the peak ball load (fatigue) and the time without contact (rattle).
-    let qmax = m.cells.iter().map(|c| c.peak_ball_n).filter(|v| v.is_finite()).fold(0.0, f64::max).max(1e-300);
-    let load = |c: &MapCell| if c.peak_ball_n.is_finite() { sequential(c.peak_ball_n / qmax) } else { GREY };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.0} N", t * qmax), sequential(*t))).collect();
-    files.extend(write_heatmap(dir, "map_load", "Peak ball load (larger bearing)", m, &load, &scale)?);
-    let loss = |c: &MapCell| if c.contact_loss.is_finite() { sequential(c.contact_loss) } else { GREY };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|t| (format!("{:.0} % of the time", t * 100.0), sequential(*t))).collect();
-    files.extend(write_heatmap(dir, "map_contact_loss", "Time with no ball loaded (larger bearing)", m, &loss, &scale)?);
+    let qmax = m
+        .cells
+        .iter()
+        .map(|c| c.peak_ball_n)
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let load = |c: &MapCell| {
+        if c.peak_ball_n.is_finite() {
+            sequential(c.peak_ball_n / qmax)
+        } else {
+            GREY
+        }
+    };
+    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
+        .iter()
+        .map(|t| (format!("{:.0} N", t * qmax), sequential(*t)))
+        .collect();
+    files.extend(write_heatmap(
+        dir,
+        "map_load",
+        "Peak ball load (larger bearing)",
+        m,
+        &load,
+        &scale,
+    )?);
+    let loss = |c: &MapCell| {
+        if c.contact_loss.is_finite() {
+            sequential(c.contact_loss)
+        } else {
+            GREY
+        }
+    };
+    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
+        .iter()
+        .map(|t| (format!("{:.0} % of the time", t * 100.0), sequential(*t)))
+        .collect();
+    files.extend(write_heatmap(
+        dir,
+        "map_contact_loss",
+        "Time with no ball loaded (larger bearing)",
+        m,
+        &loss,
+        &scale,
+    )?);
     Ok(files)
 }
 
@@ -181,7 +321,13 @@ fn runs(m: &RegimeMap, color: &dyn Fn(&MapCell) -> RGBColor) -> Vec<Rectangle<(f
             while i < nx && color(&m.cells[j * nx + i]) == c {
                 i += 1;
             }
-            out.push(Rectangle::new([(start as f64 - 0.5, j as f64 - 0.5), (i as f64 - 0.5, j as f64 + 0.5)], c.filled()));
+            out.push(Rectangle::new(
+                [
+                    (start as f64 - 0.5, j as f64 - 0.5),
+                    (i as f64 - 0.5, j as f64 + 0.5),
+                ],
+                c.filled(),
+            ));
         }
     }
     out
@@ -196,13 +342,24 @@ fn tick(axis: &MapAxis, v: f64) -> String {
     }
     let i = (v.round().max(0.0) as usize).min(axis.values.len() - 1);
     let x = axis.values[i];
-    if x != 0.0 && (x.abs() < 1e-2 || x.abs() >= 1e5) { format!("{x:.2e}") } else { format!("{}", (x * 1e4).round() / 1e4) }
+    if x != 0.0 && (x.abs() < 1e-2 || x.abs() >= 1e5) {
+        format!("{x:.2e}")
+    } else {
+        format!("{}", (x * 1e4).round() / 1e4)
+    }
 }
 
 /// Width of the key beside a map, pixels: the key never covers a cell.
 const KEY_WIDTH: u32 = 300;
 
-fn write_heatmap(dir: &Path, stem: &str, what: &str, m: &RegimeMap, color: &dyn Fn(&MapCell) -> RGBColor, legend: &[(String, RGBColor)]) -> Result<Vec<PathBuf>> {
+fn write_heatmap(
+    dir: &Path,
+    stem: &str,
+    what: &str,
+    m: &RegimeMap,
+    color: &dyn Fn(&MapCell) -> RGBColor,
+    legend: &[(String, RGBColor)],
+) -> Result<Vec<PathBuf>> {
     let err = |e: &dyn std::fmt::Debug| Error::Plot(format!("{e:?}"));
     let mut svg = String::new();
     {
@@ -210,22 +367,38 @@ fn write_heatmap(dir: &Path, stem: &str, what: &str, m: &RegimeMap, color: &dyn 
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (plot, key) = root.split_horizontally(1100);
         let mut chart = ChartBuilder::on(&plot)
-            .caption(format!("{what} over {} × {}", m.x.title, m.y.title), ("sans-serif", 20))
+            .caption(
+                format!("{what} over {} × {}", m.x.title, m.y.title),
+                ("sans-serif", 20),
+            )
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(80)
             .build_cartesian_2d(-0.5..m.nx() as f64 - 0.5, -0.5..m.ny() as f64 - 0.5)
             .map_err(|e| err(&e))?;
         let (fx, fy) = (|v: &f64| tick(&m.x, *v), |v: &f64| tick(&m.y, *v));
-        chart.configure_mesh().disable_mesh().x_desc(m.x.title.as_str()).y_desc(m.y.title.as_str()).x_label_formatter(&fx).y_label_formatter(&fy).draw().map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(m.x.title.as_str())
+            .y_desc(m.y.title.as_str())
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .draw()
+            .map_err(|e| err(&e))?;
         chart.draw_series(runs(m, color)).map_err(|e| err(&e))?;
         for (k, (label, c)) in legend.iter().enumerate() {
             let y = 50 + 24 * k as i32;
-            key.draw(&Rectangle::new([(8, y - 7), (22, y + 7)], c.filled())).map_err(|e| err(&e))?;
-            key.draw(&Text::new(label.clone(), (30, y - 7), ("sans-serif", 14))).map_err(|e| err(&e))?;
+            key.draw(&Rectangle::new([(8, y - 7), (22, y + 7)], c.filled()))
+                .map_err(|e| err(&e))?;
+            key.draw(&Text::new(label.clone(), (30, y - 7), ("sans-serif", 14)))
+                .map_err(|e| err(&e))?;
         }
         root.present().map_err(|e| err(&e))?;
     }
     let png = svg_to_png(&svg)?;
-    Ok(vec![write_bytes(dir, &format!("{stem}.svg"), svg.as_bytes())?, write_bytes(dir, &format!("{stem}.png"), &png)?])
+    Ok(vec![
+        write_bytes(dir, &format!("{stem}.svg"), svg.as_bytes())?,
+        write_bytes(dir, &format!("{stem}.png"), &png)?,
+    ])
 }

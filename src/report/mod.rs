@@ -1,5 +1,6 @@
-//! Everything that writes files: atomic output, the checkpoint's parts, the sample stream (CSV or Parquet), CSV and JSON, tables rendered
-//! to Markdown and HTML, plots, and the pages (index.html, regimes.md, continuation.md).
+//! Everything that writes files: atomic output, the checkpoint's parts, the sample stream (CSV or
+//! Parquet), CSV and JSON, tables rendered to Markdown and HTML, plots, and the pages (index.html,
+//! regimes.md, continuation.md).
 
 pub mod atomic;
 pub mod columnar;

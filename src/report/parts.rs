@@ -69,7 +69,12 @@ pub fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> 
                     let mut inner: Vec<&String> = p.keys().chain(q.keys()).collect();
                     inner.sort();
                     inner.dedup();
-                    out.extend(inner.into_iter().filter(|m| p.get(*m) != q.get(*m)).map(|m| format!("{n}.{m}")));
+                    out.extend(
+                        inner
+                            .into_iter()
+                            .filter(|m| p.get(*m) != q.get(*m))
+                            .map(|m| format!("{n}.{m}")),
+                    );
                 }
                 (u, v) if u != v => out.push(n.clone()),
                 _ => {}
@@ -115,12 +120,35 @@ impl Checkpoint {
             if !diff.is_empty() {
                 return Err(Error::arg(
                     "--resume",
-                    format!("the checkpoint in {} is of a different run: {} changed (a resumed run must repeat the command; only the backend may change)", dir.display(), diff.join(", ")),
+                    format!(
+                        "the checkpoint in {} is of a different run: {} changed (a resumed run \
+                            must repeat the command; only the backend may change)",
+                        dir.display(),
+                        diff.join(", ")
+                    ),
                 ));
             }
-            if old.header.shard != header.shard || old.header.kind != header.kind || old.header.instances != header.instances {
-                let shown = |h: &Header| format!("{} of {} instances, shard {}", h.kind, h.instances, h.shard.map_or("none".into(), |s| s.label()));
-                return Err(Error::arg("--resume", format!("the checkpoint in {} is of {}, this run is {}", dir.display(), shown(&old.header), shown(&header))));
+            if old.header.shard != header.shard
+                || old.header.kind != header.kind
+                || old.header.instances != header.instances
+            {
+                let shown = |h: &Header| {
+                    format!(
+                        "{} of {} instances, shard {}",
+                        h.kind,
+                        h.instances,
+                        h.shard.map_or("none".into(), |s| s.label())
+                    )
+                };
+                return Err(Error::arg(
+                    "--resume",
+                    format!(
+                        "the checkpoint in {} is of {}, this run is {}",
+                        dir.display(),
+                        shown(&old.header),
+                        shown(&header)
+                    ),
+                ));
             }
             return Ok(Checkpoint { header, ..old });
         }
@@ -129,29 +157,50 @@ impl Checkpoint {
         }
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         atomic::record_subdir(out, DIR)?;
-        let text = serde_json::to_string_pretty(&header).map_err(|e| Error::io(dir.join(HEADER), e.into()))? + "\n";
+        let text = serde_json::to_string_pretty(&header)
+            .map_err(|e| Error::io(dir.join(HEADER), e.into()))?
+            + "\n";
         let mut f = AtomicFile::create(&dir, HEADER)?;
         f.write_str(&text)?;
         f.commit_unlisted()?;
-        Ok(Checkpoint { dir, header, done: Default::default() })
+        Ok(Checkpoint {
+            dir,
+            header,
+            done: Default::default(),
+        })
     }
 
     /// Reads the checkpoint folder `dir` (a shard's, for merge): its header and complete parts.
     pub fn read(dir: &Path) -> Result<Checkpoint> {
         let path = dir.join(HEADER);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let header: Header = serde_json::from_str(&text).map_err(|e| Error::arg(path.display().to_string(), format!("not a gpusweep checkpoint: {e}")))?;
+        let header: Header = serde_json::from_str(&text).map_err(|e| {
+            Error::arg(
+                path.display().to_string(),
+                format!("not a gpusweep checkpoint: {e}"),
+            )
+        })?;
         let mut done = Vec::new();
         for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-            let n = entry.map_err(|e| Error::io(dir, e))?.file_name().to_string_lossy().into_owned();
-            let Some(mid) = n.strip_prefix("part-").and_then(|m| m.strip_suffix(".mp")) else { continue };
+            let n = entry
+                .map_err(|e| Error::io(dir, e))?
+                .file_name()
+                .to_string_lossy()
+                .into_owned();
+            let Some(mid) = n.strip_prefix("part-").and_then(|m| m.strip_suffix(".mp")) else {
+                continue;
+            };
             let mut it = mid.split('-').map(|v| v.parse::<u64>());
             if let (Some(Ok(a)), Some(Ok(b)), None) = (it.next(), it.next(), it.next()) {
                 done.push(a..b);
             }
         }
         done.sort_by_key(|r| r.start);
-        Ok(Checkpoint { dir: dir.to_path_buf(), header, done: std::sync::Mutex::new(done) })
+        Ok(Checkpoint {
+            dir: dir.to_path_buf(),
+            header,
+            done: std::sync::Mutex::new(done),
+        })
     }
 
     /// The complete parts, in instance order.
@@ -163,7 +212,14 @@ impl Checkpoint {
 
     /// Instances completed within `within`.
     pub fn done_in(&self, within: &Range<u64>) -> u64 {
-        self.done().iter().map(|r| r.end.min(within.end).saturating_sub(r.start.max(within.start))).sum()
+        self.done()
+            .iter()
+            .map(|r| {
+                r.end
+                    .min(within.end)
+                    .saturating_sub(r.start.max(within.start))
+            })
+            .sum()
     }
 
     /// The ranges of `within` that no complete part covers, in order.
@@ -187,15 +243,30 @@ impl Checkpoint {
 
     /// A writer of part `r`'s samples, to be passed back to `commit`.
     pub fn samples_writer(&self, r: &Range<u64>) -> Result<SamplesWriter> {
-        Ok(SamplesWriter { file: AtomicFile::create(&self.dir, &name(r, "samples"))?, bytes: 0 })
+        Ok(SamplesWriter {
+            file: AtomicFile::create(&self.dir, &name(r, "samples"))?,
+            bytes: 0,
+        })
     }
 
     /// Records part `r` as complete: its samples first, then its analysis.
-    pub fn commit<T: Serialize>(&self, r: Range<u64>, backend: &str, data: &T, samples: SamplesWriter) -> Result<()> {
+    pub fn commit<T: Serialize>(
+        &self,
+        r: Range<u64>,
+        backend: &str,
+        data: &T,
+        samples: SamplesWriter,
+    ) -> Result<()> {
         samples.file.commit_unlisted()?;
-        let part = Part { start: r.start, end: r.end, backend: backend.to_string(), data };
+        let part = Part {
+            start: r.start,
+            end: r.end,
+            backend: backend.to_string(),
+            data,
+        };
         let path = self.dir.join(name(&r, "mp"));
-        let bytes = rmp_serde::to_vec_named(&part).map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+        let bytes = rmp_serde::to_vec_named(&part)
+            .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
         let mut f = AtomicFile::create(&self.dir, &name(&r, "mp"))?;
         f.writer().write_all(&bytes).map_err(|e| f.error(e))?;
         f.commit_unlisted()?;
@@ -207,19 +278,33 @@ impl Checkpoint {
     pub fn part<T: DeserializeOwned>(&self, r: &Range<u64>) -> Result<Part<T>> {
         let path = self.dir.join(name(r, "mp"));
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        rmp_serde::from_slice(&bytes).map_err(|e| Error::io(&path, std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+        rmp_serde::from_slice(&bytes).map_err(|e| {
+            Error::io(
+                &path,
+                std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+            )
+        })
     }
 
     /// Reads part `r`'s samples, instance by instance.
     pub fn samples(&self, r: &Range<u64>) -> Result<SamplesReader> {
         let path = self.dir.join(name(r, "samples"));
         let f = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
-        Ok(SamplesReader { path, reader: BufReader::with_capacity(1 << 20, f) })
+        Ok(SamplesReader {
+            path,
+            reader: BufReader::with_capacity(1 << 20, f),
+        })
     }
 
     /// Bytes of every part file (what a merge or the final assembly reads).
     pub fn bytes(&self) -> u64 {
-        std::fs::read_dir(&self.dir).map(|d| d.filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).sum()).unwrap_or(0)
+        std::fs::read_dir(&self.dir)
+            .map(|d| {
+                d.filter_map(|e| e.ok()?.metadata().ok())
+                    .map(|m| m.len())
+                    .sum()
+            })
+            .unwrap_or(0)
     }
 
     /// Deletes the checkpoint (after the final files are in place).
@@ -259,7 +344,10 @@ impl SamplesWriter {
             }
         }
         self.bytes += buf.len() as u64;
-        self.file.writer().write_all(&buf).map_err(|e| self.file.error(e))
+        self.file
+            .writer()
+            .write_all(&buf)
+            .map_err(|e| self.file.error(e))
     }
 }
 
@@ -287,8 +375,20 @@ impl Iterator for SamplesReader {
             let n = u32::from_le_bytes(head[16..20].try_into().unwrap()) as usize;
             let mut body = vec![0u8; n * DIM * 8];
             self.reader.read_exact(&mut body)?;
-            let samples = body.chunks_exact(DIM * 8).map(|s| std::array::from_fn(|c| f64::from_le_bytes(s[c * 8..c * 8 + 8].try_into().unwrap()))).collect();
-            Ok(InstanceSamples { omega, ic, cell, samples })
+            let samples = body
+                .chunks_exact(DIM * 8)
+                .map(|s| {
+                    std::array::from_fn(|c| {
+                        f64::from_le_bytes(s[c * 8..c * 8 + 8].try_into().unwrap())
+                    })
+                })
+                .collect();
+            Ok(InstanceSamples {
+                omega,
+                ic,
+                cell,
+                samples,
+            })
         };
         Some(read().map_err(|e| Error::io(&self.path, e)))
     }
@@ -302,36 +402,58 @@ mod tests {
     fn shards_cover_every_unit_once_and_balance() {
         for units in [1u64, 2, 7, 100, 1601] {
             for count in 1..=9u32 {
-                let ranges: Vec<_> = (0..count).map(|index| Shard { index, count }.units(units)).collect();
+                let ranges: Vec<_> = (0..count)
+                    .map(|index| Shard { index, count }.units(units))
+                    .collect();
                 assert_eq!(ranges[0].start, 0);
                 assert_eq!(ranges.last().unwrap().end, units);
                 for w in ranges.windows(2) {
                     assert_eq!(w[0].end, w[1].start);
                 }
                 let sizes: Vec<u64> = ranges.iter().map(|r| r.end - r.start).collect();
-                assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1, "{units} units in {count}: {sizes:?}");
+                assert!(
+                    sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1,
+                    "{units} units in {count}: {sizes:?}"
+                );
             }
         }
     }
 
     #[test]
     fn key_differences_name_the_field() {
-        let a = serde_json::json!({"schedule": {"record_revs": 200, "steps_per_rev": 256}, "method": "rk4"});
-        let b = serde_json::json!({"schedule": {"record_revs": 100, "steps_per_rev": 256}, "method": "adaptive"});
-        assert_eq!(differences(&a, &b), vec!["method".to_string(), "schedule.record_revs".to_string()]);
+        let a = serde_json::json!({
+            "schedule": {"record_revs": 200, "steps_per_rev": 256},
+            "method": "rk4",
+        });
+        let b = serde_json::json!({
+            "schedule": {"record_revs": 100, "steps_per_rev": 256},
+            "method": "adaptive",
+        });
+        assert_eq!(
+            differences(&a, &b),
+            vec!["method".to_string(), "schedule.record_revs".to_string()]
+        );
         assert!(differences(&a, &a).is_empty());
     }
 
     #[test]
     fn parts_round_trip_and_missing_ranges() {
         let out = tempfile::tempdir().unwrap();
-        let header = Header { kind: "sweep".into(), key: serde_json::json!({"a": 1}), instances: 10, group: 1, shard: None, command: vec![] };
+        let header = Header {
+            kind: "sweep".into(),
+            key: serde_json::json!({"a": 1}),
+            instances: 10,
+            group: 1,
+            shard: None,
+            command: vec![],
+        };
         let cp = Checkpoint::open(out.path(), header.clone(), false).unwrap();
         let mut w = cp.samples_writer(&(2..5)).unwrap();
         let s: State<f64> = std::array::from_fn(|c| c as f64 * 1e-7 - 3e-7);
         w.write(2000.5, 3, 1, &[s, s]).unwrap();
         w.write(2001.0, 4, 0, &[]).unwrap();
-        cp.commit(2..5, "cpu", &vec![f64::NAN, 1.5e-300], w).unwrap();
+        cp.commit(2..5, "cpu", &vec![f64::NAN, 1.5e-300], w)
+            .unwrap();
         assert_eq!(cp.missing(0..10), vec![0..2, 5..10]);
         assert_eq!(cp.done_in(&(0..4)), 2);
         // Reopened for resume: the same part, read back bit for bit.
@@ -339,12 +461,30 @@ mod tests {
         assert_eq!(again.done(), vec![2..5]);
         let p: Part<Vec<f64>> = again.part(&(2..5)).unwrap();
         assert!(p.data[0].is_nan() && p.data[1] == 1.5e-300 && p.backend == "cpu");
-        let back: Vec<InstanceSamples> = again.samples(&(2..5)).unwrap().collect::<Result<_>>().unwrap();
-        assert_eq!((back[0].omega, back[0].ic, back[0].cell, back[0].samples.clone()), (2000.5, 3, 1, vec![s, s]));
+        let back: Vec<InstanceSamples> = again
+            .samples(&(2..5))
+            .unwrap()
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(
+            (
+                back[0].omega,
+                back[0].ic,
+                back[0].cell,
+                back[0].samples.clone()
+            ),
+            (2000.5, 3, 1, vec![s, s])
+        );
         assert!(back[1].samples.is_empty());
         // A different run is refused on resume, naming the field.
-        let other = Header { key: serde_json::json!({"a": 2}), ..header };
-        let e = Checkpoint::open(out.path(), other, true).err().unwrap().to_string();
+        let other = Header {
+            key: serde_json::json!({"a": 2}),
+            ..header
+        };
+        let e = Checkpoint::open(out.path(), other, true)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("a changed"), "{e}");
     }
 }

@@ -20,7 +20,11 @@ pub struct Series {
 /// The colour of a motion class label in every plot.
 pub fn motion_color(label: &str) -> RGBColor {
     // Attractor labels "A<id> <class>": a fixed palette by id.
-    if let Some(id) = label.strip_prefix('A').and_then(|r| r.split(' ').next()).and_then(|d| d.parse::<usize>().ok()) {
+    if let Some(id) = label
+        .strip_prefix('A')
+        .and_then(|r| r.split(' ').next())
+        .and_then(|d| d.parse::<usize>().ok())
+    {
         const P: [RGBColor; 8] = [
             RGBColor(31, 119, 180),
             RGBColor(214, 39, 40),
@@ -47,7 +51,11 @@ fn err<E: std::fmt::Debug>(e: E) -> Error {
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -65,8 +73,23 @@ pub enum Style {
 }
 
 /// A scatter plot as an SVG document.
-pub fn scatter_svg(title: &str, x_label: &str, y_label: &str, series: &[Series], size: (u32, u32), point: u32) -> Result<String> {
-    chart_svg(title, x_label, y_label, series, size, Style::Points(point), &[])
+pub fn scatter_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    size: (u32, u32),
+    point: u32,
+) -> Result<String> {
+    chart_svg(
+        title,
+        x_label,
+        y_label,
+        series,
+        size,
+        Style::Points(point),
+        &[],
+    )
 }
 
 /// A chart of point or line series as an SVG document, with optional labelled vertical markers.
@@ -92,22 +115,44 @@ pub fn chart_svg(
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(err)?;
-        chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(err)?;
         for (x, label) in markers.iter().filter(|m| m.0 >= x0 && m.0 <= x1) {
             let c = RGBColor(120, 120, 120);
-            chart.draw_series(LineSeries::new([(*x, y0), (*x, y1)], c.stroke_width(1))).map_err(err)?;
             chart
-                .draw_series(std::iter::once(Text::new(label.clone(), (*x, y1 - (y1 - y0) * 0.04), ("sans-serif", 14).into_font().color(&c))))
+                .draw_series(LineSeries::new([(*x, y0), (*x, y1)], c.stroke_width(1)))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label.clone(),
+                    (*x, y1 - (y1 - y0) * 0.04),
+                    ("sans-serif", 14).into_font().color(&c),
+                )))
                 .map_err(err)?;
         }
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let c = s.color;
             let drawn = match style {
-                Style::Points(r) => chart.draw_series(s.points.iter().map(|&(x, y)| Circle::new((x, y), r, c.filled()))).map_err(err)?,
-                Style::Lines => chart.draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(1))).map_err(err)?,
+                Style::Points(r) => chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .map(|&(x, y)| Circle::new((x, y), r, c.filled())),
+                    )
+                    .map_err(err)?,
+                Style::Lines => chart
+                    .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(1)))
+                    .map_err(err)?,
             };
             if !s.label.is_empty() {
-                drawn.label(s.label.clone()).legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
+                drawn
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
             }
         }
         if series.iter().any(|s| !s.label.is_empty()) {
@@ -119,8 +164,17 @@ pub fn chart_svg(
 }
 
 /// The legend box, upper left on every plot, over a white background of `opacity`.
-pub fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, opacity: f64) -> Result<()> {
-    chart.configure_series_labels().background_style(WHITE.mix(opacity)).border_style(BLACK).position(SeriesLabelPosition::UpperLeft).draw().map_err(err)
+pub fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    opacity: f64,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)
 }
 
 /// Rasterises an SVG document to PNG bytes.
@@ -132,16 +186,24 @@ pub fn svg_to_png(svg: &str) -> Result<Vec<u8>> {
     opt.font_family = "DejaVu Sans".into();
     let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(err)?;
     let size = tree.size().to_int_size();
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| Error::Plot("empty image".into()))?;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| Error::Plot("empty image".into()))?;
     pixmap.fill(resvg::tiny_skia::Color::WHITE);
-    resvg::render(&tree, resvg::tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
     pixmap.encode_png().map_err(err)
 }
 
 /// Writes `stem.svg` and `stem.png` into `dir`, each atomically.
 pub fn write_svg_png(dir: &Path, stem: &str, svg: &str) -> Result<Vec<PathBuf>> {
     let png = svg_to_png(svg)?;
-    Ok(vec![write_bytes(dir, &format!("{stem}.svg"), svg.as_bytes())?, write_bytes(dir, &format!("{stem}.png"), &png)?])
+    Ok(vec![
+        write_bytes(dir, &format!("{stem}.svg"), svg.as_bytes())?,
+        write_bytes(dir, &format!("{stem}.png"), &png)?,
+    ])
 }
 
 #[cfg(test)]
@@ -150,7 +212,11 @@ mod tests {
 
     #[test]
     fn png_has_the_svg_size_and_drawn_pixels() {
-        let s = Series { label: "period-1".into(), color: motion_color("period-1"), points: vec![(0.0, 0.0), (1.0, 2.0), (2.0, 1.0)] };
+        let s = Series {
+            label: "period-1".into(),
+            color: motion_color("period-1"),
+            points: vec![(0.0, 0.0), (1.0, 2.0), (2.0, 1.0)],
+        };
         let svg = scatter_svg("test", "ω (rad/s)", "x_p (μm)", &[s], (400, 300), 3).unwrap();
         assert!(svg.contains("ω (rad/s)") && svg.contains("<circle"));
         let png = svg_to_png(&svg).unwrap();

@@ -30,10 +30,20 @@ impl PoincareWriter {
     pub fn create(dir: &Path, precision: Precision, cols: ParamColumns) -> Result<Self> {
         let mut file = AtomicFile::create(dir, "poincare.csv")?;
         file.write_str(&format!("{}\n", poincare_header(&cols).join(",")))?;
-        Ok(PoincareWriter { file, precision, cols, rows: 0 })
+        Ok(PoincareWriter {
+            file,
+            precision,
+            cols,
+            rows: 0,
+        })
     }
 
-    pub fn write_chunk(&mut self, insts: &[Instance], results: &[InstanceResult], sched: &Schedule) -> Result<()> {
+    pub fn write_chunk(
+        &mut self,
+        insts: &[Instance],
+        results: &[InstanceResult],
+        sched: &Schedule,
+    ) -> Result<()> {
         for (inst, res) in insts.iter().zip(results) {
             self.write_instance(inst.omega, inst.ic, inst.cell, &res.samples, sched)?;
         }
@@ -41,20 +51,43 @@ impl PoincareWriter {
     }
 
     /// The rows of one instance (speed rad/s, IC, parameter cell) with samples `samples`.
-    pub fn write_instance(&mut self, omega: f64, ic: u32, cell: u32, samples: &[State<f64>], sched: &Schedule) -> Result<()> {
+    pub fn write_instance(
+        &mut self,
+        omega: f64,
+        ic: u32,
+        cell: u32,
+        samples: &[State<f64>],
+        sched: &Schedule,
+    ) -> Result<()> {
         let f32p = self.precision == Precision::F32;
         let mut line = String::with_capacity(512);
         for (n, s) in samples.iter().enumerate() {
             use std::fmt::Write as _;
             line.clear();
             let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega;
-            write!(line, "{},{}{},{},{}", omega, ic, self.cols.fields(cell), n, t).unwrap();
+            write!(
+                line,
+                "{},{}{},{},{}",
+                omega,
+                ic,
+                self.cols.fields(cell),
+                n,
+                t
+            )
+            .unwrap();
             for v in s {
                 // Shortest round-trip text of the value in the precision it was computed in.
-                if f32p { write!(line, ",{:e}", *v as f32).unwrap() } else { write!(line, ",{v:e}").unwrap() }
+                if f32p {
+                    write!(line, ",{:e}", *v as f32).unwrap()
+                } else {
+                    write!(line, ",{v:e}").unwrap()
+                }
             }
             line.push('\n');
-            self.file.writer().write_all(line.as_bytes()).map_err(|e| self.file.error(e))?;
+            self.file
+                .writer()
+                .write_all(line.as_bytes())
+                .map_err(|e| self.file.error(e))?;
             self.rows += 1;
         }
         Ok(())
@@ -64,4 +97,3 @@ impl PoincareWriter {
         self.file.commit()
     }
 }
-

@@ -12,12 +12,17 @@ pub struct Table {
 }
 
 pub fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 impl Table {
     pub fn new(header: &[&str]) -> Table {
-        Table { header: header.iter().map(|h| h.to_string()).collect(), rows: Vec::new() }
+        Table {
+            header: header.iter().map(|h| h.to_string()).collect(),
+            rows: Vec::new(),
+        }
     }
 
     pub fn push(&mut self, row: Vec<String>) {
@@ -39,7 +44,10 @@ impl Table {
     /// A `<table>` with a header row; cells are escaped.
     pub fn html(&self) -> String {
         let line = |tag: &str, cells: &[String]| {
-            let cells: String = cells.iter().map(|c| format!("<{tag}>{}</{tag}>", html_escape(c))).collect();
+            let cells: String = cells
+                .iter()
+                .map(|c| format!("<{tag}>{}</{tag}>", html_escape(c)))
+                .collect();
             format!("<tr>{cells}</tr>\n")
         };
         let mut s = format!("<table>{}", line("th", &self.header));
@@ -52,13 +60,23 @@ impl Table {
 
 /// The regime table: speed interval, class, grid points, x_p set extent, λ1 range.
 pub fn regime_table(regimes: &[Regime], extent_header: &str) -> Table {
-    let mut t = Table::new(&["speeds (rad/s)", "motion", "grid points", extent_header, "λ1 (1/s)"]);
+    let mut t = Table::new(&[
+        "speeds (rad/s)",
+        "motion",
+        "grid points",
+        extent_header,
+        "λ1 (1/s)",
+    ]);
     for r in regimes {
         t.push(vec![
             format!("{}–{}", r.start_rad_s, r.end_rad_s),
             r.motion.clone(),
             r.speeds.to_string(),
-            format!("{:.4}–{:.4}", r.xp_extent_min_m * 1e6, r.xp_extent_max_m * 1e6),
+            format!(
+                "{:.4}–{:.4}",
+                r.xp_extent_min_m * 1e6,
+                r.xp_extent_max_m * 1e6
+            ),
             format!("{:.1} to {:.1}", r.lyapunov_min_1_s, r.lyapunov_max_1_s),
         ]);
     }
@@ -69,7 +87,12 @@ pub fn regime_table(regimes: &[Regime], extent_header: &str) -> Table {
 pub fn transition_table(transitions: &[Transition]) -> Table {
     let mut t = Table::new(&["between (rad/s)", "from", "to", "kind"]);
     for tr in transitions {
-        t.push(vec![format!("{}–{}", tr.below_rad_s, tr.above_rad_s), tr.from.clone(), tr.to.clone(), tr.kind.clone()]);
+        t.push(vec![
+            format!("{}–{}", tr.below_rad_s, tr.above_rad_s),
+            tr.from.clone(),
+            tr.to.clone(),
+            tr.kind.clone(),
+        ]);
     }
     t
 }
@@ -85,8 +108,21 @@ pub fn paper_table() -> Table {
 
 /// The attractors at speeds where more than one coexists.
 pub fn coexisting_table(attractors: &[AttractorRow]) -> Table {
-    let mut t = Table::new(&["ω (rad/s)", "attractor", "motion", "x_p extent (μm)", "λ1 (1/s)", "share of ICs"]);
-    for a in attractors.iter().filter(|a| attractors.iter().filter(|b| b.omega_rad_s == a.omega_rad_s).count() > 1) {
+    let mut t = Table::new(&[
+        "ω (rad/s)",
+        "attractor",
+        "motion",
+        "x_p extent (μm)",
+        "λ1 (1/s)",
+        "share of ICs",
+    ]);
+    for a in attractors.iter().filter(|a| {
+        attractors
+            .iter()
+            .filter(|b| b.omega_rad_s == a.omega_rad_s)
+            .count()
+            > 1
+    }) {
         t.push(vec![
             a.omega_rad_s.to_string(),
             format!("A{}", a.attractor),
@@ -108,6 +144,10 @@ mod tests {
         let mut t = Table::new(&["a", "b<c"]);
         t.push(vec!["1".into(), "x & y".into()]);
         assert_eq!(t.markdown(), "| a | b<c |\n|---|---|\n| 1 | x & y |\n");
-        assert_eq!(t.html(), "<table><tr><th>a</th><th>b&lt;c</th></tr>\n<tr><td>1</td><td>x &amp; y</td></tr>\n</table>\n");
+        assert_eq!(
+            t.html(),
+            "<table><tr><th>a</th><th>b&lt;c</th></tr>\n<tr><td>1</td><td>x &amp; \
+                y</td></tr>\n</table>\n"
+        );
     }
 }

@@ -45,7 +45,11 @@ impl Gpu {
     pub fn open(need_f64: bool) -> std::result::Result<Gpu, String> {
         let adapters = Gpu::adapters();
         if adapters.is_empty() {
-            return Err("no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)".into());
+            return Err(
+                "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for \
+                lavapipe)"
+                    .into(),
+            );
         }
         let adapter = if need_f64 {
             adapters
@@ -65,7 +69,11 @@ impl Gpu {
         let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
         let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let limits = adapter.limits();
-        let mut features = if has_f64 { wgpu::Features::SHADER_F64 } else { wgpu::Features::empty() };
+        let mut features = if has_f64 {
+            wgpu::Features::SHADER_F64
+        } else {
+            wgpu::Features::empty()
+        };
         if has_timestamps {
             features |= wgpu::Features::TIMESTAMP_QUERY;
         }
@@ -78,35 +86,69 @@ impl Gpu {
         .map_err(|e| format!("adapter {}: request_device failed: {e}", info.name))?;
         let errors = Arc::new(Mutex::new(Vec::new()));
         let sink = errors.clone();
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| sink.lock().unwrap().push(e.to_string())));
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.lock().unwrap().push(e.to_string())
+        }));
         let lost = errors.clone();
-        device.set_device_lost_callback(move |reason, msg| lost.lock().unwrap().push(format!("device lost ({reason:?}): {msg}")));
-        Ok(Gpu { info, device, queue, has_f64, has_timestamps, limits, errors })
+        device.set_device_lost_callback(move |reason, msg| {
+            lost.lock()
+                .unwrap()
+                .push(format!("device lost ({reason:?}): {msg}"))
+        });
+        Ok(Gpu {
+            info,
+            device,
+            queue,
+            has_f64,
+            has_timestamps,
+            limits,
+            errors,
+        })
     }
 
     pub fn check_errors(&self) -> Result<()> {
         let errs = std::mem::take(&mut *self.errors.lock().unwrap());
-        if errs.is_empty() { Ok(()) } else { Err(Error::Gpu(errs.join("; "))) }
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::Gpu(errs.join("; ")))
+        }
     }
 
     pub fn describe(&self) -> String {
-        format!("{} ({:?}, driver {} {})", self.info.name, self.info.device_type, self.info.driver, self.info.driver_info)
+        format!(
+            "{} ({:?}, driver {} {})",
+            self.info.name, self.info.device_type, self.info.driver, self.info.driver_info
+        )
     }
 
     /// Builds a compute pipeline from WGSL source with values for its pipeline-overridable
     /// constants, reporting compile errors as Err.
-    pub fn pipeline(&self, label: &str, source: &str, constants: &[(&str, f64)]) -> Result<wgpu::ComputePipeline> {
+    pub fn pipeline(
+        &self,
+        label: &str,
+        source: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<wgpu::ComputePipeline> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let desc = wgpu::ShaderModuleDescriptor { label: Some(label), source: wgpu::ShaderSource::Wgsl(source.into()) };
-        let module = self.device.create_shader_module(desc);
-        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        let desc = wgpu::ShaderModuleDescriptor {
             label: Some(label),
-            layout: None,
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
-            cache: None,
-        });
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        };
+        let module = self.device.create_shader_module(desc);
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(label),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
+                cache: None,
+            });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!("{label}: {e}")));
         }
@@ -114,11 +156,12 @@ impl Gpu {
     }
 
     pub fn storage(&self, label: &str, contents: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
-        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents,
-            usage: wgpu::BufferUsages::STORAGE | extra,
-        })
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE | extra,
+            })
     }
 
     /// Copies `size` bytes of `src` back to the host through a new staging buffer.
@@ -139,7 +182,12 @@ impl Gpu {
 
     /// Copies the first `size` bytes of `src` back to the host through `staging` (at least
     /// `size` bytes, MAP_READ | COPY_DST), which is unmapped again afterwards.
-    pub fn read_back_via(&self, src: &wgpu::Buffer, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+    pub fn read_back_via(
+        &self,
+        src: &wgpu::Buffer,
+        staging: &wgpu::Buffer,
+        size: u64,
+    ) -> Result<Vec<u8>> {
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(src, 0, staging, 0, size);
         self.queue.submit([enc.finish()]);
@@ -149,12 +197,18 @@ impl Gpu {
             let _ = tx.send(r);
         });
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
             .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
         rx.recv()
             .map_err(|e| Error::Gpu(format!("map: {e}")))?
             .map_err(|e| Error::Gpu(format!("map: {e}")))?;
-        let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("mapped range: {e}")))?.to_vec();
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?
+            .to_vec();
         staging.unmap();
         self.check_errors()?;
         Ok(data)
@@ -163,7 +217,11 @@ impl Gpu {
     /// Runs `copies` (source, source offset, destination, destination offset, bytes) in one
     /// submission, then maps the first bytes of each of `staging` (MAP_READ buffers) and returns
     /// their contents; one wait in all.
-    pub fn copy_and_map(&self, copies: &[(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)], staging: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
+    pub fn copy_and_map(
+        &self,
+        copies: &[(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)],
+        staging: &[(&wgpu::Buffer, u64)],
+    ) -> Result<Vec<Vec<u8>>> {
         let mut enc = self.device.create_command_encoder(&Default::default());
         for (src, so, dst, d_off, size) in copies {
             enc.copy_buffer_to_buffer(src, *so, dst, *d_off, *size);
@@ -174,7 +232,11 @@ impl Gpu {
 
     /// Waits for submission `index` only (later ones keep the device busy), then maps the first
     /// bytes of each of `staging` (MAP_READ buffers written by it) and returns their contents.
-    pub fn map_after(&self, index: wgpu::SubmissionIndex, staging: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>> {
+    pub fn map_after(
+        &self,
+        index: wgpu::SubmissionIndex,
+        staging: &[(&wgpu::Buffer, u64)],
+    ) -> Result<Vec<Vec<u8>>> {
         super::fault::check(super::fault::Site::Map)?;
         let (tx, rx) = std::sync::mpsc::channel();
         for (k, (buf, size)) in staging.iter().enumerate() {
@@ -185,14 +247,22 @@ impl Gpu {
         }
         drop(tx);
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: Some(index), timeout: None })
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            })
             .map_err(|e| Error::Gpu(format!("poll: {e}")))?;
         for (_, r) in rx.iter() {
             r.map_err(|e| Error::Gpu(format!("map: {e}")))?;
         }
         let mut out = Vec::with_capacity(staging.len());
         for (buf, size) in staging {
-            out.push(buf.slice(..*size).get_mapped_range().map_err(|e| Error::Gpu(format!("mapped range: {e}")))?.to_vec());
+            out.push(
+                buf.slice(..*size)
+                    .get_mapped_range()
+                    .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?
+                    .to_vec(),
+            );
             buf.unmap();
         }
         self.check_errors()?;
@@ -207,4 +277,3 @@ impl Gpu {
         (x, groups.div_ceil(x))
     }
 }
-

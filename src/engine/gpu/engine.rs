@@ -7,7 +7,9 @@ use super::kernel::{Control, GpuInstance, GpuLoads, GpuReal, shader_source};
 use crate::engine::backend::{BackendInfo, Engine, Pending};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Status, is_sane, table_groups};
+use crate::integrate::ensemble::{
+    Instance, InstanceResult, Precision, Schedule, Status, is_sane, table_groups,
+};
 use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
 use crate::integrate::loads::LoadTotals;
 use crate::integrate::pairs::{BLOCKS, Pairs, Round, log_of_product};
@@ -69,9 +71,20 @@ const HOST_BATCH_BUDGET: u64 = 128 << 20;
 pub fn device_chunk(gpu: &Gpu, sched: &Schedule, size: u64) -> usize {
     let sample_bytes = sched.record_revs.max(1) as u64 * DIM as u64 * size;
     let per_instance = sample_bytes + (16 + DIM as u64 + 8) * size + 16 + 4;
-    let budget = if gpu.info.device_type == wgpu::DeviceType::Cpu { CPU_DRIVER_DEVICE_BUDGET } else { DEVICE_BUDGET };
-    let by_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size) / sample_bytes;
-    (budget / per_instance).min(by_binding).min(MAX_DEVICE_CHUNK).max(super::kernel::WORKGROUP as u64) as usize
+    let budget = if gpu.info.device_type == wgpu::DeviceType::Cpu {
+        CPU_DRIVER_DEVICE_BUDGET
+    } else {
+        DEVICE_BUDGET
+    };
+    let by_binding = gpu
+        .limits
+        .max_storage_buffer_binding_size
+        .min(gpu.limits.max_buffer_size)
+        / sample_bytes;
+    (budget / per_instance)
+        .min(by_binding)
+        .min(MAX_DEVICE_CHUNK)
+        .max(super::kernel::WORKGROUP as u64) as usize
 }
 
 /// The read-only tables of one table group, in kernel precision (computed in f64 on the host, so
@@ -97,16 +110,23 @@ impl<E: GpuReal> Tables<E> {
             values.extend_from_slice(p);
             off
         });
-        Tables { values, offsets, n_balls: p.n_b, cage_ratio: p.cage_ratio }
+        Tables {
+            values,
+            offsets,
+            n_balls: p.n_b,
+            cage_ratio: p.cage_ratio,
+        }
     }
 
     /// cos/sin of the cage phase at the start of revolutions rev_base … rev_base + count − 1,
     /// interleaved (f64 on the host, then rounded: the same values the CPU twin uses).
     fn revs(&self, rev_base: u64, count: u64) -> Vec<E> {
-        (rev_base..rev_base + count).flat_map(|r| {
-            let (c, s) = rev_cage::<E>(self.cage_ratio, r);
-            [c, s]
-        }).collect()
+        (rev_base..rev_base + count)
+            .flat_map(|r| {
+                let (c, s) = rev_cage::<E>(self.cage_ratio, r);
+                [c, s]
+            })
+            .collect()
     }
 }
 
@@ -120,7 +140,12 @@ enum Mode<'a> {
     Resident,
     /// x_p at every step, streamed out window by window.
     Dense,
-    Pairs { round: Round, rev0: u64, scales: &'a [State<f64>], d0: f64 },
+    Pairs {
+        round: Round,
+        rev0: u64,
+        scales: &'a [State<f64>],
+        d0: f64,
+    },
 }
 
 /// The device buffers of one window of instances, bound to the kernel in binding order.
@@ -146,7 +171,16 @@ struct Buffers {
 impl Buffers {
     /// `start` holds one state per instance, or with pairs the references then their copies.
     #[allow(clippy::too_many_arguments)]
-    fn new<E: GpuReal>(engine: &GpuEngine, pipeline: &wgpu::ComputePipeline, tables: &Tables<E>, insts: &[Instance], start: &[State<f64>], sample_bytes: u64, rev_slots: u64, mode: Mode) -> Buffers {
+    fn new<E: GpuReal>(
+        engine: &GpuEngine,
+        pipeline: &wgpu::ComputePipeline,
+        tables: &Tables<E>,
+        insts: &[Instance],
+        start: &[State<f64>],
+        sample_bytes: u64,
+        rev_slots: u64,
+        mode: Mode,
+    ) -> Buffers {
         let gpu = &engine.gpu;
         let n = insts.len();
         let ginst: Vec<GpuInstance<E>> = insts
@@ -155,7 +189,11 @@ impl Buffers {
             .map(|(i, inst)| {
                 let mut g = gpu_instance(&KernelInputs::new(inst, engine.sched.steps_per_rev));
                 if let Mode::Pairs { scales, d0, .. } = mode {
-                    (g.scale_x, g.scale_v, g.d0) = (E::from_f64(scales[i][0]), E::from_f64(scales[i][DIM - 1]), E::from_f64(d0));
+                    (g.scale_x, g.scale_v, g.d0) = (
+                        E::from_f64(scales[i][0]),
+                        E::from_f64(scales[i][DIM - 1]),
+                        E::from_f64(d0),
+                    );
                 }
                 g
             })
@@ -167,30 +205,86 @@ impl Buffers {
         let b_inst = gpu.storage("instances", E::instance_bytes(&ginst), none);
         let state = gpu.storage("state", bytemuck::cast_slice(&state0), copy);
         let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; n]), copy);
-        let loads = gpu.storage("loads", &vec![0u8; n * std::mem::size_of::<GpuLoads<E>>()], copy);
+        let loads = gpu.storage(
+            "loads",
+            &vec![0u8; n * std::mem::size_of::<GpuLoads<E>>()],
+            copy,
+        );
         // Each block's product starts at 1 = 1·2^0.
         let block_init: Vec<E> = match mode {
-            Mode::Pairs { .. } => (0..n * BLOCKS).flat_map(|_| [E::from_f64(1.0), E::zero()]).collect(),
+            Mode::Pairs { .. } => (0..n * BLOCKS)
+                .flat_map(|_| [E::from_f64(1.0), E::zero()])
+                .collect(),
             _ => vec![E::zero(); 2],
         };
         let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
-        let buffer = |label, size, usage| gpu.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
-        let samples = buffer("samples", sample_bytes.max(16), wgpu::BufferUsages::STORAGE | copy);
-        let sample_staging = [gpu.staging(sample_bytes.max(16)), gpu.staging(sample_bytes.max(16))];
-        let control = buffer("control", std::mem::size_of::<Control>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
-        let revs = buffer("revs", 2 * rev_slots * std::mem::size_of::<E>() as u64, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST);
+        let buffer = |label, size, usage| {
+            gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let samples = buffer(
+            "samples",
+            sample_bytes.max(16),
+            wgpu::BufferUsages::STORAGE | copy,
+        );
+        let sample_staging = [
+            gpu.staging(sample_bytes.max(16)),
+            gpu.staging(sample_bytes.max(16)),
+        ];
+        let control = buffer(
+            "control",
+            std::mem::size_of::<Control>() as u64,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        let revs = buffer(
+            "revs",
+            2 * rev_slots * std::mem::size_of::<E>() as u64,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        );
         let layout = pipeline.get_bind_group_layout(0);
-        let entries: Vec<wgpu::BindGroupEntry> = [&control, &b_tables, &b_inst, &state, &samples, &status, &loads, &revs, &blocks]
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
-            .collect();
-        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("rk4"), layout: &layout, entries: &entries });
-        let timer = gpu.has_timestamps.then(|| {
-            let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("dispatch time"), ty: wgpu::QueryType::Timestamp, count: 2 });
-            (set, buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy), [gpu.staging(16), gpu.staging(16)])
+        let entries: Vec<wgpu::BindGroupEntry> = [
+            &control, &b_tables, &b_inst, &state, &samples, &status, &loads, &revs, &blocks,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("rk4"),
+            layout: &layout,
+            entries: &entries,
         });
-        Buffers { state, samples, sample_staging, status, loads, control, revs, blocks, bind, timer }
+        let timer = gpu.has_timestamps.then(|| {
+            let set = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("dispatch time"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            });
+            (
+                set,
+                buffer("timestamps", 16, wgpu::BufferUsages::QUERY_RESOLVE | copy),
+                [gpu.staging(16), gpu.staging(16)],
+            )
+        });
+        Buffers {
+            state,
+            samples,
+            sample_staging,
+            status,
+            loads,
+            control,
+            revs,
+            blocks,
+            bind,
+            timer,
+        }
     }
 }
 
@@ -230,26 +324,53 @@ impl Window {
     fn new(g0: u64, g1: u64, n_steps: u64, total_revs: u64, sched: &Schedule) -> Window {
         let total_steps = total_revs * n_steps;
         let r0 = sched.transient_revs.max(g0.div_ceil(n_steps));
-        let inner = if r0 * n_steps < g1 { (g1 - 1) / n_steps + 1 - r0 } else { 0 };
-        let sampled = if r0 > total_revs { 0 } else { inner + u64::from(g1 == total_steps) };
-        Window { g0, g1, r0, sampled }
+        let inner = if r0 * n_steps < g1 {
+            (g1 - 1) / n_steps + 1 - r0
+        } else {
+            0
+        };
+        let sampled = if r0 > total_revs {
+            0
+        } else {
+            inner + u64::from(g1 == total_steps)
+        };
+        Window {
+            g0,
+            g1,
+            r0,
+            sampled,
+        }
     }
 }
 
 impl GpuEngine {
     /// An engine on `gpu` (a `Gpu`, or one shared with other engines).
-    pub fn new(gpu: impl Into<std::sync::Arc<Gpu>>, precision: Precision, sched: Schedule, reason: String) -> Result<GpuEngine> {
+    pub fn new(
+        gpu: impl Into<std::sync::Arc<Gpu>>,
+        precision: Precision,
+        sched: Schedule,
+        reason: String,
+    ) -> Result<GpuEngine> {
         let gpu: std::sync::Arc<Gpu> = gpu.into();
         if sched.total_revs() >= u32::MAX as u64 {
-            return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: transient + recorded revolutions must stay below 2^32"));
+            return Err(Error::arg(
+                "--transient-revs",
+                "the GPU path numbers revolutions in 32 bits: transient + recorded revolutions \
+                    must stay below 2^32",
+            ));
         }
         if precision == Precision::F64 && !gpu.has_f64 {
-            return Err(Error::Gpu(format!("{} has no SHADER_F64; use --precision f32", gpu.info.name)));
+            return Err(Error::Gpu(format!(
+                "{} has no SHADER_F64; use --precision f32",
+                gpu.info.name
+            )));
         }
         let size = if precision == Precision::F32 { 4 } else { 8 };
         let max_chunk = device_chunk(&gpu, &sched, size);
         // A result holds its samples in f64 and about 300 bytes besides.
-        let host_batch = (HOST_BATCH_BUDGET / (sched.record_revs.max(1) as u64 * DIM as u64 * 8 + 300)).clamp(1, max_chunk as u64) as usize;
+        let host_batch = (HOST_BATCH_BUDGET
+            / (sched.record_revs.max(1) as u64 * DIM as u64 * 8 + 300))
+            .clamp(1, max_chunk as u64) as usize;
         let engine = GpuEngine {
             gpu,
             precision,
@@ -276,18 +397,30 @@ impl GpuEngine {
     /// The kernel's pipeline for `n_balls` balls in `mode` (recording, dense or Benettin pairs:
     /// pipeline constants, so each compiles only its own work), built on first use.
     fn pipeline(&self, n_balls: u32, mode: Mode) -> Result<wgpu::ComputePipeline> {
-        let (pairs, dense) = (matches!(mode, Mode::Pairs { .. }), matches!(mode, Mode::Dense));
+        let (pairs, dense) = (
+            matches!(mode, Mode::Pairs { .. }),
+            matches!(mode, Mode::Dense),
+        );
         let key = (n_balls, u8::from(pairs) + 2 * u8::from(dense));
         if let Some((_, p)) = self.pipelines.borrow().iter().find(|(k, _)| *k == key) {
             return Ok(p.clone());
         }
-        let label = format!("rk4 {:?} N_b={n_balls}{}{}", self.precision, if pairs { " pairs" } else { "" }, if dense { " dense" } else { "" });
+        let label = format!(
+            "rk4 {:?} N_b={n_balls}{}{}",
+            self.precision,
+            if pairs { " pairs" } else { "" },
+            if dense { " dense" } else { "" }
+        );
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let source = match self.precision {
             Precision::F32 => shader_source::<f32>(n_balls),
             Precision::F64 => shader_source::<f64>(n_balls),
         };
-        let p = self.gpu.pipeline(&label, &source, &[("PAIRS", flag(pairs)), ("DENSE", flag(dense))])?;
+        let p = self.gpu.pipeline(
+            &label,
+            &source,
+            &[("PAIRS", flag(pairs)), ("DENSE", flag(dense))],
+        )?;
         self.pipelines.borrow_mut().push((key, p.clone()));
         Ok(p)
     }
@@ -312,29 +445,60 @@ impl GpuEngine {
         let n = insts.len();
         let n_steps = sched.steps_per_rev as u64;
         if total >= u32::MAX as u64 {
-            return Err(Error::arg("--transient-revs", "the GPU path numbers revolutions in 32 bits: a run must end before revolution 2^32"));
+            return Err(Error::arg(
+                "--transient-revs",
+                "the GPU path numbers revolutions in 32 bits: a run must end before revolution \
+                    2^32",
+            ));
         }
         let tables = Tables::<E>::new(&insts[0].params, sched.steps_per_rev);
         let instants = total.saturating_sub(sched.transient_revs) * n_steps;
         if matches!(mode, Mode::Resident) && instants * tables.n_balls as u64 >= u32::MAX as u64 {
-            return Err(Error::arg("--record-revs", "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per revolution x balls) must stay below 2^32"));
+            return Err(Error::arg(
+                "--record-revs",
+                "the GPU path counts loaded balls in 32 bits: (recorded revolutions x steps per \
+                    revolution x balls) must stay below 2^32",
+            ));
         }
         let window = self.window_steps(n, tables.n_balls);
         // Resident: every sample of the record window stays on the device; otherwise the slots of
         // one window, read back after it.
         let resident = matches!(mode, Mode::Resident);
-        let slots = if resident { sched.record_revs.max(1) as u64 } else { (window / n_steps + 2).min(total - rev_begin + 1) };
+        let slots = if resident {
+            sched.record_revs.max(1) as u64
+        } else {
+            (window / n_steps + 2).min(total - rev_begin + 1)
+        };
         let pipeline = self.pipeline(tables.n_balls, mode)?;
         let dense = matches!(mode, Mode::Dense);
         let size = std::mem::size_of::<E>() as u64;
-        let sample_bytes = if dense { n as u64 * window * size } else { n as u64 * slots * DIM as u64 * size };
-        let bufs = Buffers::new::<E>(self, &pipeline, &tables, insts, start, sample_bytes, window / n_steps + 2, mode);
+        let sample_bytes = if dense {
+            n as u64 * window * size
+        } else {
+            n as u64 * slots * DIM as u64 * size
+        };
+        let bufs = Buffers::new::<E>(
+            self,
+            &pipeline,
+            &tables,
+            insts,
+            start,
+            sample_bytes,
+            window / n_steps + 2,
+            mode,
+        );
         // Two windows in flight: window k + 1 is queued before the host waits for window k and
         // reads what it wrote, so the device does not wait for the host between windows.
         let mut g0 = rev_begin * n_steps;
         let mut in_flight: Option<InFlight> = None;
         for k in 0.. {
-            let w = Window::new(g0, (g0 + window).min(total * n_steps), n_steps, total, &sched);
+            let w = Window::new(
+                g0,
+                (g0 + window).min(total * n_steps),
+                n_steps,
+                total,
+                &sched,
+            );
             debug_assert!(w.sampled <= slots);
             // Only what this window wrote: its steps (dense), or its slots, which lead the
             // slot-major buffer.
@@ -345,12 +509,29 @@ impl GpuEngine {
             } else {
                 (0, 0)
             };
-            let index = self.dispatch(&pipeline, &bufs, &tables, &w, n, total, &sched, mode, k % 2, bytes)?;
+            let index = self.dispatch(
+                &pipeline,
+                &bufs,
+                &tables,
+                &w,
+                n,
+                total,
+                &sched,
+                mode,
+                k % 2,
+                bytes,
+            )?;
             if let Some(prev) = in_flight.take() {
                 self.collect(&bufs, prev, progress, sink)?;
             }
             let revs = (w.g1 / n_steps - w.g0 / n_steps) * n as u64;
-            in_flight = Some(InFlight { index, revs, parity: k % 2, bytes, count });
+            in_flight = Some(InFlight {
+                index,
+                revs,
+                parity: k % 2,
+                bytes,
+                count,
+            });
             if w.g1 == total * n_steps {
                 break;
             }
@@ -401,7 +582,11 @@ impl GpuEngine {
         let n_steps = sched.steps_per_rev as u64;
         let rev_base = w.g0 / n_steps;
         let (round_rev0, per_block, n_blocks) = match mode {
-            Mode::Pairs { round, rev0, .. } => ((rev0 + round.first as u64) as u32, round.per_block, round.n_blocks),
+            Mode::Pairs { round, rev0, .. } => (
+                (rev0 + round.first as u64) as u32,
+                round.per_block,
+                round.n_blocks,
+            ),
             _ => (0, 1, 1),
         };
         let ctl = Control {
@@ -411,7 +596,12 @@ impl GpuEngine {
             step_begin: (w.g0 - rev_base * n_steps) as u32,
             step_end: (w.g1 - rev_base * n_steps) as u32,
             transient_revs: sched.transient_revs.min(u32::MAX as u64) as u32,
-            sample_rev_begin: if matches!(mode, Mode::Resident) { sched.transient_revs } else { w.r0 }.min(u32::MAX as u64) as u32,
+            sample_rev_begin: if matches!(mode, Mode::Resident) {
+                sched.transient_revs
+            } else {
+                w.r0
+            }
+            .min(u32::MAX as u64) as u32,
             ends_run: u32::from(w.g1 == total * n_steps && w.r0 <= total),
             off_force_cos: o[0],
             off_force_sin: o[1],
@@ -423,19 +613,27 @@ impl GpuEngine {
             _pad: 0,
         };
         let gpu = &self.gpu;
-        gpu.queue.write_buffer(&bufs.control, 0, bytemuck::bytes_of(&ctl));
+        gpu.queue
+            .write_buffer(&bufs.control, 0, bytemuck::bytes_of(&ctl));
         // The revolutions whose steps the window takes.
         let revs = tables.revs(rev_base, (w.g1 - 1) / n_steps - rev_base + 1);
-        gpu.queue.write_buffer(&bufs.revs, 0, bytemuck::cast_slice(&revs));
+        gpu.queue
+            .write_buffer(&bufs.revs, 0, bytemuck::cast_slice(&revs));
         let (gx, gy) = gpu.grid(n as u32);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         {
-            let timestamp_writes = bufs.timer.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
-                query_set: set,
-                beginning_of_pass_write_index: Some(0),
-                end_of_pass_write_index: Some(1),
+            let timestamp_writes =
+                bufs.timer
+                    .as_ref()
+                    .map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                        query_set: set,
+                        beginning_of_pass_write_index: Some(0),
+                        end_of_pass_write_index: Some(1),
+                    });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("rk4"),
+                timestamp_writes,
             });
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rk4"), timestamp_writes });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bufs.bind, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
@@ -454,7 +652,13 @@ impl GpuEngine {
 
     /// Waits for a window, hands its samples to `sink`, adds its device time to `busy_s` and
     /// its instance-revolutions to `progress`.
-    fn collect<E: GpuReal>(&self, bufs: &Buffers, f: InFlight, progress: &AtomicU64, sink: &mut dyn FnMut(&[E], usize)) -> Result<()> {
+    fn collect<E: GpuReal>(
+        &self,
+        bufs: &Buffers,
+        f: InFlight,
+        progress: &AtomicU64,
+        sink: &mut dyn FnMut(&[E], usize),
+    ) -> Result<()> {
         let mut maps: Vec<(&wgpu::Buffer, u64)> = Vec::new();
         if f.bytes > 0 {
             maps.push((&bufs.sample_staging[f.parity], f.bytes));
@@ -468,7 +672,8 @@ impl GpuEngine {
         }
         if bufs.timer.is_some() {
             let t: &[u64] = bytemuck::cast_slice(data.last().expect("timestamps mapped"));
-            let ns = t[1].saturating_sub(t[0]) as f64 * self.gpu.queue.get_timestamp_period() as f64;
+            let ns =
+                t[1].saturating_sub(t[0]) as f64 * self.gpu.queue.get_timestamp_period() as f64;
             self.busy_s.set(self.busy_s.get() + ns * 1e-9);
         }
         progress.fetch_add(f.revs, Ordering::Relaxed);
@@ -484,32 +689,67 @@ impl GpuEngine {
             // Its samples end with the final states.
             Mode::Resident => 0,
         };
-        let state_bytes = self.gpu.read_back(&bufs.state, ((n_states * DIM * std::mem::size_of::<E>()) as u64).max(4))?;
-        let fin: &[E] = bytemuck::cast_slice(&state_bytes[..n_states * DIM * std::mem::size_of::<E>()]);
-        let finals: Vec<State<f64>> = (0..n_states).map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64())).collect();
-        let status: Vec<u32> = bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
+        let state_bytes = self.gpu.read_back(
+            &bufs.state,
+            ((n_states * DIM * std::mem::size_of::<E>()) as u64).max(4),
+        )?;
+        let fin: &[E] =
+            bytemuck::cast_slice(&state_bytes[..n_states * DIM * std::mem::size_of::<E>()]);
+        let finals: Vec<State<f64>> = (0..n_states)
+            .map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64()))
+            .collect();
+        let status: Vec<u32> =
+            bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
         let blocks = match mode {
-            Mode::Pairs { .. } => bytemuck::cast_slice(&self.gpu.read_back(&bufs.blocks, (n * BLOCKS * 2 * std::mem::size_of::<E>()) as u64)?).to_vec(),
+            Mode::Pairs { .. } => bytemuck::cast_slice(&self.gpu.read_back(
+                &bufs.blocks,
+                (n * BLOCKS * 2 * std::mem::size_of::<E>()) as u64,
+            )?)
+            .to_vec(),
             _ => Vec::new(),
         };
         self.counts.borrow_mut().runs += 1;
         if status.contains(&CUT_SHORT) {
-            let w = self.dispatch_steps.map_or("the automatic window".to_string(), |d| format!("--dispatch-steps {d}"));
+            let w = self
+                .dispatch_steps
+                .map_or("the automatic window".to_string(), |d| {
+                    format!("--dispatch-steps {d}")
+                });
             return Err(Error::Gpu(format!(
-                "{} ended kernel invocations before their last step with {w} (lavapipe stops all loops of an invocation after 65535 iterations); no result is reported: rerun with a smaller --dispatch-steps",
+                "{} ended kernel invocations before their last step with {w} (lavapipe stops all \
+                    loops of an invocation after 65535 iterations); no result is reported: rerun \
+                    with a smaller --dispatch-steps",
                 self.gpu.info.name
             )));
         }
-        Ok(Finished { status, finals, blocks })
+        Ok(Finished {
+            status,
+            finals,
+            blocks,
+        })
     }
 
     /// Integrates one table group's instances over the whole schedule, the samples and loads
     /// left on the device for `Resident::take`.
-    fn integrate_part<E: GpuReal>(&self, insts: &[Instance], start: usize, progress: &AtomicU64) -> Result<Resident<E>> {
+    fn integrate_part<E: GpuReal>(
+        &self,
+        insts: &[Instance],
+        start: usize,
+        progress: &AtomicU64,
+    ) -> Result<Resident<E>> {
         let sched = self.sched;
         let states: Vec<State<f64>> = insts.iter().map(|i| i.state0).collect();
         let total = sched.total_revs();
-        let (f, bufs) = self.run_window::<E>(insts, &states, 0, total, sched, Mode::Resident, progress, &mut |_, _| {})?;
+        let (f, bufs) = self.run_window::<E>(
+            insts,
+            &states,
+            0,
+            total,
+            sched,
+            Mode::Resident,
+            progress,
+            &mut |_, _| {},
+        )?;
         let steps = total * sched.steps_per_rev as u64;
         Ok(Resident {
             gpu: self.gpu.clone(),
@@ -519,21 +759,42 @@ impl GpuEngine {
             record: sched.record_revs.max(1) as usize,
             transient: sched.transient_revs,
             instants: total.saturating_sub(sched.transient_revs) * sched.steps_per_rev as u64,
-            stats: StepStats { accepted: steps, rejected: 0, evaluations: 4 * steps },
+            stats: StepStats {
+                accepted: steps,
+                rejected: 0,
+                evaluations: 4 * steps,
+            },
             staging: None,
             _real: std::marker::PhantomData,
         })
     }
 
     /// One Benettin round of one table group in the kernel (see Engine::benettin_round).
-    fn round_typed<E: GpuReal>(&self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+    fn round_typed<E: GpuReal>(
+        &self,
+        insts: &[Instance],
+        pairs: &mut Pairs<DIM>,
+        rev0: u64,
+        round: Round,
+        xp: &mut [Vec<f64>],
+        xp_cap: usize,
+    ) -> Result<()> {
         let n = insts.len();
         let begin = rev0 + round.first as u64;
         let total = begin + round.periods as u64;
         // The reference is sampled after every period while some instance still wants x_p.
         let want_xp = xp.iter().any(|v| v.len() < xp_cap);
-        let sched = Schedule { transient_revs: if want_xp { begin + 1 } else { total + 1 }, record_revs: round.periods, ..self.sched };
-        let mode = Mode::Pairs { round, rev0, scales: pairs.scales, d0: pairs.d0 };
+        let sched = Schedule {
+            transient_revs: if want_xp { begin + 1 } else { total + 1 },
+            record_revs: round.periods,
+            ..self.sched
+        };
+        let mode = Mode::Pairs {
+            round,
+            rev0,
+            scales: pairs.scales,
+            d0: pairs.d0,
+        };
         let mut take_xp = |v: &[E], sampled: usize| {
             for slot in 0..sampled {
                 for (i, x) in xp.iter_mut().enumerate() {
@@ -543,7 +804,16 @@ impl GpuEngine {
                 }
             }
         };
-        let (f, _) = self.run_window::<E>(insts, pairs.batch, begin, total, sched, mode, &AtomicU64::new(0), &mut take_xp)?;
+        let (f, _) = self.run_window::<E>(
+            insts,
+            pairs.batch,
+            begin,
+            total,
+            sched,
+            mode,
+            &AtomicU64::new(0),
+            &mut take_xp,
+        )?;
         for i in 0..n {
             if f.status[i] != 0 || !pairs.ok[i] {
                 pairs.ok[i] = false;
@@ -552,7 +822,8 @@ impl GpuEngine {
             (pairs.batch[i], pairs.batch[n + i]) = (f.finals[i], f.finals[n + i]);
             for k in 0..round.n_blocks as usize {
                 let at = 2 * (i * BLOCKS + k);
-                pairs.blocks[i][round.block0 as usize + k] += log_of_product(f.blocks[at].to_f64(), f.blocks[at + 1].to_f64());
+                pairs.blocks[i][round.block0 as usize + k] +=
+                    log_of_product(f.blocks[at].to_f64(), f.blocks[at + 1].to_f64());
             }
         }
         Ok(())
@@ -611,7 +882,8 @@ fn unpack_samples<E: GpuReal>(vals: &[E], results: &mut [InstanceResult], sample
     results.par_iter_mut().enumerate().for_each(|(i, r)| {
         for slot in 0..sampled {
             let base = (slot * n + i) * DIM;
-            r.samples.push(std::array::from_fn(|c| vals[base + c].to_f64()));
+            r.samples
+                .push(std::array::from_fn(|c| vals[base + c].to_f64()));
         }
     });
 }
@@ -623,61 +895,180 @@ impl Engine for GpuEngine {
     fn info(&self) -> BackendInfo {
         let device_busy_s = self.gpu.has_timestamps.then(|| self.busy_s.get());
         let c = self.counts();
-        BackendInfo { dispatch_steps: self.dispatch_steps, device_busy_s, kernel_runs: Some(c.runs), dispatches: Some(c.dispatches), ..BackendInfo::gpu(&self.gpu.info, &self.reason) }
+        BackendInfo {
+            dispatch_steps: self.dispatch_steps,
+            device_busy_s,
+            kernel_runs: Some(c.runs),
+            dispatches: Some(c.dispatches),
+            ..BackendInfo::gpu(&self.gpu.info, &self.reason)
+        }
     }
     fn chunk_size(&self) -> usize {
         self.max_chunk
     }
     fn advance(&mut self, insts: &[Instance], states: &mut [State<f64>], rev: u64) -> Result<()> {
         // No sampling: the "transient" ends after the window.
-        let sched = Schedule { transient_revs: rev + 2, record_revs: 1, ..self.sched };
+        let sched = Schedule {
+            transient_revs: rev + 2,
+            record_revs: 1,
+            ..self.sched
+        };
         let p = AtomicU64::new(0);
         for g in table_groups(insts) {
             let (insts, states) = (&insts[g.clone()], &mut states[g]);
             let (status, finals) = match self.precision {
-                Precision::F32 => self.run_window::<f32>(insts, states, rev, rev + 1, sched, Mode::Advance, &p, &mut |_, _| {}).map(|f| (f.0.status, f.0.finals))?,
-                Precision::F64 => self.run_window::<f64>(insts, states, rev, rev + 1, sched, Mode::Advance, &p, &mut |_, _| {}).map(|f| (f.0.status, f.0.finals))?,
+                Precision::F32 => self
+                    .run_window::<f32>(
+                        insts,
+                        states,
+                        rev,
+                        rev + 1,
+                        sched,
+                        Mode::Advance,
+                        &p,
+                        &mut |_, _| {},
+                    )
+                    .map(|f| (f.0.status, f.0.finals))?,
+                Precision::F64 => self
+                    .run_window::<f64>(
+                        insts,
+                        states,
+                        rev,
+                        rev + 1,
+                        sched,
+                        Mode::Advance,
+                        &p,
+                        &mut |_, _| {},
+                    )
+                    .map(|f| (f.0.status, f.0.finals))?,
             };
             for ((s, f), st) in states.iter_mut().zip(finals).zip(status) {
-                *s = if st == 0 && is_sane(f.iter().copied()) { f } else { [f64::NAN; DIM] };
+                *s = if st == 0 && is_sane(f.iter().copied()) {
+                    f
+                } else {
+                    [f64::NAN; DIM]
+                };
             }
         }
         Ok(())
     }
-    fn dense_xp(&mut self, insts: &[Instance], starts: &[State<f64>], rev0: u64, revs: u64, steps_per_rev: u32) -> Result<Vec<Vec<f64>>> {
-        let sched = Schedule { steps_per_rev, transient_revs: rev0 + revs + 1, record_revs: 1 };
-        let mut out: Vec<Vec<f64>> = insts.iter().map(|_| Vec::with_capacity((revs * steps_per_rev as u64) as usize)).collect();
+    fn dense_xp(
+        &mut self,
+        insts: &[Instance],
+        starts: &[State<f64>],
+        rev0: u64,
+        revs: u64,
+        steps_per_rev: u32,
+    ) -> Result<Vec<Vec<f64>>> {
+        let sched = Schedule {
+            steps_per_rev,
+            transient_revs: rev0 + revs + 1,
+            record_revs: 1,
+        };
+        let mut out: Vec<Vec<f64>> = insts
+            .iter()
+            .map(|_| Vec::with_capacity((revs * steps_per_rev as u64) as usize))
+            .collect();
         for g in table_groups(insts) {
             let (gi, gs, go) = (&insts[g.clone()], &starts[g.clone()], &mut out[g]);
             let m = gi.len();
             let p = AtomicU64::new(0);
             match self.precision {
                 Precision::F32 => {
-                    let mut take = |v: &[f32], steps: usize| (0..steps).for_each(|l| go.iter_mut().enumerate().for_each(|(i, x)| x.push(v[l * m + i] as f64)));
-                    self.run_window::<f32>(gi, gs, rev0, rev0 + revs, sched, Mode::Dense, &p, &mut take)?;
+                    let mut take = |v: &[f32], steps: usize| {
+                        (0..steps).for_each(|l| {
+                            go.iter_mut()
+                                .enumerate()
+                                .for_each(|(i, x)| x.push(v[l * m + i] as f64))
+                        })
+                    };
+                    self.run_window::<f32>(
+                        gi,
+                        gs,
+                        rev0,
+                        rev0 + revs,
+                        sched,
+                        Mode::Dense,
+                        &p,
+                        &mut take,
+                    )?;
                 }
                 Precision::F64 => {
-                    let mut take = |v: &[f64], steps: usize| (0..steps).for_each(|l| go.iter_mut().enumerate().for_each(|(i, x)| x.push(v[l * m + i])));
-                    self.run_window::<f64>(gi, gs, rev0, rev0 + revs, sched, Mode::Dense, &p, &mut take)?;
+                    let mut take = |v: &[f64], steps: usize| {
+                        (0..steps).for_each(|l| {
+                            go.iter_mut()
+                                .enumerate()
+                                .for_each(|(i, x)| x.push(v[l * m + i]))
+                        })
+                    };
+                    self.run_window::<f64>(
+                        gi,
+                        gs,
+                        rev0,
+                        rev0 + revs,
+                        sched,
+                        Mode::Dense,
+                        &p,
+                        &mut take,
+                    )?;
                 }
             }
         }
         Ok(out)
     }
-    fn benettin_round(&mut self, insts: &[Instance], pairs: &mut Pairs<DIM>, rev0: u64, round: Round, xp: &mut [Vec<f64>], xp_cap: usize) -> Result<()> {
+    fn benettin_round(
+        &mut self,
+        insts: &[Instance],
+        pairs: &mut Pairs<DIM>,
+        rev0: u64,
+        round: Round,
+        xp: &mut [Vec<f64>],
+        xp_cap: usize,
+    ) -> Result<()> {
         // The kernel's separation has one displacement scale and one velocity scale.
-        let two_scales = pairs.scales.iter().all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
+        let two_scales = pairs
+            .scales
+            .iter()
+            .all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
         if !two_scales {
-            return Err(Error::Gpu("Benettin pairs on the GPU need one displacement scale and one velocity scale per instance".into()));
+            return Err(Error::Gpu(
+                "Benettin pairs on the GPU need one displacement scale and one \
+                velocity scale per instance"
+                    .into(),
+            ));
         }
         let n = insts.len();
         for g in table_groups(insts) {
             // The group's pairs, as a contiguous Pairs of their own.
-            let mut batch: Vec<State<f64>> = pairs.batch[g.clone()].iter().chain(&pairs.batch[n + g.start..n + g.end]).copied().collect();
-            let mut sub = Pairs { batch: &mut batch, scales: &pairs.scales[g.clone()], d0: pairs.d0, blocks: &mut pairs.blocks[g.clone()], ok: &mut pairs.ok[g.clone()] };
+            let mut batch: Vec<State<f64>> = pairs.batch[g.clone()]
+                .iter()
+                .chain(&pairs.batch[n + g.start..n + g.end])
+                .copied()
+                .collect();
+            let mut sub = Pairs {
+                batch: &mut batch,
+                scales: &pairs.scales[g.clone()],
+                d0: pairs.d0,
+                blocks: &mut pairs.blocks[g.clone()],
+                ok: &mut pairs.ok[g.clone()],
+            };
             match self.precision {
-                Precision::F32 => self.round_typed::<f32>(&insts[g.clone()], &mut sub, rev0, round, &mut xp[g.clone()], xp_cap)?,
-                Precision::F64 => self.round_typed::<f64>(&insts[g.clone()], &mut sub, rev0, round, &mut xp[g.clone()], xp_cap)?,
+                Precision::F32 => self.round_typed::<f32>(
+                    &insts[g.clone()],
+                    &mut sub,
+                    rev0,
+                    round,
+                    &mut xp[g.clone()],
+                    xp_cap,
+                )?,
+                Precision::F64 => self.round_typed::<f64>(
+                    &insts[g.clone()],
+                    &mut sub,
+                    rev0,
+                    round,
+                    &mut xp[g.clone()],
+                    xp_cap,
+                )?,
             }
             let m = g.len();
             pairs.batch[g.clone()].copy_from_slice(&batch[..m]);
@@ -688,7 +1079,11 @@ impl Engine for GpuEngine {
     fn batch_size(&self) -> usize {
         self.host_batch
     }
-    fn run_chunk(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Vec<InstanceResult>> {
+    fn run_chunk(
+        &mut self,
+        insts: &[Instance],
+        progress: &AtomicU64,
+    ) -> Result<Vec<InstanceResult>> {
         let mut out = Vec::with_capacity(insts.len());
         for part in insts.chunks(self.max_chunk) {
             let mut pending = self.integrate(part, progress)?;
@@ -710,7 +1105,10 @@ impl Engine for GpuEngine {
                 at += part.len();
             }
         }
-        Ok(Box::new(GpuPending { parts, len: insts.len() }))
+        Ok(Box::new(GpuPending {
+            parts,
+            len: insts.len(),
+        }))
     }
 }
 
@@ -751,15 +1149,39 @@ impl<E: GpuReal> Part for Resident<E> {
         let sample = (DIM * std::mem::size_of::<E>()) as u64;
         let load = std::mem::size_of::<GpuLoads<E>>() as u64;
         if self.staging.as_ref().is_none_or(|s| s.2 < m) {
-            self.staging = Some((self.gpu.staging(m as u64 * r as u64 * sample), self.gpu.staging(m as u64 * load), m));
+            self.staging = Some((
+                self.gpu.staging(m as u64 * r as u64 * sample),
+                self.gpu.staging(m as u64 * load),
+                m,
+            ));
         }
         let (ss, ls, _) = self.staging.as_ref().expect("just made");
         // Slot s of instance i sits at s·n + i: one copy per recorded revolution.
-        let mut copies: Vec<(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)> =
-            (0..r as u64).map(|s| (&self.bufs.samples, (s * n as u64 + range.start as u64) * sample, ss, s * m as u64 * sample, m as u64 * sample)).collect();
-        copies.push((&self.bufs.loads, range.start as u64 * load, ls, 0, m as u64 * load));
-        let data = self.gpu.copy_and_map(&copies, &[(ss, m as u64 * r as u64 * sample), (ls, m as u64 * load)])?;
-        let mut results: Vec<InstanceResult> = (0..m).map(|_| InstanceResult::recording(r as u32)).collect();
+        let mut copies: Vec<(&wgpu::Buffer, u64, &wgpu::Buffer, u64, u64)> = (0..r as u64)
+            .map(|s| {
+                (
+                    &self.bufs.samples,
+                    (s * n as u64 + range.start as u64) * sample,
+                    ss,
+                    s * m as u64 * sample,
+                    m as u64 * sample,
+                )
+            })
+            .collect();
+        copies.push((
+            &self.bufs.loads,
+            range.start as u64 * load,
+            ls,
+            0,
+            m as u64 * load,
+        ));
+        let data = self.gpu.copy_and_map(
+            &copies,
+            &[(ss, m as u64 * r as u64 * sample), (ls, m as u64 * load)],
+        )?;
+        let mut results: Vec<InstanceResult> = (0..m)
+            .map(|_| InstanceResult::recording(r as u32))
+            .collect();
         unpack_samples::<E>(bytemuck::cast_slice(&data[0]), &mut results, r);
         let loads = E::loads_from_bytes(&data[1]);
         for (k, res) in results.iter_mut().enumerate() {
@@ -770,9 +1192,19 @@ impl<E: GpuReal> Part for Resident<E> {
             // no NaN and fold the kernel's test away).
             let bad_sample = res.samples.iter().position(|s| !is_sane(s.iter().copied()));
             if status != 0 {
-                *res = InstanceResult::failed(Status::Diverged { rev: status as u64 - 1 }, self.stats);
+                *res = InstanceResult::failed(
+                    Status::Diverged {
+                        rev: status as u64 - 1,
+                    },
+                    self.stats,
+                );
             } else if let Some(p) = bad_sample {
-                *res = InstanceResult::failed(Status::Diverged { rev: self.transient + p as u64 }, self.stats);
+                *res = InstanceResult::failed(
+                    Status::Diverged {
+                        rev: self.transient + p as u64,
+                    },
+                    self.stats,
+                );
             }
         }
         Ok(results)
@@ -792,7 +1224,10 @@ impl Pending for GpuPending {
     fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>> {
         let mut out = Vec::with_capacity(range.len());
         for p in &mut self.parts {
-            let (a, b) = (range.start.max(p.start()), range.end.min(p.start() + p.len()));
+            let (a, b) = (
+                range.start.max(p.start()),
+                range.end.min(p.start() + p.len()),
+            );
             if a < b {
                 out.extend(p.take(a - p.start()..b - p.start())?);
             }

@@ -19,22 +19,41 @@ static SEEN: [AtomicU64; 2] = [AtomicU64::new(0), AtomicU64::new(0)];
 
 /// Fails when GPUSWEEP_FAULT asks for a fault at this occurrence of `site`.
 pub fn check(site: Site) -> Result<()> {
-    let Ok(spec) = std::env::var("GPUSWEEP_FAULT") else { return Ok(()) };
+    let Ok(spec) = std::env::var("GPUSWEEP_FAULT") else {
+        return Ok(());
+    };
     let (kind, n) = match spec.split_once(':') {
         Some((k, n)) => (k, n.parse::<u64>().ok()),
         None => (spec.as_str(), Some(1)),
     };
     let (want, message) = match kind {
         "device-lost" => (Site::Chunk, "device lost: the device was removed or reset"),
-        "map-error" => (Site::Map, "buffer map failed: the device was lost while mapping"),
-        _ => return Err(Error::arg("GPUSWEEP_FAULT", format!("expected device-lost:N or map-error:N, got `{spec}`"))),
+        "map-error" => (
+            Site::Map,
+            "buffer map failed: the device was lost while mapping",
+        ),
+        _ => {
+            return Err(Error::arg(
+                "GPUSWEEP_FAULT",
+                format!("expected device-lost:N or map-error:N, got `{spec}`"),
+            ));
+        }
     };
     let Some(n) = n.filter(|n| *n >= 1) else {
-        return Err(Error::arg("GPUSWEEP_FAULT", format!("N must be a whole number >= 1, got `{spec}`")));
+        return Err(Error::arg(
+            "GPUSWEEP_FAULT",
+            format!("N must be a whole number >= 1, got `{spec}`"),
+        ));
     };
     if site != want {
         return Ok(());
     }
     let seen = SEEN[site as usize].fetch_add(1, Ordering::Relaxed) + 1;
-    if seen == n { Err(Error::Gpu(format!("{message} (injected by GPUSWEEP_FAULT={spec})"))) } else { Ok(()) }
+    if seen == n {
+        Err(Error::Gpu(format!(
+            "{message} (injected by GPUSWEEP_FAULT={spec})"
+        )))
+    } else {
+        Ok(())
+    }
 }

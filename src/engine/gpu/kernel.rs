@@ -3,8 +3,8 @@
 //! generated prelude (precision and the RK4 tableau from integrate::rk4).
 
 use crate::integrate::pairs::BLOCKS;
-use crate::model::equations::Balls;
 use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
+use crate::model::equations::Balls;
 use crate::model::real::Scalar;
 use bytemuck::{Pod, Zeroable};
 
@@ -137,12 +137,26 @@ impl GpuReal for f64 {
 /// size, RK4 tableau from integrate::rk4, Benettin blocks, the ball count and directions) +
 /// rk4.wgsl.
 pub fn shader_source<E: GpuReal>(n_balls: u32) -> String {
-    let mut p = format!("alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\nconst BLOCKS: u32 = {BLOCKS}u;\n", E::WGSL);
+    let mut p = format!(
+        "alias real = {};\nconst WORKGROUP: u32 = {WORKGROUP}u;\nconst BLOCKS: u32 = {BLOCKS}u;\n",
+        E::WGSL
+    );
     let balls = Balls::<f64>::new(n_balls);
-    let list = |v: &[f64]| v.iter().map(|x| format!("real({})", E::literal(*x))).collect::<Vec<_>>().join(", ");
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("real({})", E::literal(*x)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     p += &format!("const N_BALLS: u32 = {n_balls}u;\n");
-    p += &format!("const BALL_COS = array<real, {n_balls}>({});\n", list(&balls.cos[..balls.n]));
-    p += &format!("const BALL_SIN = array<real, {n_balls}>({});\n", list(&balls.sin[..balls.n]));
+    p += &format!(
+        "const BALL_COS = array<real, {n_balls}>({});\n",
+        list(&balls.cos[..balls.n])
+    );
+    p += &format!(
+        "const BALL_SIN = array<real, {n_balls}>({});\n",
+        list(&balls.sin[..balls.n])
+    );
     for (i, a) in RK4_A.iter().enumerate() {
         p += &format!("const RK4_A{i}: real = real({});\n", E::literal(*a));
     }
@@ -166,7 +180,13 @@ mod tests {
         for (_, ty) in module.types.iter() {
             if ty.name.as_deref() == Some(name) {
                 if let wgpu::naga::TypeInner::Struct { members, span } = &ty.inner {
-                    return (members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect(), *span);
+                    return (
+                        members
+                            .iter()
+                            .map(|m| (m.name.clone().unwrap(), m.offset))
+                            .collect(),
+                        *span,
+                    );
                 }
             }
         }
@@ -216,12 +236,38 @@ mod tests {
             offset_of!(GpuInstance<f32>, scale_v),
             offset_of!(GpuInstance<f32>, d0),
         ];
-        for (src, e) in [(shader_source::<f32>(8), 4usize), (shader_source::<f64>(8), 8)] {
+        for (src, e) in [
+            (shader_source::<f32>(8), 4usize),
+            (shader_source::<f64>(8), 8),
+        ] {
             let (m, span) = wgsl_layout(&src, "Instance");
             assert_eq!(span as usize, 16 * e);
             let names: Vec<&str> = m.iter().map(|x| x.0.as_str()).collect();
-            assert_eq!(names, ["h", "a_unb", "gamma", "cage_cos0", "cage_sin0", "inv_m_r", "inv_m_l", "inv_m_p", "k", "c_p", "c_b", "k_b", "g", "scale_x", "scale_v", "d0"]);
-            assert_eq!(m.iter().map(|x| x.1 as usize).collect::<Vec<_>>(), rust.map(|o| o / 4 * e));
+            assert_eq!(
+                names,
+                [
+                    "h",
+                    "a_unb",
+                    "gamma",
+                    "cage_cos0",
+                    "cage_sin0",
+                    "inv_m_r",
+                    "inv_m_l",
+                    "inv_m_p",
+                    "k",
+                    "c_p",
+                    "c_b",
+                    "k_b",
+                    "g",
+                    "scale_x",
+                    "scale_v",
+                    "d0"
+                ]
+            );
+            assert_eq!(
+                m.iter().map(|x| x.1 as usize).collect::<Vec<_>>(),
+                rust.map(|o| o / 4 * e)
+            );
         }
     }
 
@@ -232,12 +278,30 @@ mod tests {
         assert_eq!(offset_of!(GpuLoads<f64>, sum_fy_l), 56);
         assert_eq!(offset_of!(GpuLoads<f64>, loaded_r), 64);
         assert_eq!(offset_of!(GpuLoads<f32>, unloaded_l), 44);
-        let names = ["peak_f2_r", "peak_f2_l", "peak_q_r", "peak_q_l", "sum_fx_r", "sum_fx_l", "sum_fy_r", "sum_fy_l", "loaded_r", "loaded_l", "unloaded_r", "unloaded_l"];
-        for (src, e) in [(shader_source::<f32>(8), 4u32), (shader_source::<f64>(8), 8)] {
+        let names = [
+            "peak_f2_r",
+            "peak_f2_l",
+            "peak_q_r",
+            "peak_q_l",
+            "sum_fx_r",
+            "sum_fx_l",
+            "sum_fy_r",
+            "sum_fy_l",
+            "loaded_r",
+            "loaded_l",
+            "unloaded_r",
+            "unloaded_l",
+        ];
+        for (src, e) in [
+            (shader_source::<f32>(8), 4u32),
+            (shader_source::<f64>(8), 8),
+        ] {
             let (m, span) = wgsl_layout(&src, "Loads");
             assert_eq!(span, 8 * e + 16);
             assert_eq!(m.iter().map(|x| x.0.as_str()).collect::<Vec<_>>(), names);
-            let want: Vec<u32> = (0..12).map(|i| if i < 8 { i * e } else { 8 * e + 4 * (i - 8) }).collect();
+            let want: Vec<u32> = (0..12)
+                .map(|i| if i < 8 { i * e } else { 8 * e + 4 * (i - 8) })
+                .collect();
             assert_eq!(m.iter().map(|x| x.1).collect::<Vec<_>>(), want);
         }
     }
@@ -262,9 +326,16 @@ mod tests {
     fn the_kernels_workgroup_size_is_the_hosts() {
         for src in [shader_source::<f32>(8), shader_source::<f64>(8)] {
             let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
-            let ep = module.entry_points.iter().find(|e| e.name == "main").expect("main");
+            let ep = module
+                .entry_points
+                .iter()
+                .find(|e| e.name == "main")
+                .expect("main");
             assert_eq!(ep.workgroup_size, [WORKGROUP, 1, 1]);
-            assert!(!src[src.find("struct Control").unwrap()..].contains("64u"), "no literal workgroup size left in the kernel");
+            assert!(
+                !src[src.find("struct Control").unwrap()..].contains("64u"),
+                "no literal workgroup size left in the kernel"
+            );
         }
     }
 
