@@ -5,6 +5,7 @@ use clap::Parser;
 use gpusweep::cli::args::{Cli, run};
 use std::process::ExitCode;
 
+#[allow(unsafe_code, reason = "set_var before any thread exists")]
 fn main() -> ExitCode {
     // Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid" on every probe when it is unset
     // (a headless server, CI); nothing here uses it, so point it at the temp folder.

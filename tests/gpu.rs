@@ -1,8 +1,11 @@
 //! The WGSL kernel against its CPU twin and the adaptive reference, on whatever Vulkan adapter
-//! exists (lavapipe in CI). Without an adapter these tests skip with a notice, except under
-//! CI=true, where a missing adapter is a failure.
+//! exists (lavapipe in CI). Without an adapter these tests skip with a notice, except under a
+//! non-empty CI, where a missing adapter is a failure (tests/common/mod.rs).
 
-use gpusweep::analysis::compare::{attractor_distance, max_pointwise};
+mod common;
+
+use common::compare::{attractor_distance, max_pointwise};
+use common::gpu;
 use gpusweep::engine::backend::Engine;
 use gpusweep::engine::gpu::device::Gpu;
 use gpusweep::engine::gpu::engine::GpuEngine;
@@ -12,27 +15,6 @@ use gpusweep::integrate::reference::{self, Tolerances};
 use gpusweep::model::config::Config;
 use gpusweep::model::equations::{DIM, XP};
 use std::sync::atomic::AtomicU64;
-
-fn gpu(need_f64: bool) -> Option<Gpu> {
-    match Gpu::open(need_f64) {
-        Ok(g) => {
-            eprintln!("GPU test on {}", g.describe());
-            Some(g)
-        }
-        Err(e) => {
-            // CI installs lavapipe, which has SHADER_F64: a missing adapter or a missing f64
-            // feature there is a broken set-up, not a reason to skip.
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!(
-                    "CI=true but no GPU adapter{}: {e}",
-                    if need_f64 { " with SHADER_F64" } else { "" }
-                );
-            }
-            eprintln!("NOTICE: GPU test skipped: {e}");
-            None
-        }
-    }
-}
 
 fn inst(cfg: &Config, omega: f64) -> Instance {
     Instance::new(cfg, omega, 0, [0.0; DIM])
@@ -342,7 +324,14 @@ fn lyapunov_exponent_on_gpu_matches_cpu() {
             g.motion.label(),
             c.motion.label()
         );
-        assert!((a - b).abs() < (4.0 * se).max(1.0), "{a} vs {b}");
+        // The two compute one estimator on trajectories within f32 rounding of each other
+        // (twin test above), so they agree far inside the scatter of the block means (se):
+        // measured on lavapipe 0.03–0.15 se, 0.09–0.37 1/s.
+        assert!(
+            (a - b).abs() < 0.3 * se,
+            "{} rad/s: λ1 {a} vs {b} 1/s, se {se}",
+            g.omega
+        );
         assert_eq!(g.motion, c.motion);
     }
 }
@@ -601,15 +590,10 @@ fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
     // lavapipe ends every loop of an invocation, silently, after 65 535 iterations in all. The
     // step loop alone crosses that in one 65 536-step dispatch (the ball loop, with its trip
     // count a pipeline constant, may be unrolled and then does not count): the kernel must
-    // notice (its step index stops short) and the engine refuse to report.
+    // notice (its step index stops short) and the engine refuse to report. A real GPU caps
+    // nothing: there the same dispatch must run to its end and match the twin.
     let Some(g) = gpu(false) else { return };
-    if g.info.device_type != wgpu::DeviceType::Cpu {
-        eprintln!(
-            "NOTICE: {} caps no loop iterations; nothing to cut short",
-            g.info.name
-        );
-        return;
-    }
+    let capped = g.info.device_type == wgpu::DeviceType::Cpu;
     let cfg = Config::preset();
     let sched = Schedule {
         steps_per_rev: 256,
@@ -620,18 +604,25 @@ fn an_invocation_the_driver_cuts_short_is_an_error_not_a_result() {
     c.params.n_b = 12;
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     e.dispatch_steps = Some(65536);
-    let err = e
-        .run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("--dispatch-steps"), "{err}");
+    let twin = fixed::run_scalar::<f32>(&c, sched);
+    match e.run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0)) {
+        Err(err) => assert!(
+            capped && err.to_string().contains("--dispatch-steps"),
+            "a 65 536-step dispatch failed (a CPU driver: {capped}): {err}"
+        ),
+        Ok(long) => assert!(
+            !capped && twin_ulps(&long[0], &twin) < 64.0,
+            "a CPU driver ran a 65 536-step dispatch to its end, or a GPU ran it wrong: {:.1} ulps",
+            twin_ulps(&long[0], &twin)
+        ),
+    }
     // The automatic window stays inside the budget and matches the twin.
     e.dispatch_steps = None;
     assert!(e.window_steps(1, 12) * (5 * 12 + 2) <= 60_000);
     let ok = e
         .run_chunk(std::slice::from_ref(&c), &AtomicU64::new(0))
         .unwrap();
-    assert!(twin_ulps(&ok[0], &fixed::run_scalar::<f32>(&c, sched)) < 64.0);
+    assert!(twin_ulps(&ok[0], &twin) < 64.0);
 }
 
 #[test]

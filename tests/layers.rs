@@ -4,6 +4,10 @@
 //! top-level module must not depend on each other in a cycle. `src/main.rs`, `src/lib.rs` and
 //! `src/bin/` are exempt. Every top-level module found in `src/` must appear in `LAYERS`.
 //!
+//! External crates are layered too: `CRATES` lists the layers that may name each dependency
+//! (clap only the CLI, wgpu only the engine, the file formats only report, …), and every
+//! `[dependencies]` entry of Cargo.toml must appear there.
+//!
 //! To change the layering, edit `LAYERS` (order is the rule). To check another tree, set
 //! `LAYERS_SRC=/path/to/src`; otherwise `$CARGO_MANIFEST_DIR/src` is checked. The checker is
 //! std-only and token-based (no parser crate), so it also builds with plain `rustc --test`.
@@ -24,16 +28,70 @@ const LAYERS: &[&str] = &[
     "cli",
 ];
 
+/// The layers that may name each external crate (`*`: every layer).
+const CRATES: &[(&str, &[&str])] = &[
+    ("serde", &["*"]),
+    ("thiserror", &["*"]),
+    ("toml", &["model"]),
+    ("rayon", &["integrate", "engine", "analysis", "commands"]),
+    ("nalgebra", &["integrate", "analysis"]),
+    ("wgpu", &["engine"]),
+    ("bytemuck", &["engine"]),
+    ("pollster", &["engine"]),
+    ("rustfft", &["analysis"]),
+    ("serde_json", &["report", "commands"]),
+    ("rmp_serde", &["report"]),
+    ("csv", &["report", "cli"]),
+    ("parquet", &["report"]),
+    ("plotters", &["report"]),
+    ("resvg", &["report"]),
+    ("tempfile", &["report"]),
+    ("indicatif", &["commands"]),
+    ("signal_hook", &["commands"]),
+    ("libc", &["commands"]),
+    ("clap", &["cli"]),
+];
+
+fn manifest_dir() -> PathBuf {
+    match option_env!("CARGO_MANIFEST_DIR") {
+        Some(dir) => PathBuf::from(dir),
+        None => panic!("not built by cargo: set LAYERS_SRC to the src/ directory to check"),
+    }
+}
+
+#[test]
+fn every_dependency_has_its_layers() {
+    let toml = fs::read_to_string(manifest_dir().join("Cargo.toml")).unwrap();
+    let bad = unlisted_dependencies(&toml, CRATES);
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// The `[dependencies]` of a Cargo.toml (as crate names: `-` becomes `_`) missing from `crates`.
+fn unlisted_dependencies(toml: &str, crates: &[(&str, &[&str])]) -> Vec<String> {
+    let mut section = "";
+    let mut bad = Vec::new();
+    for line in toml.lines().map(str::trim) {
+        if line.starts_with('[') {
+            section = line;
+        } else if section == "[dependencies]" && !line.is_empty() && !line.starts_with('#') {
+            let name = line.split('=').next().unwrap().trim().replace('-', "_");
+            if !crates.iter().any(|(c, _)| *c == name) {
+                bad.push(format!(
+                    "dependency {name} is not in CRATES (add it with its layers)"
+                ));
+            }
+        }
+    }
+    bad
+}
+
 #[test]
 fn src_layers_point_down_and_have_no_cycles() {
     let src = match std::env::var_os("LAYERS_SRC") {
         Some(dir) => PathBuf::from(dir),
-        None => match option_env!("CARGO_MANIFEST_DIR") {
-            Some(dir) => Path::new(dir).join("src"),
-            None => panic!("not built by cargo: set LAYERS_SRC to the src/ directory to check"),
-        },
+        None => manifest_dir().join("src"),
     };
-    let bad = check(&src, LAYERS);
+    let bad = check(&src, LAYERS, CRATES);
     assert!(
         bad.is_empty(),
         "{} layering violation(s) in {}:\n{}",
@@ -55,10 +113,12 @@ struct SrcFile {
     display: String,
     module: Vec<String>,
     refs: Vec<Ref>,
+    /// External crates the file names as a path root, with the line of the first use.
+    externals: BTreeMap<String, usize>,
 }
 
 /// All violations under `src`, one message per offending reference or cycle.
-fn check(src: &Path, layers: &[&str]) -> Vec<String> {
+fn check(src: &Path, layers: &[&str], crates: &[(&str, &[&str])]) -> Vec<String> {
     let files = load(src);
     if files.is_empty() {
         return vec![format!(
@@ -80,7 +140,30 @@ fn check(src: &Path, layers: &[&str]) -> Vec<String> {
     files
         .iter()
         .for_each(|f| bad.extend(layer_violations(f, layers)));
+    files
+        .iter()
+        .for_each(|f| bad.extend(crate_violations(f, crates)));
     bad.extend(cycles(&files));
+    bad
+}
+
+fn crate_violations(f: &SrcFile, crates: &[(&str, &[&str])]) -> Vec<String> {
+    let a = f.module[0].as_str();
+    let mut bad = Vec::new();
+    for (name, line) in &f.externals {
+        match crates.iter().find(|(c, _)| c == name) {
+            Some((_, ok)) if ok.contains(&"*") || ok.contains(&a) => {}
+            Some((_, ok)) => bad.push(format!(
+                "{}:{line}: {a} uses crate {name} (only {} may)",
+                f.display,
+                ok.join(", ")
+            )),
+            None => bad.push(format!(
+                "{}:{line}: {a} uses crate {name}, which is not in CRATES",
+                f.display
+            )),
+        }
+    }
     bad
 }
 
@@ -202,11 +285,14 @@ fn load(src: &Path) -> Vec<SrcFile> {
             continue;
         }
         let text = fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        let refs = references(&module, &strip(&text));
+        let code = strip(&text);
+        let refs = references(&module, &code);
+        let externals = externals(&code, &refs);
         files.push(SrcFile {
             display: format!("src/{}", rel.join("/")),
             module,
             refs,
+            externals,
         });
     }
     files
@@ -328,6 +414,72 @@ fn tokens(code: &str) -> Vec<(String, usize)> {
             };
         }
         out.push((c[start..i].iter().collect(), line));
+    }
+    out
+}
+
+/// Names used as the root of a path (`name::…` not after `::` or `.`) that are not the file's
+/// own: not a keyword root, not a module it declares (`mod name`), not a name it imports from
+/// the crate (the last segment of a `crate::`/`super::`/`self::` path), and not a primitive or
+/// std root. Whatever is left names an external crate.
+fn externals(code: &str, refs: &[Ref]) -> BTreeMap<String, usize> {
+    let toks = tokens(code);
+    let tok = |i: usize| toks.get(i).map_or("", |t| t.0.as_str());
+    let mut local: BTreeSet<&str> = refs
+        .iter()
+        .filter_map(|r| r.target.last().map(String::as_str))
+        .collect();
+    let mut in_use = false;
+    for i in 0..toks.len() {
+        match tok(i) {
+            "mod" => {
+                local.insert(tok(i + 1));
+            }
+            "use" => in_use = true,
+            ";" => in_use = false,
+            // The leaves of any use tree (`use std::sync::atomic;`) are the file's own names.
+            t if in_use
+                && matches!(tok(i + 1), ";" | "," | "}")
+                && tok(i.wrapping_sub(1)) != "as" =>
+            {
+                local.insert(t);
+            }
+            t if in_use && tok(i.wrapping_sub(1)) == "as" => {
+                local.insert(t);
+            }
+            _ => {}
+        }
+    }
+    const NOT_CRATES: &[&str] = &[
+        "crate", "super", "self", "Self", "std", "core", "alloc", "clippy", "rustfmt", "f32",
+        "f64", "u8", "u16", "u32", "u64", "u128", "usize", "i8", "i16", "i32", "i64", "i128",
+        "isize", "bool", "char", "str",
+    ];
+    let mut out = BTreeMap::new();
+    let mut in_use = false;
+    for (i, (t, line)) in toks.iter().enumerate() {
+        let prev = tok(i.wrapping_sub(1));
+        in_use = match (prev, t.as_str()) {
+            (_, "use") => true,
+            (_, ";") => false,
+            _ => in_use,
+        };
+        // In a use tree only the first segment is a root (`use a::{b::c}` roots at a);
+        // elsewhere any path start is, and `name::<T>` is a turbofish on a local function.
+        let starts = if in_use {
+            prev == "use"
+        } else {
+            !matches!(prev, "::" | ".")
+        };
+        let root = starts
+            && tok(i + 1) == "::"
+            && tok(i + 2).starts_with(|c: char| c.is_alphabetic() || matches!(c, '_' | '{' | '*'))
+            && t.starts_with(|c: char| c.is_ascii_lowercase())
+            && !NOT_CRATES.contains(&t.as_str())
+            && !local.contains(t.as_str());
+        if root {
+            out.entry(t.clone()).or_insert(*line);
+        }
     }
     out
 }
@@ -476,6 +628,9 @@ const TEST_LAYERS: &[&str] = &[
     "cli",
 ];
 
+const TEST_CRATES: &[(&str, &[&str])] =
+    &[("serde", &["*"]), ("clap", &["cli"]), ("csv", &["report"])];
+
 /// A clean tree in the target layout; tests replace or add files to break one rule each.
 const CLEAN: &[(&str, &str)] = &[
     (
@@ -561,7 +716,7 @@ impl Fixture {
     }
 
     fn check(&self) -> Vec<String> {
-        check(&self.0.join("src"), TEST_LAYERS)
+        check(&self.0.join("src"), TEST_LAYERS, TEST_CRATES)
     }
 }
 
@@ -708,6 +863,63 @@ fn checker_fails_on_a_directory_without_sources() {
     let bad = check(
         &std::env::temp_dir().join("gpusweep-layers-does-not-exist"),
         TEST_LAYERS,
+        TEST_CRATES,
     );
     assert_reported(&bad, "no module files found");
+}
+
+#[test]
+fn checker_reports_a_lower_layer_naming_the_clis_crate() {
+    let bad = Fixture::new(&[(
+        "model/config.rs",
+        "use crate::error::Error;\n#[derive(clap::ValueEnum)]\npub enum Config { A }\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/model/config.rs:2: model uses crate clap (only cli may)"]
+    );
+}
+
+#[test]
+fn checker_reports_a_crate_missing_from_the_table() {
+    let bad = Fixture::new(&[(
+        "report.rs",
+        "use plotters::prelude::*;\nuse crate::analysis::x;\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/report.rs:1: report uses crate plotters, which is not in CRATES"]
+    );
+}
+
+#[test]
+fn checker_tells_a_local_module_from_a_crate_of_its_name() {
+    // `csv` is a module of report here: the commands layer may use it, though the csv crate is
+    // report's alone; std paths and names imported from std are no crates either.
+    let uses = "use crate::report::csv;\nuse std::sync::atomic;\n\
+        fn f() { csv::write(); let _ = atomic::Ordering::Relaxed; let _ = f64::consts::PI; }\n";
+    let bad = Fixture::new(&[("commands/b.rs", uses)]).check();
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+    // Named without the import, it is the crate.
+    let bad = Fixture::new(&[(
+        "commands/b.rs",
+        "fn f() { csv::Writer::from_path(\"x\"); }\n",
+    )])
+    .check();
+    assert_eq!(
+        bad,
+        ["src/commands/b.rs:1: commands uses crate csv (only report may)"]
+    );
+}
+
+#[test]
+fn checker_reports_a_dependency_missing_from_the_table() {
+    let toml = "[package]\nname = \"x\"\n[dependencies]\nserde = \"1\"\nsignal-hook = \"0.3\"\n\
+        # a comment\n[dev-dependencies]\nproptest = \"1\"\n";
+    assert_eq!(
+        unlisted_dependencies(toml, TEST_CRATES),
+        ["dependency signal_hook is not in CRATES (add it with its layers)"]
+    );
 }

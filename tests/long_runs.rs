@@ -4,6 +4,8 @@
 //! tables equal to the CSV ones, resume and merge refusing another run's parts by the
 //! field that differs, and a GPU fault that keeps the checkpoint for `--resume --backend cpu`.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -459,7 +461,11 @@ fn sigterm_stops_at_a_chunk_boundary_and_says_how_to_resume() {
 }
 
 #[test]
+#[cfg(feature = "fault-injection")]
 fn gpu_fault_keeps_the_checkpoint_and_the_cpu_finishes_the_run() {
+    if !common::have_adapter("the GPU fault test") {
+        return;
+    }
     let t = tempfile::tempdir().unwrap();
     let args: &[&str] = &[
         "--speeds",
@@ -489,14 +495,6 @@ fn gpu_fault_keeps_the_checkpoint_and_the_cpu_finishes_the_run() {
             .output()
             .unwrap();
         let e = failed(&o);
-        if e.contains("no GPU adapter") || e.contains("No adapter") || e.contains("no Vulkan") {
-            assert!(
-                std::env::var("CI").as_deref() != Ok("true"),
-                "CI=true but no GPU adapter: {e}"
-            );
-            eprintln!("NOTICE: GPU fault test skipped: {e}");
-            return;
-        }
         assert!(
             e.contains("injected by GPUSWEEP_FAULT")
                 && e.contains("--backend cpu")
@@ -559,17 +557,11 @@ fn two_devices_on_one_adapter_give_the_files_of_one_device() {
         "gpu",
         "--quiet",
     ];
-    let one = t.path().join("one");
-    let o = run(args, &one);
-    if !o.status.success() {
-        let e = String::from_utf8_lossy(&o.stderr);
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true but the GPU run failed: {e}"
-        );
-        eprintln!("NOTICE: two-device test skipped: {e}");
+    if !common::have_adapter("the two-device test") {
         return;
     }
+    let one = t.path().join("one");
+    ok(&run(args, &one));
     // Adapter 0 opened twice: two wgpu devices, each on its own thread, sharing the chunks.
     let two = t.path().join("two");
     ok(&run(&[args, &["--devices", "0,0"]].concat(), &two));
@@ -653,7 +645,7 @@ fn same_table(csv: &Path, pq: &Path) {
                 Field::Long(v) => field.parse::<i64>() == Ok(*v),
                 Field::Double(v) => field.parse::<f64>().map(f64::to_bits) == Ok(v.to_bits()),
                 Field::Float(v) => field.parse::<f32>().map(f32::to_bits) == Ok(v.to_bits()),
-                Field::Bool(v) => field == &v.to_string(),
+                Field::Bool(v) => field == v.to_string(),
                 Field::Str(v) => field == v,
                 other => panic!("unexpected Parquet field {other:?} in {name}"),
             };

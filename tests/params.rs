@@ -3,6 +3,8 @@
 //! GPU (f32), including parameters that change the phase and ball tables (N_b, R_i); and the
 //! per-instance RK4 agrees with DOP853 on non-default parameter sets.
 
+mod common;
+
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
@@ -91,6 +93,7 @@ fn per_instance_equals_config(backend: &str, precision: &str) {
         &["gamma_m", "c_b_N_s_m", "N_b"],
     );
     assert_eq!(got.len(), 3 * 2 * 2);
+    assert!(got.values().all(|xp| xp.len() == 12), "12 samples per cell");
     for (gamma, n_b) in [("5e-6", "8"), ("2e-5", "9"), ("2e-5", "8")] {
         let cfg = config_file(
             dir.path(),
@@ -102,6 +105,7 @@ fn per_instance_equals_config(backend: &str, precision: &str) {
         a.extend(["--config", &cfg, "--out", &single]);
         gpusweep(&a);
         let want = xp_by_cell(&Path::new(&single).join("poincare.csv"), &[]);
+        assert_eq!(want.len(), 3, "{single}: three speeds");
         for w in ["2000", "2050", "2100"] {
             let key = format!("{w}|{gamma}|8e2|{}e0", n_b);
             assert_eq!(
@@ -119,33 +123,9 @@ fn per_instance_parameters_equal_the_config_path_on_the_cpu() {
 
 #[test]
 fn per_instance_parameters_equal_the_config_path_on_the_gpu() {
-    let probe = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
-        .args([
-            "--speeds",
-            "2000:2000:1",
-            "--backend",
-            "gpu",
-            "--transient-revs",
-            "1",
-            "--record-revs",
-            "1",
-            "--no-analysis",
-            "--quiet",
-            "--out",
-        ])
-        .arg(tempfile::tempdir().unwrap().path())
-        .output()
-        .unwrap();
-    if !probe.status.success() {
-        let why = String::from_utf8_lossy(&probe.stderr);
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true but the GPU backend failed: {why}"
-        );
-        eprintln!("NOTICE: GPU test skipped: {why}");
-        return;
+    if common::have_adapter("the per-instance GPU test") {
+        per_instance_equals_config("gpu", "f32");
     }
-    per_instance_equals_config("gpu", "f32");
 }
 
 #[test]
@@ -203,8 +183,12 @@ fn per_instance_rk4_agrees_with_dop853_on_non_default_sets() {
             gpusweep(&a);
             files.push(xp_by_cell(&o.join("poincare.csv"), cols));
         }
+        // One cell each (every --param has one value), 100 samples in both files: an empty or
+        // short file must fail here rather than pass an empty comparison.
+        assert_eq!(files[0].len(), 1, "set {k}: cells {:?}", files[0].keys());
         for (cell, rk4) in &files[0] {
             let dop = &files[1][cell];
+            assert_eq!((rk4.len(), dop.len()), (100, 100), "set {k} cell {cell}");
             let d = rk4
                 .iter()
                 .zip(dop)

@@ -209,8 +209,8 @@ fn rk4_agrees_with_adaptive_reference_at_2060_and_2200() {
         let inst = instance(&cfg, omega);
         let reference = reference::integrate_instance(&inst, sched, REF, &p);
         assert!(reference.status.is_ok());
-        let r64 = &fixed::run::<f64>(&[inst.clone()], sched, &p)[0];
-        let r32 = &fixed::run::<f32>(&[inst.clone()], sched, &p)[0];
+        let r64 = &fixed::run::<f64>(std::slice::from_ref(&inst), sched, &p)[0];
+        let r32 = &fixed::run::<f32>(std::slice::from_ref(&inst), sched, &p)[0];
         let (d64, d32) = (max_xp_diff(r64, &reference), max_xp_diff(r32, &reference));
         println!(
             "ω = {omega} rad/s: max |Δx_p| over n = 0..99: RK4 f64 {:.3} nm, RK4 f32 {:.3} nm",
@@ -243,7 +243,7 @@ fn rk4_observed_order_on_the_model() {
                 n,
                 max_xp_diff(
                     &fixed::run::<f64>(
-                        &[inst.clone()],
+                        std::slice::from_ref(&inst),
                         Schedule {
                             steps_per_rev: n,
                             ..sched
@@ -258,8 +258,94 @@ fn rk4_observed_order_on_the_model() {
     let orders: Vec<f64> = errs.windows(2).map(|w| (w[0].1 / w[1].1).log2()).collect();
     let mean = orders.iter().sum::<f64>() / orders.len() as f64;
     println!("errors (steps/rev, m): {errs:?}; observed orders {orders:?}; mean {mean:.2}");
-    assert!((1.5..3.8).contains(&mean), "mean observed order {mean}");
+    // Every halving must gain at least two orders' worth (a factor 4): RK4 keeps its formal
+    // order away from contact onsets (rk4_has_order_four_on_the_contact_free_rotor) and loses
+    // at most that much at the onsets; a first-order slip anywhere would fail this.
+    assert!(
+        orders.iter().all(|&o| o > 2.0),
+        "observed orders {orders:?}"
+    );
+    assert!(
+        mean < 4.2,
+        "mean observed order {mean}: above RK4's formal order"
+    );
     assert!(errs[2].1 < 1e-9);
+}
+
+/// The periodic response of the rotor without bearing contacts (clearance far beyond any
+/// displacement) and without gravity: a linear system M s'' + C s' + K s = F e^{iωt} per
+/// direction, whose steady state solves (K − ω²M + iωC) X = F. Returns the state at every
+/// whole revolution (forcing phase 0).
+fn contact_free_steady_state(p: &ModelParams, omega: f64) -> [f64; DIM] {
+    let (m, c, k) = ([p.m_r, p.m_p, p.m_l], [p.c_b, p.c_p, p.c_b], p.k);
+    let stiff = [[k, -k, 0.0], [-k, 2.0 * k, -k], [0.0, -k, k]];
+    // [A −B; B A] [Re X; Im X] = [F; 0] with A = K − ω²M, B = ωC.
+    let mut a = SMatrix::<f64, 6, 6>::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            let aij = stiff[i][j] - if i == j { omega * omega * m[i] } else { 0.0 };
+            a[(i, j)] = aij;
+            a[(i + 3, j + 3)] = aij;
+        }
+        a[(i, i + 3)] = -omega * c[i];
+        a[(i + 3, i)] = omega * c[i];
+    }
+    let mut f = SVector::<f64, 6>::zeros();
+    f[1] = p.m_p * p.e * omega * omega;
+    let x = a.lu().solve(&f).expect("the damped system is regular");
+    let mut s = [0.0; DIM];
+    for (body, slot) in [0usize, 1, 2].iter().zip([0usize, 2, 4]) {
+        let (re, im) = (x[*body], x[*body + 3]);
+        // x = Re(X e^{iωt}); y = Re(−iX e^{iωt}) for the sin ωt forcing.
+        s[slot] = re;
+        s[slot + 1] = im;
+        s[slot + 6] = -omega * im;
+        s[slot + 7] = omega * re;
+    }
+    s
+}
+
+#[test]
+fn rk4_has_order_four_on_the_contact_free_rotor() {
+    // Started on the exact periodic orbit, every stroboscopic sample of the exact solution is
+    // the start state again, so the distance of each RK4 sample from it is RK4's own error.
+    let cfg = Config::preset();
+    let omega = 2200.0;
+    let mut inst = instance(&cfg, omega);
+    inst.params.gamma = 1.0;
+    inst.params.g = 0.0;
+    let exact = contact_free_steady_state(&inst.params, omega);
+    inst.state0 = exact;
+    let err = |n: u32| {
+        let sched = Schedule {
+            steps_per_rev: n,
+            transient_revs: 20,
+            record_revs: 20,
+        };
+        let r = fixed::run_scalar::<f64>(&inst, sched);
+        assert!(r.status.is_ok());
+        r.samples
+            .iter()
+            .flat_map(|s| (0..6).map(move |i| (s[i] - exact[i]).abs()))
+            .fold(0.0, f64::max)
+    };
+    let errs: Vec<f64> = [32u32, 64, 128, 256].iter().map(|&n| err(n)).collect();
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    let amplitude = exact[..6].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    println!(
+        "contact-free rotor at {omega} rad/s (amplitude {amplitude:.3e} m): errors {errs:?} m; \
+            orders {orders:?}"
+    );
+    assert!(
+        amplitude > 1e-6,
+        "the forced response must be resolved: {amplitude:e} m"
+    );
+    for o in &orders {
+        assert!(
+            (3.9..4.15).contains(o),
+            "observed orders {orders:?}, RK4 has order 4"
+        );
+    }
 }
 
 #[test]

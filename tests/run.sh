@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test command: installs what the tests need when it is missing (lavapipe; slurm-wlm and
-# munge for tests/slurm.sh), then runs every test.
+# munge for tests/slurm.sh), then checks the house rules (rustfmt, clippy with every warning an
+# error) and runs every test, with the GPU fault hook built in (feature fault-injection).
 # GPU tests run on the first Vulkan adapter found; on a machine without a GPU that is Mesa's
 # lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is present.
 set -euo pipefail
@@ -28,9 +29,16 @@ fi
 
 # Mesa probes window systems and complains when this is unset on a headless machine.
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
-cargo test --release --locked "$@"
-# The whole suite (no test filter given) also proves the shards on a real Slurm: a localhost
-# slurmctld and slurmd, a 3-task array, merged (tests/slurm.sh; root only, skips otherwise).
+# The whole suite (no test filter given) starts with the house rules, which fail fast.
 if [ $# = 0 ]; then
+    cargo fmt --check
+    cargo clippy --release --locked --all-targets --features fault-injection -- -D warnings
+fi
+cargo test --release --locked --features fault-injection "$@"
+# The whole suite also checks that the docs quote docs/FIGURES.md as benches/figures.sh wrote it,
+# and proves the shards on a real Slurm: a localhost slurmctld and slurmd, a 3-task array,
+# merged (tests/slurm.sh; root only, skips otherwise).
+if [ $# = 0 ]; then
+    python3 benches/check_figures.py
     bash tests/slurm.sh
 fi

@@ -227,13 +227,28 @@ mod tests {
     fn extended_run_equals_one_run_of_the_doubled_length() {
         let (s, sc) = ([[0.0, 0.0]], [[1.0, 1.0]]);
         let mut a = Benettin::<2>::new(&s, &sc, 1e-6);
-        a.run(40, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
-            .unwrap();
-        a.extend(by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
-            .unwrap();
+        a.run(
+            40,
+            by_period(|b, _| -> Result<(), ()> {
+                doubling(b);
+                Ok(())
+            }),
+        )
+        .unwrap();
+        a.extend(by_period(|b, _| -> Result<(), ()> {
+            doubling(b);
+            Ok(())
+        }))
+        .unwrap();
         let mut b = Benettin::<2>::new(&s, &sc, 1e-6);
-        b.run(80, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
-            .unwrap();
+        b.run(
+            80,
+            by_period(|b, _| -> Result<(), ()> {
+                doubling(b);
+                Ok(())
+            }),
+        )
+        .unwrap();
         let (ea, eb) = (a.estimates()[0].unwrap(), b.estimates()[0].unwrap());
         assert_eq!(ea.revs, 80);
         // The first period aligns the diagonal start with the stretching direction: −0.0043
@@ -252,8 +267,14 @@ mod tests {
     fn retain_keeps_the_chosen_instances_and_their_sums() {
         let s = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]];
         let mut a = Benettin::<2>::new(&s, &[[1.0, 1.0], [1.0, 2.0], [1.0, 4.0]], 1e-6);
-        a.run(20, by_period(|b, _| -> Result<(), ()> { Ok(doubling(b)) }))
-            .unwrap();
+        a.run(
+            20,
+            by_period(|b, _| -> Result<(), ()> {
+                doubling(b);
+                Ok(())
+            }),
+        )
+        .unwrap();
         let before = a.estimates();
         a.retain(&[true, false, true]);
         assert_eq!(a.len(), 2);

@@ -1,11 +1,10 @@
 //! What the motion is: Lyapunov exponents, classification of Poincaré sets, spectra, attractors,
-//! regime tables and comparisons, computed from the samples any backend produced (engines are
+//! and regime tables, computed from the samples any backend produced (engines are
 //! reached only through the `Engine` trait, for the Benettin runs).
 
 pub mod attractors;
 pub mod classify;
 pub mod coexistence;
-pub mod compare;
 pub mod continuation;
 pub mod indicators;
 pub mod lyapunov;

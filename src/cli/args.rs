@@ -5,19 +5,19 @@ use super::values::{
     parse_axis, parse_devices, parse_ic, parse_ics, parse_params, parse_shard, parse_speeds,
     shard_from_slurm,
 };
+use crate::cli::choices::{BackendArg, ContinuationArg, FormatArg, MethodArg, PrecisionArg};
 use crate::commands::basin::{BasinSpec, run_basin};
 use crate::commands::map::run_map;
 use crate::commands::merge::run_merge;
 use crate::commands::orbit::{OrbitSpec, run_orbit};
-use crate::commands::spec::{BasinRequest, Continuation, SpeedGrid, SweepSpec};
+use crate::commands::spec::{BasinRequest, SpeedGrid, SweepSpec};
 use crate::commands::sweep::run_sweep;
-use crate::engine::backend::{BackendChoice, EngineSpec, Method};
+use crate::engine::backend::EngineSpec;
 use crate::error::{Error, Result};
-use crate::integrate::ensemble::{Precision, Schedule};
+use crate::integrate::ensemble::Schedule;
 use crate::integrate::reference::Tolerances;
 use crate::model::config::Config;
 use crate::model::equations::{DIM, State, coord_index};
-use crate::report::columnar::Format;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -69,8 +69,8 @@ struct MergeArgs {
     force: bool,
     /// Format of the sample, summary and map tables [auto: Parquet when the samples would
     /// exceed 1 GiB as CSV].
-    #[arg(long, value_enum, default_value_t = Format::Auto)]
-    format: Format,
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
     /// No list of written files on stderr.
     #[arg(long)]
     quiet: bool,
@@ -82,7 +82,7 @@ fn merge(a: MergeArgs) -> Result<()> {
         &a.out,
         a.force,
         a.quiet,
-        a.format,
+        a.format.into(),
         std::env::args().collect(),
     )?;
     if !a.quiet {
@@ -175,11 +175,11 @@ impl ScheduleArgs {
 #[derive(Args, Debug)]
 struct EngineArgs {
     /// Integrator.
-    #[arg(long, value_enum, default_value_t = Method::Rk4)]
-    method: Method,
+    #[arg(long, value_enum, default_value_t = MethodArg::Rk4)]
+    method: MethodArg,
     /// Arithmetic precision of the integrator [default: f32 on a GPU, f64 on the CPU].
     #[arg(long, value_enum)]
-    precision: Option<Precision>,
+    precision: Option<PrecisionArg>,
     /// Relative tolerance of the adaptive integrator.
     #[arg(long, default_value_t = Tolerances::DEFAULT.rtol)]
     rtol: f64,
@@ -187,8 +187,8 @@ struct EngineArgs {
     #[arg(long, default_value_t = Tolerances::DEFAULT.atol)]
     atol: f64,
     /// Where to integrate.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    backend: BackendChoice,
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    backend: BackendArg,
     /// GPU: RK4 steps each instance takes per dispatch, 1..=65536 [default: automatic, at most
     /// 1024 and about 2^26 instance-steps per dispatch]. The results do not depend on it.
     #[arg(long)]
@@ -218,9 +218,9 @@ impl EngineArgs {
         }
         let devices = self.devices.as_deref().map(parse_devices).transpose()?;
         Ok(EngineSpec {
-            backend: self.backend,
-            method: self.method,
-            precision: self.precision,
+            backend: self.backend.into(),
+            method: self.method.into(),
+            precision: self.precision.map(Into::into),
             sched,
             tol,
             dispatch_steps: self.dispatch_steps,
@@ -244,12 +244,26 @@ struct EnsembleArgs {
     engine: EngineArgs,
 }
 
+/// What the options shared by sweep, map and basin resolve to.
+struct Ensemble {
+    cfg: Config,
+    /// The base initial state (`--ic`).
+    ic: State<f64>,
+    engine: EngineSpec,
+    /// Lyapunov revolutions: the first round, and the most a verdict may extend to.
+    lyapunov: (u32, u32),
+}
+
 impl EnsembleArgs {
-    /// The config, the base initial state, the engine settings and the Lyapunov revolutions.
-    fn load(&self, d: RunLengths) -> Result<(Config, State<f64>, EngineSpec, (u32, u32))> {
+    fn load(&self, d: RunLengths) -> Result<Ensemble> {
         let (cfg, ic) = self.model.load()?;
         let (sched, lyapunov_revs, max_revs) = self.schedule.resolve(d);
-        Ok((cfg, ic, self.engine.spec(sched)?, (lyapunov_revs, max_revs)))
+        Ok(Ensemble {
+            cfg,
+            ic,
+            engine: self.engine.spec(sched)?,
+            lyapunov: (lyapunov_revs, max_revs),
+        })
     }
 }
 
@@ -319,7 +333,7 @@ struct SweepArgs {
     /// Follow the speed grid up, down or both ways, each speed starting from the previous
     /// speed's final state (one chain per initial condition); writes out/up, out/down, jumps.
     #[arg(long, value_enum)]
-    continuation: Option<Continuation>,
+    continuation: Option<ContinuationArg>,
     /// Also map basins at these speeds (rad/s, comma-separated), linked from the report.
     #[arg(long, value_delimiter = ',')]
     basin_speeds: Vec<f64>,
@@ -332,8 +346,8 @@ struct SweepArgs {
     /// Format of the sample and summary tables: csv, parquet (poincare.parquet,
     /// summary.parquet: the same columns and values), or auto: Parquet when the samples would
     /// exceed 1 GiB as CSV.
-    #[arg(long, value_enum, default_value_t = Format::Auto)]
-    format: Format,
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
     /// Write only poincare.csv and run.json: no classification, regimes or plots.
     #[arg(long)]
     no_analysis: bool,
@@ -350,8 +364,12 @@ impl SweepArgs {
                 "required: the speed grid LO:HI:STEP in rad/s (or a subcommand: orbit)",
             ));
         };
-        let (cfg, ic, engine, (lyapunov_revs, lyapunov_max_revs)) =
-            self.ensemble.load(SWEEP_LENGTHS)?;
+        let Ensemble {
+            cfg,
+            ic,
+            engine,
+            lyapunov: (lyapunov_revs, lyapunov_max_revs),
+        } = self.ensemble.load(SWEEP_LENGTHS)?;
         let ics = match &self.ics {
             Some(spec) => parse_ics(spec, ic)?,
             None => vec![ic],
@@ -370,12 +388,12 @@ impl SweepArgs {
             resume: false,
             shard: None,
             chunk: None,
-            format: self.format,
+            format: self.format.into(),
             quiet: self.quiet,
             lyapunov_revs: (!self.no_analysis).then_some(lyapunov_revs),
             lyapunov_max_revs,
             diagram: coord_index(&self.diagram).expect("clap checked the name"),
-            continuation: self.continuation,
+            continuation: self.continuation.map(Into::into),
             basins: BasinRequest {
                 speeds: self.basin_speeds.clone(),
                 axes,
@@ -433,8 +451,8 @@ struct MapArgs {
     #[command(flatten)]
     ensemble: EnsembleArgs,
     /// Format of map.csv (map.parquet: the same columns and values).
-    #[arg(long, value_enum, default_value_t = Format::Auto)]
-    format: Format,
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    format: FormatArg,
     /// Output folder.
     #[arg(long, default_value = "out/map")]
     out: PathBuf,
@@ -471,7 +489,12 @@ struct OrbitArgs {
 }
 
 fn basin(a: BasinArgs) -> Result<()> {
-    let (cfg, base, engine, (lyapunov_revs, lyapunov_max_revs)) = a.ensemble.load(BASIN_LENGTHS)?;
+    let Ensemble {
+        cfg,
+        ic: base,
+        engine,
+        lyapunov: (lyapunov_revs, lyapunov_max_revs),
+    } = a.ensemble.load(BASIN_LENGTHS)?;
     let (x, y) = (parse_axis("--x", &a.x)?, parse_axis("--y", &a.y)?);
     let mut sweep = SweepSpec::analysed(
         SpeedGrid::single(a.speed),
@@ -506,14 +529,19 @@ fn basin(a: BasinArgs) -> Result<()> {
 }
 
 fn map(a: MapArgs) -> Result<()> {
-    let (cfg, ic, engine, (lyapunov_revs, lyapunov_max_revs)) = a.ensemble.load(SWEEP_LENGTHS)?;
+    let Ensemble {
+        cfg,
+        ic,
+        engine,
+        lyapunov: (lyapunov_revs, lyapunov_max_revs),
+    } = a.ensemble.load(SWEEP_LENGTHS)?;
     let ics = match &a.ics {
         Some(spec) => parse_ics(spec, ic)?,
         None => vec![ic],
     };
     let mut spec = SweepSpec {
         map: true,
-        format: a.format,
+        format: a.format.into(),
         ..SweepSpec::analysed(
             parse_speeds(&a.speeds)?,
             ics,

@@ -5,7 +5,7 @@
 use crate::commands::spec::{MAX_INSTANCES, ParamSweep, SpeedGrid};
 use crate::engine::backend::{Devices, MAX_DEVICES};
 use crate::error::{Error, Result};
-use crate::integrate::ensemble::Axis;
+use crate::integrate::ensemble::{Axis, grid_value};
 use crate::model::config::PARAMS;
 use crate::model::equations::{DIM, STATE_COLUMNS, State, coord_index};
 use crate::report::parts::Shard;
@@ -87,6 +87,11 @@ pub fn parse_param(text: &str) -> Result<ParamSweep> {
     };
     let values = match spec.split_once("..") {
         None => spec.split(',').map(num).collect::<Result<Vec<f64>>>()?,
+        Some((_, rest)) if rest.starts_with('.') => {
+            return Err(bad(format!(
+                "{key}: `{spec}` has `...`; a range is LO..HI:N"
+            )));
+        }
         Some((lo, rest)) => {
             let parts: Vec<&str> = rest.split(':').collect();
             let log = match parts.get(2) {
@@ -119,25 +124,30 @@ pub fn parse_param(text: &str) -> Result<ParamSweep> {
             if log && lo <= 0.0 {
                 return Err(bad(format!("{key}: a log range needs LO > 0, got {lo}")));
             }
-            // (LO·(N−1−i) + HI·i)/(N−1) lands on both ends exactly and rounds decimal grids
-            // like 1e-5..3e-5:3 to the values typed (LO + i·(HI−LO)/(N−1) gives
-            // 1.9999999999999998e-5).
             let m = (n.max(2) - 1) as f64;
-            let lin = |i: usize| {
-                if n == 1 {
-                    lo
-                } else {
-                    (lo * (m - i as f64) + hi * i as f64) / m
-                }
-            };
             let geo = |i: usize| {
-                if n == 1 || i == n - 1 {
-                    if n == 1 { lo } else { hi }
-                } else {
-                    lo * (hi / lo).powf(i as f64 / m)
+                if n == 1 || i == 0 || i == n - 1 {
+                    return grid_value(lo, hi, i, n);
                 }
+                let t = i as f64 / m;
+                let v = lo * (hi / lo).powf(t);
+                // HI/LO overflows for ends far apart (1e-320..1): interpolate the logarithms.
+                let v = if v.is_finite() {
+                    v
+                } else {
+                    (lo.ln() + (hi.ln() - lo.ln()) * t).exp()
+                };
+                v.clamp(lo, hi)
             };
-            (0..n).map(|i| if log { geo(i) } else { lin(i) }).collect()
+            (0..n)
+                .map(|i| {
+                    if log {
+                        geo(i)
+                    } else {
+                        grid_value(lo, hi, i, n)
+                    }
+                })
+                .collect()
         }
     };
     Ok(ParamSweep {
@@ -206,6 +216,11 @@ pub fn parse_axis(arg: &str, text: &str) -> Result<Axis> {
     let (lo, hi) = range
         .split_once("..")
         .ok_or_else(|| bad(format!("`{text}`: expected LO..HI")))?;
+    if hi.starts_with('.') {
+        return Err(bad(format!(
+            "`{text}` has `...`; an axis is COORD=LO..HI:N"
+        )));
+    }
     let num = |s: &str| -> Result<f64> {
         let v: f64 = s
             .trim()
@@ -279,6 +294,7 @@ fn grid_ics(axes: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
         .split(',')
         .map(|a| parse_axis("--ics", a))
         .collect::<Result<_>>()?;
+    distinct_coords(&axes)?;
     let total: usize = axes
         .iter()
         .try_fold(1usize, |acc, a| acc.checked_mul(a.n))
@@ -330,16 +346,41 @@ fn random_ics(text: &str, rest: &str, base: State<f64>) -> Result<Vec<State<f64>
             )
         })
         .collect::<Result<_>>()?;
+    distinct_coords(&axes)?;
     let mut rng = SplitMix64(seed);
     Ok((0..n)
         .map(|_| {
             let mut s = base;
             for a in &axes {
-                s[a.coord] = a.lo + (a.hi - a.lo) * rng.next_f64();
+                let u = rng.next_f64();
+                // LO + (HI − LO)·u is the stream every version gives a seed; only where HI − LO
+                // overflows (ends near ±1e308) is it taken apart.
+                let v = a.lo + (a.hi - a.lo) * u;
+                let v = if v.is_finite() {
+                    v
+                } else {
+                    a.lo * (1.0 - u) + a.hi * u
+                };
+                s[a.coord] = v.clamp(a.lo, a.hi);
             }
             s
         })
         .collect())
+}
+
+/// Refuses a set of axes that names one coordinate twice (which of the two would win?).
+fn distinct_coords(axes: &[Axis]) -> Result<()> {
+    for (i, a) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.coord == a.coord) {
+            return Err(bad_ics(format!(
+                "coordinate {} is given twice",
+                STATE_COLUMNS[a.coord]
+                    .trim_end_matches("_m_s")
+                    .trim_end_matches("_m")
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A CSV file whose header names state coordinates; the others come from `base`.

@@ -357,7 +357,10 @@ fn finish(
 }
 
 /// Merges a basin's shards (merge has checked them) into `out`.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a merge is a basin run's assembly plus what run.json records of the shards"
+)]
 pub fn merge(
     key: &serde_json::Value,
     cps: &[&Checkpoint],

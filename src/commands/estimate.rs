@@ -94,10 +94,8 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     } else {
         0
     };
-    let mut memory = BASE_MEMORY
-        + driver
-        + batch * per_result
-        + chunk * (std::mem::size_of::<Instance>() as u64 + 64);
+    let mut memory =
+        BASE_MEMORY + driver + batch * per_result + chunk * (size_of::<Instance>() as u64 + 64);
     if analysed {
         // Summaries of every instance, and at most 2·10⁶ diagram points.
         let points = if sweep_outputs {
@@ -106,8 +104,7 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             0
         };
         let plots = if sweep_outputs { PLOT_MEMORY } else { 0 };
-        memory +=
-            n * std::mem::size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
+        memory += n * size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
     }
     let row = if engine.precision() == Precision::F32 {
         ROW_BYTES_F32
@@ -239,6 +236,10 @@ impl Estimate {
 }
 
 /// Free bytes on the file system that holds `dir` (or its nearest existing ancestor).
+#[allow(
+    unsafe_code,
+    reason = "statvfs(3) through libc; std has no free-space call"
+)]
 fn free_space(dir: &Path) -> Option<u64> {
     let mut d = dir;
     while !d.exists() {

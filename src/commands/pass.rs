@@ -270,20 +270,23 @@ impl<'a> Pass<'a> {
     /// Each chain starts where it ended at the previous speed: the forcing phase is 0 at a whole
     /// revolution, and the cage phase is carried on. A failed chain restarts from its IC.
     fn carry(&self, insts: &mut [Instance], prev: &(Vec<Instance>, Vec<InstanceResult>)) {
-        let ratio = self.cfg.cage_ratio();
         let revs = self.spec.engine.sched.total_revs();
         for ((inst, pi), pr) in insts.iter_mut().zip(&prev.0).zip(&prev.1) {
             if let (true, Some(last)) = (pr.status.is_ok(), pr.samples.last()) {
                 inst.state0 = *last;
-                inst.cage_phase0 = (pi.cage_phase0 + eq::cage_phase_at_rev(ratio, revs))
-                    .rem_euclid(std::f64::consts::TAU);
+                // The instance's own cage ratio: --param R_i or R_o changes it per cell.
+                let turned = eq::cage_phase_at_rev(pi.params.cage_ratio, revs);
+                inst.cage_phase0 = (pi.cage_phase0 + turned).rem_euclid(std::f64::consts::TAU);
             }
         }
     }
 
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
     /// each and its continued x_p, into `g`.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one chunk's inputs (instances, results, λ1, continued x_p) and the two accumulators it adds to"
+    )]
     fn analyze(
         &self,
         engine: &mut dyn Engine,
@@ -789,7 +792,8 @@ pub fn finish_shard(
 /// The sample table being assembled: poincare.csv or poincare.parquet.
 enum SampleTable {
     Csv(PoincareWriter),
-    Parquet(SamplesParquet),
+    // Boxed: the Parquet writer's column buffers make it several times the CSV writer's size.
+    Parquet(Box<SamplesParquet>),
 }
 
 impl SampleTable {
@@ -810,7 +814,7 @@ impl SampleTable {
     fn commit(self) -> Result<PathBuf> {
         match self {
             SampleTable::Csv(w) => w.commit(),
-            SampleTable::Parquet(w) => w.commit(),
+            SampleTable::Parquet(w) => (*w).commit(),
         }
     }
 }
@@ -844,19 +848,18 @@ pub fn assemble(
 ) -> Result<SweepOutcome> {
     let spec = pass.spec;
     let sched = spec.engine.sched;
-    let mut writer = match (spec.map, pass.format) {
-        (true, _) => None,
-        (false, Format::Parquet) => Some(SampleTable::Parquet(SamplesParquet::create(
-            &spec.out,
-            pass.precision,
-            pass.columns.clone(),
-        )?)),
-        (false, _) => Some(SampleTable::Csv(PoincareWriter::create(
-            &spec.out,
-            pass.precision,
-            pass.columns.clone(),
-        )?)),
-    };
+    let mut writer =
+        match (spec.map, pass.format) {
+            (true, _) => None,
+            (false, Format::Parquet) => Some(SampleTable::Parquet(Box::new(
+                SamplesParquet::create(&spec.out, pass.precision, pass.columns.clone())?,
+            ))),
+            (false, _) => Some(SampleTable::Csv(PoincareWriter::create(
+                &spec.out,
+                pass.precision,
+                pass.columns.clone(),
+            )?)),
+        };
     let mut g = PartData::default();
     let mut backends = BackendTally::default();
     for cp in cps {
@@ -888,23 +891,71 @@ pub fn assemble(
     )
 }
 
-/// The run description at the head of regimes.md and index.html.
+/// The run description at the head of regimes.md and index.html. The regime table follows the
+/// first initial condition of the first parameter cell, so the line says which those are.
 fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> String {
     let (s, e) = (&spec.speeds, &spec.engine);
+    let lower = |v: &dyn std::fmt::Debug| format!("{v:?}").to_lowercase();
     format!(
-        "gpusweep {} on {}: speeds {}:{}:{} rad/s, initial condition 0, method {:?}, precision \
-            {:?}, {} steps/rev, {} transient + {} recorded revolutions, λ1 from {} revolutions.",
+        "gpusweep {} on {}: speeds {}:{}:{} rad/s, {}{}, method {}, precision {}, {} steps/rev, \
+            {} transient + {} recorded revolutions, λ1 from {} revolutions.",
         env!("CARGO_PKG_VERSION"),
         info.describe(),
         s.lo,
         s.hi,
         s.step,
-        e.method,
-        precision,
+        ic_description(&spec.ics),
+        cell_description(spec),
+        lower(&e.method),
+        lower(&precision),
         e.sched.steps_per_rev,
         e.sched.transient_revs,
         e.sched.record_revs,
         spec.lyapunov_revs.unwrap_or(0)
+    )
+}
+
+/// "initial condition: rest", or for several, which one the regime table follows and its
+/// non-zero coordinates (SI).
+fn ic_description(ics: &[State<f64>]) -> String {
+    let state = |s: &State<f64>| {
+        let set: Vec<String> = s
+            .iter()
+            .zip(eq::STATE_COLUMNS)
+            .filter(|(v, _)| **v != 0.0)
+            .map(|(v, c)| format!("{c} = {v:e}"))
+            .collect();
+        if set.is_empty() {
+            "rest".to_string()
+        } else {
+            set.join(", ")
+        }
+    };
+    match ics {
+        [one] => format!("initial condition: {}", state(one)),
+        _ => format!(
+            "regimes of initial condition 0 of {} ({})",
+            ics.len(),
+            state(&ics[0])
+        ),
+    }
+}
+
+/// Empty without --param; else which parameter cell the regime table follows.
+fn cell_description(spec: &SweepSpec) -> String {
+    if spec.params.is_empty() {
+        return String::new();
+    }
+    let values: Vec<String> = spec
+        .params
+        .iter()
+        .zip(spec.cells_values(0))
+        .map(|(p, v)| format!("{} = {v:e}", p.column()))
+        .collect();
+    format!(
+        ", parameter cell 0 of {} ({})",
+        spec.cell_count(),
+        values.join(", ")
     )
 }
 
@@ -938,7 +989,10 @@ fn write_analysis(
     Ok((reg, tr))
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the pass and everything run.json records of how it ran (backend, command, start, shards, backends)"
+)]
 fn finish_pass(
     pass: &Pass,
     mut g: PartData,
@@ -1024,5 +1078,66 @@ impl Pass<'_> {
             shards: Vec::new(),
             computed_by: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_report_names_the_initial_condition_and_cell_its_regimes_follow() {
+        assert_eq!(ic_description(&[[0.0; eq::DIM]]), "initial condition: rest");
+        let mut a = [0.0; eq::DIM];
+        a[eq::XP] = -8e-5;
+        a[eq::YP] = 4e-5;
+        let b = [1e-6; eq::DIM];
+        assert_eq!(
+            ic_description(&[a, b, b]),
+            "regimes of initial condition 0 of 3 (x_p_m = -8e-5, y_p_m = 4e-5)"
+        );
+        assert_eq!(
+            ic_description(&[a]),
+            "initial condition: x_p_m = -8e-5, y_p_m = 4e-5"
+        );
+        let engine = crate::engine::backend::EngineSpec {
+            backend: crate::engine::backend::BackendChoice::Cpu,
+            method: Method::Rk4,
+            precision: None,
+            sched: Schedule {
+                steps_per_rev: 256,
+                transient_revs: 10,
+                record_revs: 10,
+            },
+            tol: Tolerances::DEFAULT,
+            dispatch_steps: None,
+            devices: None,
+        };
+        let sweep = |params| {
+            SweepSpec::analysed(
+                SpeedGrid::single(2000.0),
+                vec![a],
+                params,
+                engine,
+                (20, 20),
+                PathBuf::from("out"),
+                true,
+            )
+        };
+        assert_eq!(cell_description(&sweep(Vec::new())), "");
+        let params = vec![
+            ParamSweep {
+                key: "gamma".into(),
+                values: vec![1e-5, 2e-5],
+            },
+            ParamSweep {
+                key: "e".into(),
+                values: vec![3e-5, 5e-5, 7e-5],
+            },
+        ];
+        assert_eq!(
+            cell_description(&sweep(params)),
+            ", parameter cell 0 of 6 (gamma_m = 1e-5, e_m = 3e-5)"
+        );
     }
 }

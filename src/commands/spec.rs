@@ -41,7 +41,7 @@ impl SpeedGrid {
 }
 
 /// Which way a continuation follows the speed grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Continuation {
     Up,
@@ -324,7 +324,7 @@ impl SweepSpec {
             ));
         }
         // Resident memory per instance: its description and status (samples are streamed out).
-        let need = n.saturating_mul(std::mem::size_of::<Instance>() as u64 + 64);
+        let need = n.saturating_mul(size_of::<Instance>() as u64 + 64);
         if let Some(avail) = available_memory() {
             if need > avail / 2 {
                 let gib = |b: u64| b as f64 / 1073741824.0;

@@ -9,7 +9,7 @@ use crate::model::equations::{DIM, State, XP};
 use serde::Serialize;
 use std::sync::atomic::AtomicU64;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Fixed-step classical RK4, integer steps per revolution.
@@ -18,7 +18,7 @@ pub enum Method {
     Adaptive,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendChoice {
     /// A GPU adapter if one exists, else the CPU.

@@ -132,7 +132,7 @@ pub fn select_engines(spec: &EngineSpec) -> Result<Vec<Box<dyn Engine>>> {
                 ),
             ));
         }
-        let g = Gpu::open_adapter(adapter).map_err(|r| Error::arg("--devices", r))?;
+        let g = Gpu::open_adapter(adapter).map_err(|r| Error::arg("--devices", r.to_string()))?;
         let reason = format!(
             "--devices: adapter {i} as device {k} of {}: {}",
             picks.len(),

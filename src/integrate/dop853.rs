@@ -62,6 +62,11 @@ impl<const D: usize> DenseStep<D> {
 
 // Coefficients of Hairer & Wanner's DOP853 (Solving ODEs I, 2nd ed.; the published dop853.f).
 mod c853 {
+    #![allow(
+        clippy::excessive_precision,
+        reason = "Hairer's dop853.f coefficients digit for digit, so they can be checked against \
+            the source; each literal rounds to the nearest f64"
+    )]
     pub const C: [f64; 16] = [
         0.0,
         0.526001519587677318785587544488e-01,
@@ -351,6 +356,10 @@ impl Dop853 {
     /// Integrates y' = f(t, y) from (t0, y0) to exactly t1 (the last step lands on t1).
     /// `h` is the first trial step (≤ 0: chosen automatically); on success it returns y(t1) and
     /// the step size to try next. `on_step` sees every accepted step's dense output when given.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the problem (f, t0, y0, t1), the first step, and what the caller collects"
+    )]
     pub fn integrate<const D: usize>(
         &self,
         mut f: impl FnMut(f64, &[f64; D]) -> [f64; D],
@@ -460,7 +469,10 @@ impl Dop853 {
         Ok((y, h.abs()))
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the step's inputs and its stage buffer, as Hairer's dense-output routine takes them"
+    )]
     fn dense<const D: usize>(
         &self,
         f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],

@@ -65,12 +65,29 @@ pub struct Axis {
 
 impl Axis {
     pub fn value(&self, i: usize) -> f64 {
-        if self.n == 1 {
-            self.lo
-        } else {
-            self.lo + (self.hi - self.lo) * i as f64 / (self.n - 1) as f64
-        }
+        grid_value(self.lo, self.hi, i, self.n)
     }
+}
+
+/// Value `i` of `n` evenly spaced from `lo` to `hi`: both ends exact, never outside [lo, hi],
+/// finite for finite ends. (LO·(N−1−i) + HI·i)/(N−1) rounds decimal grids such as 1e-5..3e-5:3
+/// to the values typed (LO + i·(HI−LO)/(N−1) gives 1.9999999999999998e-5); where its products
+/// overflow (ends near ±1e308), each end is scaled down first.
+pub fn grid_value(lo: f64, hi: f64, i: usize, n: usize) -> f64 {
+    if n <= 1 || i == 0 {
+        return lo;
+    }
+    if i >= n - 1 {
+        return hi;
+    }
+    let (m, a, b) = ((n - 1) as f64, (n - 1 - i) as f64, i as f64);
+    let v = (lo * a + hi * b) / m;
+    let v = if v.is_finite() {
+        v
+    } else {
+        lo / m * a + hi / m * b
+    };
+    v.clamp(lo, hi)
 }
 
 /// When to sample: integer steps per revolution, revolutions of transient, then record.
@@ -168,7 +185,7 @@ impl InstanceResult {
 }
 
 /// Numeric precision of an integration path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     F64,

@@ -93,6 +93,10 @@ impl<E: Scalar> KernelInputs<E> {
 /// One revolution of `steps_per_rev` RK4 steps from the cage orientation (rc, rs) at its start;
 /// `on_step` sees the state at the end of each step with the cage orientation (cos, sin) then.
 #[inline(always)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the hot loop's inputs by value and reference; a struct would cost a copy per rev"
+)]
 pub fn integrate_rev<T: Real>(
     c: &Consts<T>,
     balls: &Balls<T::Elem>,
@@ -269,6 +273,7 @@ fn do_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance]
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
+#[allow(unsafe_code, reason = "a target_feature function is unsafe to call")]
 unsafe fn block_avx512<E: Scalar, const L: usize>(
     sh: &EnsembleSetup<E>,
     insts: &[Instance],
@@ -279,6 +284,7 @@ unsafe fn block_avx512<E: Scalar, const L: usize>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[allow(unsafe_code, reason = "a target_feature function is unsafe to call")]
 unsafe fn block_avx2<E: Scalar, const L: usize>(
     sh: &EnsembleSetup<E>,
     insts: &[Instance],
@@ -288,6 +294,10 @@ unsafe fn block_avx2<E: Scalar, const L: usize>(
 }
 
 /// Runs a block with the widest instruction set this machine has.
+#[allow(
+    unsafe_code,
+    reason = "calls the target_feature blocks after run-time detection"
+)]
 fn dispatch_block<E: Scalar, const L: usize>(
     sh: &EnsembleSetup<E>,
     insts: &[Instance],
@@ -337,7 +347,7 @@ fn advance_block<E: Scalar, const L: usize>(
 
 /// Lanes per block: one AVX-512 register (64 bytes) of the precision, 8 of f64 or 16 of f32.
 pub const fn lanes<E>() -> usize {
-    64 / std::mem::size_of::<E>()
+    64 / size_of::<E>()
 }
 
 /// Splits `insts` and their per-instance slots `per` into blocks of lanes and runs `job` on each

@@ -96,6 +96,12 @@ pub struct LaneLoads<T> {
     instants: u64,
 }
 
+impl<E: Scalar, const L: usize> Default for LaneLoads<Lanes<E, L>> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl<E: Scalar, const L: usize> LaneLoads<Lanes<E, L>> {
     pub fn new() -> Self {
         let z = [Lanes::splat(E::zero()); 2];

@@ -58,7 +58,7 @@ impl<const D: usize> Pairs<'_, D> {
                 .map(|c| ((p[c] - r[c]) / self.scales[i][c]).powi(2))
                 .sum::<f64>()
                 .sqrt();
-            if !(d.is_finite() && d > 0.0) || !self.ok[i] {
+            if !(d.is_finite() && d > 0.0 && self.ok[i]) {
                 self.ok[i] = false;
                 continue;
             }

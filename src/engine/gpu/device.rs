@@ -18,6 +18,25 @@ pub struct Gpu {
     errors: Arc<Mutex<Vec<String>>>,
 }
 
+/// Why no GPU could be opened. The first two mean there is nothing to open (a test may skip on
+/// them); `Device` is a failure of an adapter that exists.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum OpenError {
+    #[error("no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)")]
+    NoAdapter,
+    #[error("no Vulkan adapter supports SHADER_F64 (use --precision f32)")]
+    NoF64Adapter,
+    #[error("adapter {adapter}: request_device failed: {msg}")]
+    Device { adapter: String, msg: String },
+}
+
+impl OpenError {
+    /// Whether the error says that no (suitable) adapter exists, as opposed to one failing.
+    pub fn is_missing_adapter(&self) -> bool {
+        matches!(self, OpenError::NoAdapter | OpenError::NoF64Adapter)
+    }
+}
+
 fn type_rank(t: wgpu::DeviceType) -> u32 {
     match t {
         wgpu::DeviceType::DiscreteGpu => 0,
@@ -42,20 +61,16 @@ impl Gpu {
 
     /// Opens the best Vulkan adapter: a discrete or integrated GPU first, a CPU driver (lavapipe)
     /// otherwise. Err says why none could be used.
-    pub fn open(need_f64: bool) -> std::result::Result<Gpu, String> {
+    pub fn open(need_f64: bool) -> std::result::Result<Gpu, OpenError> {
         let adapters = Gpu::adapters();
         if adapters.is_empty() {
-            return Err(
-                "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for \
-                lavapipe)"
-                    .into(),
-            );
+            return Err(OpenError::NoAdapter);
         }
         let adapter = if need_f64 {
             adapters
                 .into_iter()
                 .find(|a| a.features().contains(wgpu::Features::SHADER_F64))
-                .ok_or("no Vulkan adapter supports SHADER_F64 (use --precision f32)")?
+                .ok_or(OpenError::NoF64Adapter)?
         } else {
             adapters.into_iter().next().expect("non-empty")
         };
@@ -64,7 +79,7 @@ impl Gpu {
 
     /// Opens `adapter` as a device of its own (with SHADER_F64 and TIMESTAMP_QUERY where it
     /// offers them); one adapter may be opened several times.
-    pub fn open_adapter(adapter: wgpu::Adapter) -> std::result::Result<Gpu, String> {
+    pub fn open_adapter(adapter: wgpu::Adapter) -> std::result::Result<Gpu, OpenError> {
         let info = adapter.get_info();
         let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
         let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
@@ -83,7 +98,10 @@ impl Gpu {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| format!("adapter {}: request_device failed: {e}", info.name))?;
+        .map_err(|e| OpenError::Device {
+            adapter: info.name.clone(),
+            msg: e.to_string(),
+        })?;
         let errors = Arc::new(Mutex::new(Vec::new()));
         let sink = errors.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -237,6 +255,7 @@ impl Gpu {
         index: wgpu::SubmissionIndex,
         staging: &[(&wgpu::Buffer, u64)],
     ) -> Result<Vec<Vec<u8>>> {
+        #[cfg(feature = "fault-injection")]
         super::fault::check(super::fault::Site::Map)?;
         let (tx, rx) = std::sync::mpsc::channel();
         for (k, (buf, size)) in staging.iter().enumerate() {

@@ -170,7 +170,10 @@ struct Buffers {
 
 impl Buffers {
     /// `start` holds one state per instance, or with pairs the references then their copies.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "each argument is a separate input of the buffer set (pipeline, tables, instances, starts, sizes, mode)"
+    )]
     fn new<E: GpuReal>(
         engine: &GpuEngine,
         pipeline: &wgpu::ComputePipeline,
@@ -205,11 +208,7 @@ impl Buffers {
         let b_inst = gpu.storage("instances", E::instance_bytes(&ginst), none);
         let state = gpu.storage("state", bytemuck::cast_slice(&state0), copy);
         let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; n]), copy);
-        let loads = gpu.storage(
-            "loads",
-            &vec![0u8; n * std::mem::size_of::<GpuLoads<E>>()],
-            copy,
-        );
+        let loads = gpu.storage("loads", &vec![0u8; n * size_of::<GpuLoads<E>>()], copy);
         // Each block's product starts at 1 = 1·2^0.
         let block_init: Vec<E> = match mode {
             Mode::Pairs { .. } => (0..n * BLOCKS)
@@ -237,12 +236,12 @@ impl Buffers {
         ];
         let control = buffer(
             "control",
-            std::mem::size_of::<Control>() as u64,
+            size_of::<Control>() as u64,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let revs = buffer(
             "revs",
-            2 * rev_slots * std::mem::size_of::<E>() as u64,
+            2 * rev_slots * size_of::<E>() as u64,
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         );
         let layout = pipeline.get_bind_group_layout(0);
@@ -430,7 +429,10 @@ impl GpuEngine {
     /// window's samples go to `sink(values, sampled)` (slot-major, `sampled` slots of n
     /// instances) as soon as they are read back. With pairs, `start` holds the references then
     /// their perturbed copies.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "a window is defined by all of these; bundling them would only move the list into a struct used once"
+    )]
     fn run_window<E: GpuReal>(
         &self,
         insts: &[Instance],
@@ -471,7 +473,7 @@ impl GpuEngine {
         };
         let pipeline = self.pipeline(tables.n_balls, mode)?;
         let dense = matches!(mode, Mode::Dense);
-        let size = std::mem::size_of::<E>() as u64;
+        let size = size_of::<E>() as u64;
         let sample_bytes = if dense {
             n as u64 * window * size
         } else {
@@ -564,7 +566,10 @@ impl GpuEngine {
     /// Writes the window's control block and revolution table and submits one dispatch over all
     /// instances, followed by the copies of its `bytes` of samples and its timestamps to the
     /// staging buffers of `parity`.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the recording of one dispatch needs the buffers, the tables and the window's position; all are borrowed from run_window"
+    )]
     fn dispatch<E: GpuReal>(
         &self,
         pipeline: &wgpu::ComputePipeline,
@@ -691,20 +696,20 @@ impl GpuEngine {
         };
         let state_bytes = self.gpu.read_back(
             &bufs.state,
-            ((n_states * DIM * std::mem::size_of::<E>()) as u64).max(4),
+            ((n_states * DIM * size_of::<E>()) as u64).max(4),
         )?;
-        let fin: &[E] =
-            bytemuck::cast_slice(&state_bytes[..n_states * DIM * std::mem::size_of::<E>()]);
+        let fin: &[E] = bytemuck::cast_slice(&state_bytes[..n_states * DIM * size_of::<E>()]);
         let finals: Vec<State<f64>> = (0..n_states)
             .map(|i| std::array::from_fn(|c| fin[i * DIM + c].to_f64()))
             .collect();
         let status: Vec<u32> =
             bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
         let blocks = match mode {
-            Mode::Pairs { .. } => bytemuck::cast_slice(&self.gpu.read_back(
-                &bufs.blocks,
-                (n * BLOCKS * 2 * std::mem::size_of::<E>()) as u64,
-            )?)
+            Mode::Pairs { .. } => bytemuck::cast_slice(
+                &self
+                    .gpu
+                    .read_back(&bufs.blocks, (n * BLOCKS * 2 * size_of::<E>()) as u64)?,
+            )
             .to_vec(),
             _ => Vec::new(),
         };
@@ -1092,6 +1097,7 @@ impl Engine for GpuEngine {
         Ok(out)
     }
     fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
+        #[cfg(feature = "fault-injection")]
         super::fault::check(super::fault::Site::Chunk)?;
         // One table group per kernel run: the phase and ball tables are shared by a dispatch.
         let mut parts: Vec<Box<dyn Part>> = Vec::new();
@@ -1146,8 +1152,8 @@ impl<E: GpuReal> Part for Resident<E> {
     }
     fn take(&mut self, range: std::ops::Range<usize>) -> Result<Vec<InstanceResult>> {
         let (n, m, r) = (self.len(), range.len(), self.record);
-        let sample = (DIM * std::mem::size_of::<E>()) as u64;
-        let load = std::mem::size_of::<GpuLoads<E>>() as u64;
+        let sample = (DIM * size_of::<E>()) as u64;
+        let load = size_of::<GpuLoads<E>>() as u64;
         if self.staging.as_ref().is_none_or(|s| s.2 < m) {
             self.staging = Some((
                 self.gpu.staging(m as u64 * r as u64 * sample),

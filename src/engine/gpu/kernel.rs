@@ -2,6 +2,11 @@
 //! layouts pinned against naga's reflection of the shader) and the kernel source with its
 //! generated prelude (precision and the RK4 tableau from integrate::rk4).
 
+#![allow(
+    unsafe_code,
+    reason = "bytemuck's Pod and Zeroable are unsafe impls for the generic mirrors"
+)]
+
 use crate::integrate::pairs::BLOCKS;
 use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
 use crate::model::equations::Balls;

@@ -1,4 +1,4 @@
-//! Comparing two runs of the same instance: pointwise where the motion is regular, by attractor
+//! Test support: comparing two runs of the same instance: pointwise where the motion is regular, by attractor
 //! (bounding box and distribution distance of the Poincaré set) where it is sensitive.
 
 /// Largest pointwise difference |a_n − b_n| (same samples in both).

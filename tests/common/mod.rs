@@ -1,0 +1,43 @@
+//! Support shared by the integration tests: comparisons of runs and the one rule for skipping a
+//! GPU test.
+
+#![allow(dead_code, reason = "each test crate uses its own part of this module")]
+
+pub mod compare;
+
+use gpusweep::engine::gpu::device::Gpu;
+
+/// Whether this is a CI run: any non-empty `CI` (CI=true, CI=1, …). CI installs lavapipe, so
+/// there a missing adapter is a broken set-up, not a reason to skip.
+pub fn ci() -> bool {
+    std::env::var_os("CI").is_some_and(|v| !v.is_empty())
+}
+
+/// Opens the GPU for a test. `None` (the test skips, with a notice) only when no adapter (with
+/// SHADER_F64 where `need_f64`) exists and CI is unset; a missing adapter under CI, or any other
+/// failure to open one, fails the test.
+pub fn gpu(need_f64: bool) -> Option<Gpu> {
+    match Gpu::open(need_f64) {
+        Ok(g) => {
+            eprintln!("GPU test on {}", g.describe());
+            Some(g)
+        }
+        Err(e) if e.is_missing_adapter() && !ci() => {
+            eprintln!("NOTICE: GPU test skipped: {e}");
+            None
+        }
+        Err(e) if e.is_missing_adapter() => panic!("CI is set but {e}"),
+        Err(e) => panic!("a GPU adapter exists but could not be opened: {e}"),
+    }
+}
+
+/// For a test that runs the binary with `--backend gpu`: whether to run it. False (with a
+/// notice) only when no adapter exists and CI is unset; once it runs, every GPU failure fails.
+pub fn have_adapter(what: &str) -> bool {
+    if !Gpu::adapters().is_empty() {
+        return true;
+    }
+    assert!(!ci(), "CI is set but no Vulkan adapter exists for {what}");
+    eprintln!("NOTICE: {what} skipped: no Vulkan adapter");
+    false
+}
