@@ -6,14 +6,23 @@ use std::path::Path;
 use std::process::Command;
 
 fn gpusweep(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_gpusweep")).args(args).output().expect("binary runs");
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// The files of `dir` a user sees: not the hidden manifest of what the run wrote.
 fn files_in(dir: &Path) -> Vec<String> {
     match std::fs::read_dir(dir) {
-        Ok(rd) => rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n != MANIFEST).collect(),
+        Ok(rd) => rd
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n != MANIFEST)
+            .collect(),
         Err(_) => vec![],
     }
 }
@@ -23,7 +32,17 @@ fn small_sweep_writes_complete_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let (ok, err) = gpusweep(&[
-        "--speeds", "2000:2010:5", "--transient-revs", "10", "--record-revs", "4", "--lyapunov-revs", "20", "--backend", "cpu", "--out",
+        "--speeds",
+        "2000:2010:5",
+        "--transient-revs",
+        "10",
+        "--record-revs",
+        "4",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--out",
         out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
@@ -32,8 +51,18 @@ fn small_sweep_writes_complete_files() {
     assert_eq!(
         names,
         [
-            "attractors.csv", "bifurcation.png", "bifurcation.svg", "index.html", "poincare.csv", "regimes.csv", "regimes.md", "run.json", "summary.csv",
-            "waterfall.csv", "waterfall.png", "waterfall.svg"
+            "attractors.csv",
+            "bifurcation.png",
+            "bifurcation.svg",
+            "index.html",
+            "poincare.csv",
+            "regimes.csv",
+            "regimes.md",
+            "run.json",
+            "summary.csv",
+            "waterfall.csv",
+            "waterfall.png",
+            "waterfall.svg"
         ]
     );
     // Browser-free check of the report: every src/href names a file that exists beside it.
@@ -42,8 +71,14 @@ fn small_sweep_writes_complete_files() {
     for attr in ["src=\"", "href=\""] {
         for part in html.split(attr).skip(1) {
             let target = &part[..part.find('"').unwrap()];
-            assert!(!target.contains("://") && !target.starts_with('/'), "external reference {target}");
-            assert!(out.join(target).is_file(), "index.html references missing {target}");
+            assert!(
+                !target.contains("://") && !target.starts_with('/'),
+                "external reference {target}"
+            );
+            assert!(
+                out.join(target).is_file(),
+                "index.html references missing {target}"
+            );
             refs += 1;
         }
     }
@@ -55,7 +90,8 @@ fn small_sweep_writes_complete_files() {
     let mut rdr = csv::Reader::from_path(out.join("poincare.csv")).unwrap();
     assert_eq!(
         rdr.headers().unwrap().iter().collect::<Vec<_>>().join(","),
-        "omega_rad_s,ic,n,t_s,x_R_m,y_R_m,x_p_m,y_p_m,x_L_m,y_L_m,vx_R_m_s,vy_R_m_s,vx_p_m_s,vy_p_m_s,vx_L_m_s,vy_L_m_s"
+        "omega_rad_s,ic,n,t_s,x_R_m,y_R_m,x_p_m,y_p_m,x_L_m,y_L_m,vx_R_m_s,vy_R_m_s,vx_p_m_s,\
+            vy_p_m_s,vx_L_m_s,vy_L_m_s"
     );
     let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
     assert_eq!(rows.len(), 3 * 4);
@@ -64,10 +100,15 @@ fn small_sweep_writes_complete_files() {
         let n: f64 = r[2].parse().unwrap();
         let t: f64 = r[3].parse().unwrap();
         assert_eq!(t, (10.0 + n) * std::f64::consts::TAU / omega);
-        assert!(r.iter().skip(4).all(|v| v.parse::<f64>().unwrap().is_finite()));
+        assert!(
+            r.iter()
+                .skip(4)
+                .all(|v| v.parse::<f64>().unwrap().is_finite())
+        );
     }
     assert_eq!(&rows[11][0], "2010");
-    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["instances"], 3);
     assert_eq!(run["samples_written"], 12);
     assert_eq!(run["backend"]["kind"], "cpu");
@@ -80,18 +121,37 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("orbit");
     let (ok, err) = gpusweep(&[
-        "orbit", "--speed", "2060", "--transient-revs", "50", "--record-revs", "30", "--dense-revs", "8", "--lyapunov-revs", "20",
-        "--out", out.to_str().unwrap(),
+        "orbit",
+        "--speed",
+        "2060",
+        "--transient-revs",
+        "50",
+        "--record-revs",
+        "30",
+        "--dense-revs",
+        "8",
+        "--lyapunov-revs",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
-    for stem in ["time_history", "phase_portrait", "orbits", "poincare_map", "contact_force", "spectrum"] {
+    for stem in [
+        "time_history",
+        "phase_portrait",
+        "orbits",
+        "poincare_map",
+        "contact_force",
+        "spectrum",
+    ] {
         for ext in ["svg", "png"] {
             assert!(out.join(format!("{stem}.{ext}")).is_file(), "{stem}.{ext}");
         }
     }
     let orbit = std::fs::read_to_string(out.join("orbit.csv")).unwrap();
     assert_eq!(orbit.lines().count(), 1 + 8 * 256 + 1);
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("orbit.json")).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("orbit.json")).unwrap()).unwrap();
     assert!(j["motion"].is_string() && j["lyapunov_1_s"].is_number());
     // The strongest line of x_p is the unbalance at 1 × ω.
     assert!((j["spectrum_lines"][0][0].as_f64().unwrap() - 1.0).abs() < 0.02);
@@ -99,13 +159,26 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
     // two bearings carry the rotor's weight (4 + 32.1 + 4 kg at 9.8 m/s²); its peak resultant is
     // the record window's (orbit.json) within the torus's slow modulation.
     let trace = std::fs::read_to_string(out.join("contact_force.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = trace.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 8 * 256);
     let mean_fy = rows.iter().map(|r| r[2] + r[4]).sum::<f64>() / rows.len() as f64;
-    assert!((mean_fy - 40.1 * 9.8).abs() < 1e-3 * 40.1 * 9.8, "mean f_y {mean_fy} N");
-    let peak = rows.iter().map(|r| (r[1] * r[1] + r[2] * r[2]).sqrt()).fold(0.0, f64::max);
+    assert!(
+        (mean_fy - 40.1 * 9.8).abs() < 1e-3 * 40.1 * 9.8,
+        "mean f_y {mean_fy} N"
+    );
+    let peak = rows
+        .iter()
+        .map(|r| (r[1] * r[1] + r[2] * r[2]).sqrt())
+        .fold(0.0, f64::max);
     let record_peak = j["loads"]["bearings"][0]["peak_force_n"].as_f64().unwrap();
-    assert!((peak - record_peak).abs() < 0.02 * record_peak, "trace peak {peak} N, record {record_peak} N");
+    assert!(
+        (peak - record_peak).abs() < 0.02 * record_peak,
+        "trace peak {peak} N, record {record_peak} N"
+    );
     let (ok, err) = gpusweep(&["orbit", "--speed", "-5", "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("--speed"), "{err}");
 }
@@ -113,12 +186,26 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
 #[test]
 fn no_analysis_writes_only_samples_and_provenance() {
     let dir = tempfile::tempdir().unwrap();
-    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--transient-revs", "3", "--record-revs", "2", "--no-analysis", "--out", dir.path().to_str().unwrap()]);
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        "2000:2000:1",
+        "--transient-revs",
+        "3",
+        "--record-revs",
+        "2",
+        "--no-analysis",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
     assert!(ok, "{err}");
     let mut names = files_in(dir.path());
     names.sort();
     assert_eq!(names, ["poincare.csv", "run.json"]);
-    let mut listed: Vec<String> = std::fs::read_to_string(dir.path().join(MANIFEST)).unwrap().lines().map(str::to_string).collect();
+    let mut listed: Vec<String> = std::fs::read_to_string(dir.path().join(MANIFEST))
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
     listed.sort();
     assert_eq!(listed, names, "the manifest lists what the run wrote");
 }
@@ -130,14 +217,47 @@ fn a_folder_with_another_runs_files_is_refused_unless_forced() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let o = out.to_str().unwrap();
-    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--transient-revs", "10", "--record-revs", "4", "--lyapunov-revs", "20", "--backend", "cpu", "--quiet", "--out", o]);
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        "2000:2000:1",
+        "--transient-revs",
+        "10",
+        "--record-revs",
+        "4",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        o,
+    ]);
     assert!(ok, "{err}");
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    let again = ["--speeds", "2000:2000:1", "--transient-revs", "3", "--record-revs", "2", "--no-analysis", "--backend", "cpu", "--quiet", "--out", o];
+    let again = [
+        "--speeds",
+        "2000:2000:1",
+        "--transient-revs",
+        "3",
+        "--record-revs",
+        "2",
+        "--no-analysis",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        o,
+    ];
     let (ok, err) = gpusweep(&again);
     assert!(!ok, "a second run into the folder must be refused");
-    assert!(err.starts_with("gpusweep: --out:") && err.contains(o) && err.contains("--force"), "{err}");
-    assert!(out.join("summary.csv").exists(), "a refused run touches nothing");
+    assert!(
+        err.starts_with("gpusweep: --out:") && err.contains(o) && err.contains("--force"),
+        "{err}"
+    );
+    assert!(
+        out.join("summary.csv").exists(),
+        "a refused run touches nothing"
+    );
     let mut forced = again.to_vec();
     forced.push("--force");
     let (ok, err) = gpusweep(&forced);
@@ -167,26 +287,93 @@ fn bad_input_is_refused_by_name_without_output() {
         (vec!["--config".into(), negative], "rotor.m_p"),
         (vec!["--config".into(), no_balls], "bearing.N_b"),
         (vec!["--config".into(), clearance], "bearing.gamma"),
-        (vec!["--config".into(), dir.path().join("missing.toml").to_str().unwrap().into()], "missing.toml"),
+        (
+            vec![
+                "--config".into(),
+                dir.path().join("missing.toml").to_str().unwrap().into(),
+            ],
+            "missing.toml",
+        ),
         (vec!["--speeds".into(), "2500:1700:1".into()], "empty range"),
-        (vec!["--speeds".into(), "1700:2500:0".into()], "STEP must be > 0"),
+        (
+            vec!["--speeds".into(), "1700:2500:0".into()],
+            "STEP must be > 0",
+        ),
         (vec!["--ic".into(), "1,2,3".into()], "--ic"),
-        (vec!["--method".into(), "adaptive".into(), "--precision".into(), "f32".into()], "--precision"),
-        (vec!["--method".into(), "adaptive".into(), "--rtol".into(), "-1".into()], "--rtol"),
-        (vec!["--steps-per-rev".into(), "0".into()], "--steps-per-rev"),
-        (vec!["--lyapunov-revs".into(), "5".into()], "--lyapunov-revs"),
-        (vec!["--backend".into(), "gpu".into(), "--method".into(), "adaptive".into()], "--backend"),
-        (vec!["--out".into(), format!("{blocker}/sub")], "output folder"),
-        (vec!["--param".into(), "gamma=1e-6,-1e-6".into()], "gamma=-0.000001: config field `bearing.gamma`: must be > 0"),
+        (
+            vec![
+                "--method".into(),
+                "adaptive".into(),
+                "--precision".into(),
+                "f32".into(),
+            ],
+            "--precision",
+        ),
+        (
+            vec![
+                "--method".into(),
+                "adaptive".into(),
+                "--rtol".into(),
+                "-1".into(),
+            ],
+            "--rtol",
+        ),
+        (
+            vec!["--steps-per-rev".into(), "0".into()],
+            "--steps-per-rev",
+        ),
+        (
+            vec!["--lyapunov-revs".into(), "5".into()],
+            "--lyapunov-revs",
+        ),
+        (
+            vec![
+                "--backend".into(),
+                "gpu".into(),
+                "--method".into(),
+                "adaptive".into(),
+            ],
+            "--backend",
+        ),
+        (
+            vec!["--out".into(), format!("{blocker}/sub")],
+            "output folder",
+        ),
+        (
+            vec!["--param".into(), "gamma=1e-6,-1e-6".into()],
+            "gamma=-0.000001: config field `bearing.gamma`: must be > 0",
+        ),
         (vec!["--param".into(), "N_b=8.5".into()], "bearing.N_b"),
-        (vec!["--param".into(), "mass=3".into()], "unknown parameter `mass`"),
-        (vec!["--param".into(), "e=1e-5".into(), "--param".into(), "e=2e-5".into()], "e is given twice"),
-        (vec!["--dispatch-steps".into(), "0".into()], "--dispatch-steps"),
-        (vec!["--dispatch-steps".into(), "70000".into()], "--dispatch-steps"),
+        (
+            vec!["--param".into(), "mass=3".into()],
+            "unknown parameter `mass`",
+        ),
+        (
+            vec![
+                "--param".into(),
+                "e=1e-5".into(),
+                "--param".into(),
+                "e=2e-5".into(),
+            ],
+            "e is given twice",
+        ),
+        (
+            vec!["--dispatch-steps".into(), "0".into()],
+            "--dispatch-steps",
+        ),
+        (
+            vec!["--dispatch-steps".into(), "70000".into()],
+            "--dispatch-steps",
+        ),
     ];
     for (extra, want) in cases {
         let out = dir.path().join("out");
-        let mut args: Vec<String> = vec!["--transient-revs".into(), "2".into(), "--record-revs".into(), "2".into()];
+        let mut args: Vec<String> = vec![
+            "--transient-revs".into(),
+            "2".into(),
+            "--record-revs".into(),
+            "2".into(),
+        ];
         args.extend(extra.iter().cloned());
         if !extra.iter().any(|a| a == "--speeds") {
             args.extend(["--speeds".into(), "2000:2001:1".into()]);
@@ -200,7 +387,11 @@ fn bad_input_is_refused_by_name_without_output() {
         assert!(err.starts_with("gpusweep: "), "{extra:?}: {err}");
         assert!(err.contains(want), "{extra:?}: expected `{want}` in: {err}");
         assert!(!err.contains("panicked"), "{err}");
-        assert!(files_in(&out).is_empty(), "{extra:?} left files {:?}", files_in(&out));
+        assert!(
+            files_in(&out).is_empty(),
+            "{extra:?} left files {:?}",
+            files_in(&out)
+        );
     }
 }
 
@@ -209,19 +400,50 @@ fn continuation_and_multi_ic_sweep_write_their_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("c");
     let (ok, err) = gpusweep(&[
-        "--speeds", "2000:2004:2", "--continuation", "both", "--ics", "grid:x_p=-2e-5..2e-5:2", "--transient-revs", "20", "--record-revs", "8",
-        "--lyapunov-revs", "20", "--backend", "cpu", "--out", out.to_str().unwrap(),
+        "--speeds",
+        "2000:2004:2",
+        "--continuation",
+        "both",
+        "--ics",
+        "grid:x_p=-2e-5..2e-5:2",
+        "--transient-revs",
+        "20",
+        "--record-revs",
+        "8",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
-    for f in ["jumps.csv", "continuation.md", "continuation.png", "continuation.svg", "up/summary.csv", "down/summary.csv", "up/attractors.csv"] {
+    for f in [
+        "jumps.csv",
+        "continuation.md",
+        "continuation.png",
+        "continuation.svg",
+        "up/summary.csv",
+        "down/summary.csv",
+        "up/attractors.csv",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     // Down-sweep rows run from the top speed; each speed has both chains.
     let down = std::fs::read_to_string(out.join("down/summary.csv")).unwrap();
-    let speeds: Vec<&str> = down.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    let speeds: Vec<&str> = down
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
     assert_eq!(speeds, ["2004", "2004", "2002", "2002", "2000", "2000"]);
     let att = std::fs::read_to_string(out.join("up/attractors.csv")).unwrap();
-    let shares: f64 = att.lines().skip(1).filter(|l| l.starts_with("2000,")).map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap()).sum();
+    let shares: f64 = att
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("2000,"))
+        .map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap())
+        .sum();
     assert!((shares - 1.0).abs() < 1e-12);
 }
 
@@ -230,18 +452,47 @@ fn sweep_report_links_requested_basins() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("s");
     let (ok, err) = gpusweep(&[
-        "--speeds", "2000:2002:2", "--ics", "grid:x_p=-2e-5..2e-5:2", "--transient-revs", "10", "--record-revs", "4", "--lyapunov-revs", "20",
-        "--basin-speeds", "2001", "--basin-x", "x_p=-2e-5..2e-5:3", "--basin-y", "y_p=-2e-5..2e-5:3", "--backend", "cpu", "--quiet", "--out",
+        "--speeds",
+        "2000:2002:2",
+        "--ics",
+        "grid:x_p=-2e-5..2e-5:2",
+        "--transient-revs",
+        "10",
+        "--record-revs",
+        "4",
+        "--lyapunov-revs",
+        "20",
+        "--basin-speeds",
+        "2001",
+        "--basin-x",
+        "x_p=-2e-5..2e-5:3",
+        "--basin-y",
+        "y_p=-2e-5..2e-5:3",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
         out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("Basins at 2001 rad/s"));
-    for part in html.split("src=\"").skip(1).chain(html.split("href=\"").skip(1)) {
+    for part in html
+        .split("src=\"")
+        .skip(1)
+        .chain(html.split("href=\"").skip(1))
+    {
         let target = &part[..part.find('"').unwrap()];
         assert!(out.join(target).is_file(), "missing {target}");
     }
-    let (ok, err) = gpusweep(&["--speeds", "2000:2002:2", "--basin-speeds", "2001", "--out", out.to_str().unwrap()]);
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        "2000:2002:2",
+        "--basin-speeds",
+        "2001",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!ok && err.contains("--basin-speeds"), "{err}");
 }
 
@@ -250,28 +501,91 @@ fn basin_writes_map_grid_and_record() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("b");
     let (ok, err) = gpusweep(&[
-        "basin", "--speed", "2000", "--x", "x_p=-2e-5..2e-5:6", "--y", "vy_p=-0.1..0.1:5", "--transient-revs", "20", "--record-revs", "8",
-        "--lyapunov-revs", "20", "--backend", "cpu", "--out", out.to_str().unwrap(),
+        "basin",
+        "--speed",
+        "2000",
+        "--x",
+        "x_p=-2e-5..2e-5:6",
+        "--y",
+        "vy_p=-0.1..0.1:5",
+        "--transient-revs",
+        "20",
+        "--record-revs",
+        "8",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
     let grid = std::fs::read_to_string(out.join("basin.csv")).unwrap();
     assert_eq!(grid.lines().next().unwrap(), "i,j,x_p_m,vy_p_m_s,attractor");
     assert_eq!(grid.lines().count(), 1 + 30);
-    for f in ["basin.png", "basin.svg", "basin_attractors.csv", "basin.json"] {
+    for f in [
+        "basin.png",
+        "basin.svg",
+        "basin_attractors.csv",
+        "basin.json",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let (ok, err) = gpusweep(&["basin", "--speed", "2000", "--x", "x_p=0..1:2", "--y", "x_p=0..1:2", "--out", out.to_str().unwrap()]);
+    let (ok, err) = gpusweep(&[
+        "basin",
+        "--speed",
+        "2000",
+        "--x",
+        "x_p=0..1:2",
+        "--y",
+        "x_p=0..1:2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!ok && err.contains("--y"), "{err}");
-    let (ok, err) = gpusweep(&["basin", "--speed", "2000", "--x", "q=0..1:2", "--y", "x_p=0..1:2", "--out", out.to_str().unwrap()]);
-    assert!(!ok && err.contains("--x") && err.contains("unknown coordinate"), "{err}");
+    let (ok, err) = gpusweep(&[
+        "basin",
+        "--speed",
+        "2000",
+        "--x",
+        "q=0..1:2",
+        "--y",
+        "x_p=0..1:2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("--x") && err.contains("unknown coordinate"),
+        "{err}"
+    );
 }
 
 #[test]
 fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     let dir = tempfile::tempdir().unwrap();
-    let short = ["--transient-revs", "20", "--record-revs", "16", "--lyapunov-revs", "20", "--backend", "cpu", "--quiet"];
+    let short = [
+        "--transient-revs",
+        "20",
+        "--record-revs",
+        "16",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--quiet",
+    ];
     let speed_map = dir.path().join("speed");
-    let mut a = vec!["map", "--speeds", "2000:2020:10", "--param", "gamma=5e-6,10e-6", "--ics", "grid:x_p=-20e-6..20e-6:2", "--out", speed_map.to_str().unwrap()];
+    let mut a = vec![
+        "map",
+        "--speeds",
+        "2000:2020:10",
+        "--param",
+        "gamma=5e-6,10e-6",
+        "--ics",
+        "grid:x_p=-20e-6..20e-6:2",
+        "--out",
+        speed_map.to_str().unwrap(),
+    ];
     a.extend(short);
     let (ok, err) = gpusweep(&a);
     assert!(ok, "{err}");
@@ -280,58 +594,214 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     assert_eq!(
         names,
         [
-            "index.html", "map.csv", "map_amplitude.png", "map_amplitude.svg", "map_contact_loss.png", "map_contact_loss.svg", "map_load.png", "map_load.svg",
-            "map_lyapunov.png", "map_lyapunov.svg", "map_motion.png", "map_motion.svg", "run.json"
+            "index.html",
+            "map.csv",
+            "map_amplitude.png",
+            "map_amplitude.svg",
+            "map_contact_loss.png",
+            "map_contact_loss.svg",
+            "map_load.png",
+            "map_load.svg",
+            "map_lyapunov.png",
+            "map_lyapunov.svg",
+            "map_motion.png",
+            "map_motion.svg",
+            "run.json"
         ]
     );
     let csv = std::fs::read_to_string(speed_map.join("map.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "omega_rad_s,gamma_m,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,peak_ball_load_N,contact_loss,attractors");
+    assert_eq!(
+        lines.next().unwrap(),
+        "omega_rad_s,gamma_m,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,\
+            peak_force_N,peak_ball_load_N,contact_loss,attractors"
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 3 * 2, "{csv}");
     // Speed varies fastest along a row of the map, γ from row to row.
-    assert!(rows[0].starts_with("2000,5e-6,") && rows[1].starts_with("2010,5e-6,") && rows[3].starts_with("2000,1e-5,"), "{csv}");
+    assert!(
+        rows[0].starts_with("2000,5e-6,")
+            && rows[1].starts_with("2010,5e-6,")
+            && rows[3].starts_with("2000,1e-5,"),
+        "{csv}"
+    );
     for r in &rows {
         let f: Vec<&str> = r.split(',').collect();
         let n: usize = f[11].parse().unwrap();
         assert!((1..=2).contains(&n), "attractors of {r}");
         // Unbalance loads every bearing: a positive peak ball load, below the peak resultant
         // (the resultant sums every loaded ball's share) and a loss fraction in [0, 1].
-        let (force, ball, loss): (f64, f64, f64) = (f[8].parse().unwrap(), f[9].parse().unwrap(), f[10].parse().unwrap());
-        assert!(ball > 0.0 && ball <= force && (0.0..=1.0).contains(&loss), "loads of {r}");
+        let (force, ball, loss): (f64, f64, f64) = (
+            f[8].parse().unwrap(),
+            f[9].parse().unwrap(),
+            f[10].parse().unwrap(),
+        );
+        assert!(
+            ball > 0.0 && ball <= force && (0.0..=1.0).contains(&loss),
+            "loads of {r}"
+        );
     }
     let html = std::fs::read_to_string(speed_map.join("index.html")).unwrap();
-    for f in ["map_motion.png", "map_lyapunov.png", "map_amplitude.png", "map_load.png", "map_contact_loss.png", "map.csv"] {
+    for f in [
+        "map_motion.png",
+        "map_lyapunov.png",
+        "map_amplitude.png",
+        "map_load.png",
+        "map_contact_loss.png",
+        "map.csv",
+    ] {
         assert!(html.contains(f), "index.html lacks {f}");
     }
     // Parameter × parameter at one speed.
     let pp = dir.path().join("pp");
-    let mut a = vec!["map", "--speeds", "2000:2000:1", "--param", "gamma=5e-6,10e-6,15e-6", "--param", "c_b=800,1050", "--out", pp.to_str().unwrap()];
+    let mut a = vec![
+        "map",
+        "--speeds",
+        "2000:2000:1",
+        "--param",
+        "gamma=5e-6,10e-6,15e-6",
+        "--param",
+        "c_b=800,1050",
+        "--out",
+        pp.to_str().unwrap(),
+    ];
     a.extend(short);
     let (ok, err) = gpusweep(&a);
     assert!(ok, "{err}");
     let csv = std::fs::read_to_string(pp.join("map.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 2);
-    assert!(csv.lines().nth(2).unwrap().starts_with("2000,1e-5,8e2,"), "{csv}");
+    assert!(
+        csv.lines().nth(2).unwrap().starts_with("2000,1e-5,8e2,"),
+        "{csv}"
+    );
     // A map with the wrong number of parameters is refused by name, with no output.
     let bad = dir.path().join("bad");
-    let (ok, err) = gpusweep(&["map", "--speeds", "2000:2000:1", "--param", "gamma=5e-6,1e-5", "--out", bad.to_str().unwrap()]);
-    assert!(!ok && err.contains("--param") && err.contains("two --params"), "{err}");
+    let (ok, err) = gpusweep(&[
+        "map",
+        "--speeds",
+        "2000:2000:1",
+        "--param",
+        "gamma=5e-6,1e-5",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("--param") && err.contains("two --params"),
+        "{err}"
+    );
     assert!(files_in(&bad).is_empty());
+}
+
+/// Free bytes, for an unprivileged user, of the file system that holds `dir`: what `df` reports
+/// from statvfs, as the program itself reads it.
+fn free_bytes(dir: &Path) -> u64 {
+    let df = Command::new("df")
+        .args(["-B1", "--output=avail"])
+        .arg(dir)
+        .output()
+        .expect("df runs");
+    let text = String::from_utf8_lossy(&df.stdout);
+    assert!(df.status.success(), "df {}: {text}", dir.display());
+    let avail = text.lines().nth(1).unwrap_or_default().trim();
+    avail
+        .parse()
+        .unwrap_or_else(|_| panic!("df {}: {text}", dir.display()))
+}
+
+/// Bytes of a size as the estimate prints it: `12.3 GB`, `45 MB` or `6 kB`.
+fn printed_bytes(figure: &str) -> f64 {
+    let (v, unit) = figure.trim().split_once(' ').expect("a number and a unit");
+    let scale = match unit {
+        "GB" => 1e9,
+        "MB" => 1e6,
+        "kB" => 1e3,
+        _ => panic!("unknown unit in `{figure}`"),
+    };
+    v.parse::<f64>().expect("a number") * scale
+}
+
+/// The text of `line` between `from` and the next `to`.
+fn between<'a>(line: &'a str, from: &str, to: &str) -> &'a str {
+    let rest = &line[line
+        .find(from)
+        .unwrap_or_else(|| panic!("no `{from}` in {line}"))
+        + from.len()..];
+    &rest[..rest
+        .find(to)
+        .unwrap_or_else(|| panic!("no `{to}` in {line}"))]
 }
 
 #[test]
 fn a_run_that_cannot_fit_is_refused_before_it_starts() {
     // 4·10^9 recorded revolutions of one instance: about 416 GB of samples in memory (the figure
-    // names --record-revs); 800 001 instances × 2000 revolutions: about 480 GB of CSV, more
-    // than the disk (names --out). Neither creates its folder.
+    // names --record-revs). Neither this run nor the next creates its folder.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let o = out.to_str().unwrap();
-    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--record-revs", "4000000000", "--backend", "cpu", "--out", o]);
-    assert!(!ok && err.contains("gpusweep: estimate:") && err.contains("gpusweep: --record-revs:") && err.contains("of memory"), "{err}");
-    assert!(err.lines().next().unwrap().starts_with("gpusweep: estimate:"), "the estimate is the first line: {err}");
-    let (ok, err) = gpusweep(&["--speeds", "1700:2500:0.001", "--record-revs", "2000", "--no-analysis", "--backend", "cpu", "--out", o]);
-    assert!(!ok && err.contains("gpusweep: --out:") && err.contains("free"), "{err}");
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        "2000:2000:1",
+        "--record-revs",
+        "4000000000",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+    ]);
+    assert!(
+        !ok && err.contains("gpusweep: estimate:")
+            && err.contains("gpusweep: --record-revs:")
+            && err.contains("of memory"),
+        "{err}"
+    );
+    assert!(
+        err.lines()
+            .next()
+            .unwrap()
+            .starts_with("gpusweep: estimate:"),
+        "the estimate is the first line: {err}"
+    );
+    // A run sized from this machine's free space, so that its files and checkpoint are always
+    // several times what the disk holds (at 100 bytes per recorded revolution, a quarter of what
+    // a sample row and its checkpoint take, it would be 4× the free space): names --out. One
+    // instance per chunk keeps its memory small (about 104 bytes per recorded revolution), and
+    // 4 steps per revolution without a transient keep it short should it ever start.
+    let free = free_bytes(dir.path());
+    let revs_times_instances = (free / 25).max(1);
+    let revs = revs_times_instances
+        .div_ceil(10_000)
+        .clamp(2000, 20_000_000);
+    let instances = revs_times_instances.div_ceil(revs).max(2);
+    let speeds = format!("2000:{}:1", 2000 + instances - 1);
+    let revs = revs.to_string();
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        &speeds,
+        "--record-revs",
+        &revs,
+        "--steps-per-rev",
+        "4",
+        "--transient-revs",
+        "0",
+        "--chunk",
+        "1",
+        "--no-analysis",
+        "--backend",
+        "cpu",
+        "--out",
+        o,
+    ]);
+    assert!(
+        !ok && err.contains("gpusweep: --out:") && err.contains("free"),
+        "{instances} instances × {revs} revolutions with {free} bytes free: {err}"
+    );
     assert!(!out.exists(), "a refused run creates nothing");
+    // The estimate the refusal rests on is indeed a multiple of the free space.
+    let estimate = err.lines().next().unwrap();
+    let written = printed_bytes(between(estimate, " and ", " of output"))
+        + printed_bytes(between(estimate, "(+", " of checkpoint"));
+    assert!(
+        written >= 2.0 * free as f64,
+        "{written} bytes estimated with {free} free: {estimate}"
+    );
 }
