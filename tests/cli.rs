@@ -1,7 +1,7 @@
 //! The command line end to end: a small sweep's files, and every kind of bad input refused with
 //! a message naming it and no output file left behind.
 
-use gpusweep::report::atomic::MANIFEST;
+use gpusweep::report::names::MANIFEST;
 use std::path::Path;
 use std::process::Command;
 

@@ -122,7 +122,7 @@ impl<const D: usize> Benettin<D> {
         mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>,
     ) -> Result<(), E> {
         assert!(
-            self.periods as usize % BLOCKS == 0 && self.periods > 0,
+            (self.periods as usize).is_multiple_of(BLOCKS) && self.periods > 0,
             "extend needs a run of a multiple of {BLOCKS} periods"
         );
         let half = BLOCKS / 2;

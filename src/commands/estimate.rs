@@ -203,33 +203,33 @@ impl Estimate {
     /// Refuses a run whose memory exceeds what is available or whose output exceeds the free
     /// space under `out`, naming the figure and the option to change.
     pub fn check(&self, out: &Path) -> Result<()> {
-        if let Some(avail) = available_memory() {
-            if self.memory > avail {
-                return Err(Error::arg(
-                    "--record-revs",
-                    format!(
-                        "the run needs about {} of memory, more than the {} available; record \
+        if let Some(avail) = available_memory()
+            && self.memory > avail
+        {
+            return Err(Error::arg(
+                "--record-revs",
+                format!(
+                    "the run needs about {} of memory, more than the {} available; record \
                             fewer revolutions or run fewer instances",
-                        human(self.memory),
-                        human(avail)
-                    ),
-                ));
-            }
+                    human(self.memory),
+                    human(avail)
+                ),
+            ));
         }
-        if let Some(free) = free_space(out) {
-            if self.output + self.checkpoint > free {
-                return Err(Error::arg(
-                    "--out",
-                    format!(
-                        "the run would write about {} into {} (its files and checkpoint), which \
+        if let Some(free) = free_space(out)
+            && self.output + self.checkpoint > free
+        {
+            return Err(Error::arg(
+                "--out",
+                format!(
+                    "the run would write about {} into {} (its files and checkpoint), which \
                             has {} free; choose another --out, or record fewer revolutions \
                             (--record-revs) or fewer instances",
-                        human(self.output + self.checkpoint),
-                        out.display(),
-                        human(free)
-                    ),
-                ));
-            }
+                    human(self.output + self.checkpoint),
+                    out.display(),
+                    human(free)
+                ),
+            ));
         }
         Ok(())
     }

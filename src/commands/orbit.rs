@@ -53,7 +53,7 @@ impl OrbitSpec {
                 "record revolutions must be >= 1 and steps per revolution >= 4",
             ));
         }
-        if self.lyapunov_revs < 20 || self.lyapunov_revs % 10 != 0 {
+        if self.lyapunov_revs < 20 || !self.lyapunov_revs.is_multiple_of(10) {
             return Err(Error::arg(
                 "--lyapunov-revs",
                 format!(

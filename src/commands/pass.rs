@@ -319,8 +319,8 @@ impl<'a> Pass<'a> {
         ));
         for (k, (r, res)) in rows.iter().zip(results).enumerate() {
             let idx = start + k as u64;
-            if idx % self.per_speed == 0
-                && (idx / self.per_speed) % self.stride == 0
+            if idx.is_multiple_of(self.per_speed)
+                && (idx / self.per_speed).is_multiple_of(self.stride)
                 && res.status.is_ok()
             {
                 picks.push((

@@ -254,16 +254,16 @@ impl SweepSpec {
                 "needs --basin-x and --basin-y, the analysis, and no --continuation",
             ));
         }
-        if let Some(l) = self.lyapunov_revs {
-            if l < 20 || l % 10 != 0 {
-                return Err(Error::arg(
-                    "--lyapunov-revs",
-                    format!(
-                        "must be a multiple of 10 and >= 20 (10 equal blocks for the error \
+        if let Some(l) = self.lyapunov_revs
+            && (l < 20 || l % 10 != 0)
+        {
+            return Err(Error::arg(
+                "--lyapunov-revs",
+                format!(
+                    "must be a multiple of 10 and >= 20 (10 equal blocks for the error \
                             estimate), got {l}"
-                    ),
-                ));
-            }
+                ),
+            ));
         }
         if self.continuation.is_some() && (self.shard.is_some_and(|s| s.count > 1) || self.resume) {
             let opt = if self.resume { "--resume" } else { "--shard" };
@@ -325,19 +325,19 @@ impl SweepSpec {
         }
         // Resident memory per instance: its description and status (samples are streamed out).
         let need = n.saturating_mul(size_of::<Instance>() as u64 + 64);
-        if let Some(avail) = available_memory() {
-            if need > avail / 2 {
-                let gib = |b: u64| b as f64 / 1073741824.0;
-                return Err(Error::arg(
-                    "--speeds",
-                    format!(
-                        "{n} instances need about {:.1} GiB of memory for their bookkeeping, more \
+        if let Some(avail) = available_memory()
+            && need > avail / 2
+        {
+            let gib = |b: u64| b as f64 / 1073741824.0;
+            return Err(Error::arg(
+                "--speeds",
+                format!(
+                    "{n} instances need about {:.1} GiB of memory for their bookkeeping, more \
                             than half of the {:.1} GiB available; use a coarser STEP or fewer ICs",
-                        gib(need),
-                        gib(avail)
-                    ),
-                ));
-            }
+                    gib(need),
+                    gib(avail)
+                ),
+            ));
         }
         Ok(())
     }

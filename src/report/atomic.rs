@@ -1,10 +1,14 @@
-//! Output files that appear only when complete: written under a temporary name in the output
-//! folder and renamed into place (tempfile's `persist`) on `commit`; dropped uncommitted, the
-//! temporary file is deleted.
+//! Output files that appear only when complete (written under a temporary name in the output
+//! folder, renamed into place on `commit`; dropped uncommitted, the temporary file is deleted),
+//! and the output folder itself: claimed by one run at a time (an advisory lock), refused when
+//! it holds another run's files, and cleared by `--force` of exactly those files, named by the
+//! folder's manifest and by `report::names`, inside the folder, never through a link.
 
+use super::names::{self, CHECKPOINT_DIR, MANIFEST};
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use tempfile::NamedTempFile;
 
@@ -18,9 +22,12 @@ impl AtomicFile {
     /// Creates `dir/name` for writing (as a hidden `.name.…` file until committed).
     pub fn create(dir: &Path, name: &str) -> Result<AtomicFile> {
         let dest = dir.join(name);
+        // 0666 less the umask, as any file the user's shell creates (tempfile's default is 0600,
+        // which collaborators on a shared cluster cannot read).
         let tmp = tempfile::Builder::new()
             .prefix(&format!(".{name}."))
             .suffix(".partial")
+            .permissions(std::fs::Permissions::from_mode(0o666))
             .tempfile_in(dir)
             .map_err(|e| Error::io(&dest, e))?;
         Ok(AtomicFile {
@@ -49,8 +56,19 @@ impl AtomicFile {
             .map_err(|e| Error::io(&self.dest, e))
     }
 
-    /// Flushes, syncs and renames into place, listing the file in its folder's manifest.
+    /// Flushes, syncs and renames into place, listing the file in its folder's manifest. Only
+    /// the names in `report::names` are listed (so that `--force` may remove them later).
     pub fn commit(self) -> Result<PathBuf> {
+        let name = self
+            .dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned());
+        if !name.as_deref().is_some_and(names::is_output_file) {
+            return Err(Error::io(
+                &self.dest,
+                std::io::Error::other("not an output name of report::names (add it there)"),
+            ));
+        }
         let dest = self.commit_unlisted()?;
         record(&dest)?;
         Ok(dest)
@@ -70,9 +88,6 @@ impl AtomicFile {
     }
 }
 
-/// The checkpoint folder inside a run's output folder (report::parts writes it).
-pub const CHECKPOINT_DIR: &str = ".gpusweep-parts";
-
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         self.writer.write(buf)
@@ -82,19 +97,16 @@ impl Write for AtomicFile {
     }
 }
 
-/// The hidden list of what gpusweep has written into a folder, one name a line (a subfolder's
-/// name ends in `/`): how a later run tells another run's files from the user's own.
-pub const MANIFEST: &str = ".gpusweep-files";
-
-/// Folders this process has claimed for its run (prepare_dir), canonical paths.
-static CLAIMED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+/// Folders this process has claimed for its run (canonical paths), each with the lock file it
+/// holds until the process ends.
+static CLAIMED: std::sync::Mutex<Vec<(PathBuf, File)>> = std::sync::Mutex::new(Vec::new());
 
 fn claimed(dir: &Path) -> bool {
     dir.canonicalize()
-        .is_ok_and(|c| CLAIMED.lock().unwrap().contains(&c))
+        .is_ok_and(|c| CLAIMED.lock().unwrap().iter().any(|(d, _)| *d == c))
 }
 
-/// Adds `path` (a file, or a folder with a trailing `/`) to its folder's manifest.
+/// Adds `name` (a file, or a folder with a trailing `/`) to `dir`'s manifest.
 fn record_name(dir: &Path, name: &str) -> Result<()> {
     let manifest = dir.join(MANIFEST);
     let mut f = std::fs::OpenOptions::new()
@@ -107,7 +119,10 @@ fn record_name(dir: &Path, name: &str) -> Result<()> {
 
 /// Lists the subfolder `dir/name` in `dir`'s manifest (so that --force clears it).
 pub fn record_subdir(dir: &Path, name: &str) -> Result<()> {
-    if listed(dir).iter().any(|n| n.trim_end_matches('/') == name) {
+    if manifest_entries(dir)
+        .iter()
+        .any(|n| n.trim_end_matches('/') == name)
+    {
         return Ok(());
     }
     record_name(dir, &format!("{name}/"))
@@ -134,18 +149,267 @@ fn record(path: &Path) -> Result<()> {
     }
 }
 
-/// The manifest's entries of `dir` that still exist.
-fn listed(dir: &Path) -> Vec<String> {
-    let Ok(text) = std::fs::read_to_string(dir.join(MANIFEST)) else {
-        return Vec::new();
-    };
+/// The manifest's lines, as written (a hand-edited manifest may hold anything).
+fn manifest_entries(dir: &Path) -> Vec<String> {
+    // A manifest is a few hundred bytes; a huge one is not ours and is read no further.
+    let text = std::fs::read(dir.join(MANIFEST))
+        .map(|b| String::from_utf8_lossy(&b[..b.len().min(1 << 20)]).into_owned())
+        .unwrap_or_default();
     let mut names: Vec<String> = Vec::new();
     for n in text.lines().filter(|n| !n.is_empty()) {
-        if dir.join(n.trim_end_matches('/')).exists() && !names.iter().any(|m| m == n) {
+        if !names.iter().any(|m| m == n) {
             names.push(n.to_string());
         }
     }
     names
+}
+
+/// An entry of an output folder that gpusweep may remove.
+#[derive(Debug, PartialEq)]
+enum Ours {
+    /// An output file, or the temporary file of one that a kill left behind.
+    File(String),
+    /// An output subfolder (`up`, `down`, `basin-W`): cleared by its own manifest.
+    Folder(String),
+    /// The checkpoint folder, verified to be one.
+    Checkpoint,
+}
+
+/// Whether `name` is one plain file or folder name, and what it names inside `dir`: the entry
+/// when it is one gpusweep writes, else why it is left alone. Links are never followed.
+fn confine(dir: &Path, entry: &str) -> std::result::Result<Option<Ours>, String> {
+    let (name, is_dir) = match entry.strip_suffix('/') {
+        Some(n) => (n, true),
+        None => (entry, false),
+    };
+    if name.is_empty() || name == "." || name == ".." || name.contains(['/', '\\', '\0']) {
+        return Err("not a plain name inside the folder".into());
+    }
+    let meta = match std::fs::symlink_metadata(dir.join(name)) {
+        Ok(m) => m,
+        Err(_) => return Ok(None), // gone already: nothing to remove
+    };
+    if meta.file_type().is_symlink() {
+        return Err("a symbolic link, which gpusweep never follows or removes".into());
+    }
+    let file = !is_dir && meta.is_file();
+    if file && (names::is_output_file(name) || names::is_partial_of(name, names::is_output_file)) {
+        return Ok(Some(Ours::File(name.to_string())));
+    }
+    if is_dir && meta.is_dir() && name == CHECKPOINT_DIR {
+        return match is_checkpoint(&dir.join(name)) {
+            true => Ok(Some(Ours::Checkpoint)),
+            false => Err("not a gpusweep checkpoint (no key.json of one)".into()),
+        };
+    }
+    if is_dir && meta.is_dir() && names::is_output_dir(name) {
+        return Ok(Some(Ours::Folder(name.to_string())));
+    }
+    Err(if is_dir != meta.is_dir() {
+        "of another kind than the manifest says".to_string()
+    } else {
+        "not a name gpusweep writes".to_string()
+    })
+}
+
+/// Whether `dir` is a checkpoint folder of this program: its key.json has the fields of one.
+pub fn is_checkpoint(dir: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("key.json")) else {
+        return false;
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return false;
+    };
+    matches!(v["kind"].as_str(), Some("sweep" | "map" | "basin"))
+        && v["instances"].is_u64()
+        && v["group"].is_u64()
+        && v["key"].is_object()
+}
+
+/// The entries of `dir` a new run must replace: what its manifest lists (each confined to the
+/// folder, the rest reported in `warnings`), and files and folders with output names that no
+/// manifest lists (a folder written before manifests, or a user's own files with those names).
+fn other_runs_entries(dir: &Path, warnings: &mut Vec<String>) -> Result<Vec<Ours>> {
+    let mut ours = Vec::new();
+    for entry in manifest_entries(dir) {
+        match confine(dir, &entry) {
+            Ok(Some(o)) if !ours.contains(&o) => ours.push(o),
+            Ok(_) => {}
+            Err(why) => warnings.push(format!(
+                "{} lists `{}`: {why}; it is left alone",
+                dir.join(MANIFEST).display(),
+                entry.escape_debug()
+            )),
+        }
+    }
+    let listing = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    for e in listing {
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let output = names::is_output_file(&name)
+            || names::is_output_dir(&name)
+            || names::is_partial_of(&name, names::is_output_file);
+        if !output {
+            continue;
+        }
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        let entry = if is_dir {
+            format!("{name}/")
+        } else {
+            name.clone()
+        };
+        match confine(dir, &entry) {
+            Ok(Some(o)) if !ours.contains(&o) => ours.push(o),
+            Ok(_) => {}
+            // An output name that is a link, or a checkpoint folder that is not one: the run
+            // would write over it or into it, so it is refused outright.
+            Err(why) => {
+                return Err(Error::arg(
+                    "--out",
+                    format!(
+                        "{} holds {name}, {why}: move it away or choose another folder",
+                        dir.display()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(ours)
+}
+
+/// Removes the entries `ours` of `dir`: files, checkpoint files only (never a file gpusweep did
+/// not write), and output subfolders by their own manifests; a folder is removed only once empty.
+fn remove_entries(dir: &Path, ours: &[Ours], warnings: &mut Vec<String>) -> Result<()> {
+    for o in ours {
+        match o {
+            Ours::File(n) => {
+                let p = dir.join(n);
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+            Ours::Checkpoint => remove_checkpoint(&dir.join(CHECKPOINT_DIR), warnings)?,
+            Ours::Folder(n) => {
+                let sub = dir.join(n);
+                let inner = other_runs_entries(&sub, warnings)?;
+                remove_entries(&sub, &inner, warnings)?;
+                let _ = std::fs::remove_file(sub.join(MANIFEST));
+                remove_if_empty(&sub, warnings);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn remove_if_empty(dir: &Path, warnings: &mut Vec<String>) {
+    if std::fs::remove_dir(dir).is_err() && dir.exists() {
+        warnings.push(format!(
+            "{} is left in place: it holds files gpusweep did not write",
+            dir.display()
+        ));
+    }
+}
+
+/// Removes a checkpoint folder's own files, commit markers (`.mp`) first, so that a kill part
+/// way leaves whole parts or none: then the samples, the records, and the folder once empty.
+pub fn remove_checkpoint(dir: &Path, warnings: &mut Vec<String>) -> Result<()> {
+    let Ok(listing) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    let mut files: Vec<String> = listing
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| {
+            names::is_checkpoint_file(n) || names::is_partial_of(n, names::is_checkpoint_file)
+        })
+        .collect();
+    // .mp first, then .samples and temporaries, key.json last: a resume after a kill here
+    // still finds the run's key and only whole parts.
+    let rank = |n: &str| match n {
+        n if n.ends_with(".mp") => 0,
+        "key.json" => 3,
+        "shard.json" => 2,
+        _ => 1,
+    };
+    files.sort_by_key(|n| (rank(n), n.clone()));
+    for n in files {
+        let p = dir.join(&n);
+        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+    }
+    remove_if_empty(dir, warnings);
+    Ok(())
+}
+
+/// Removes the temporary files a killed run left in `dir` (`.NAME.XXXXXX.partial` of output
+/// names) and in its checkpoint: what `--resume` and `--force` clean up.
+fn remove_stale_partials(dir: &Path) -> Result<()> {
+    let checkpoint = dir.join(CHECKPOINT_DIR);
+    for (d, is_final) in [
+        (dir, names::is_output_file as fn(&str) -> bool),
+        (&checkpoint, names::is_checkpoint_file),
+    ] {
+        let Ok(listing) = std::fs::read_dir(d) else {
+            continue;
+        };
+        for e in listing.filter_map(|e| e.ok()) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().is_ok_and(|t| t.is_file()) && names::is_partial_of(&name, is_final) {
+                let p = d.join(&name);
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Takes the advisory lock of the output folder `dir` (flock on the folder itself, so that taking
+/// it creates nothing) for the rest of the process: a second run on the same folder (a `--force`
+/// or `--resume` beside a running job) is refused, naming the holder `claim` recorded.
+fn lock(dir: &Path) -> Result<File> {
+    let f = File::open(dir).map_err(|e| Error::io(dir, e))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            return Err(Error::arg(
+                "--out",
+                format!(
+                    "{} is in use by another gpusweep run{}: wait for it to end, or choose \
+                        another folder",
+                    dir.display(),
+                    lock_holder(dir).map_or(String::new(), |p| format!(" (pid {p})"))
+                ),
+            ));
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(dir, e)),
+    }
+    Ok(f)
+}
+
+/// The process holding the flock on `dir`, from /proc/locks (Linux; None elsewhere or when the
+/// holder runs on another host of a shared file system).
+fn lock_holder(dir: &Path) -> Option<u32> {
+    use std::os::unix::fs::MetadataExt;
+    let ino = std::fs::metadata(dir).ok()?.ino();
+    let locks = std::fs::read_to_string("/proc/locks").ok()?;
+    locks.lines().find_map(|l| {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        // "1: FLOCK  ADVISORY  WRITE 1234 fd:01:5678 0 EOF"
+        let at = f.iter().position(|w| *w == "FLOCK")?;
+        let (pid, dev) = (f.get(at + 3)?, f.get(at + 4)?);
+        (dev.rsplit(':').next()? == ino.to_string()).then(|| pid.parse().ok())?
+    })
+}
+
+/// Claims `dir` (locked by `lock`) for this run.
+fn claim(dir: &Path, lock: File) -> Result<()> {
+    let canon = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+    CLAIMED.lock().unwrap().push((canon, lock));
+    Ok(())
+}
+
+fn print_warnings(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("gpusweep: warning: {w}");
+    }
 }
 
 /// Writes `bytes` to `dir/name` atomically.
@@ -163,10 +427,11 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
     write_bytes(dir, name, text.as_bytes())
 }
 
-/// Claims the output folder `dir` of a resumed run: it must hold a checkpoint; nothing is
-/// removed (the final files are rewritten when the run completes).
+/// Claims the output folder `dir` of a resumed run: it must hold a checkpoint of this program;
+/// the temporary files a kill left are removed, nothing else (the final files are rewritten
+/// when the run completes).
 pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
-    if !dir.join(CHECKPOINT_DIR).join("key.json").exists() {
+    if !is_checkpoint(&dir.join(CHECKPOINT_DIR)) {
         return Err(Error::arg(
             "--resume",
             format!(
@@ -177,13 +442,12 @@ pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
         ));
     }
     writable(dir)?;
-    if !claimed(dir) {
-        CLAIMED
-            .lock()
-            .unwrap()
-            .push(dir.canonicalize().map_err(|e| Error::io(dir, e))?);
+    if claimed(dir) {
+        return Ok(());
     }
-    Ok(())
+    let held = lock(dir)?;
+    remove_stale_partials(dir)?;
+    claim(dir, held)
 }
 
 fn writable(dir: &Path) -> Result<()> {
@@ -198,11 +462,12 @@ fn writable(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Creates the output folder `dir` if needed, checks that it is writable, and claims it for
-/// this run. A folder that holds another run's files (its manifest lists files that are still
-/// there) is refused, naming it, unless `force`: then those files (and subfolders) are removed
-/// first, and the user's own files are left alone. A subfolder of a folder this run claimed is
-/// listed in the parent's manifest.
+/// Creates the output folder `dir` if needed, checks that it is writable, locks it and claims
+/// it for this run. A folder that holds another run's files (what its manifest lists, or files
+/// with gpusweep's output names and no manifest) is refused, naming them, unless `force`: then
+/// exactly those are removed first, inside the folder and never through a link; the user's own
+/// files stay, and a manifest entry that names anything else is left alone with a warning. A
+/// subfolder of a folder this run claimed is listed in the parent's manifest.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| {
         Error::arg(
@@ -214,15 +479,26 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     if claimed(dir) {
         return Ok(());
     }
-    let old = listed(dir);
+    let held = lock(dir)?;
+    let mut warnings = Vec::new();
+    let old = other_runs_entries(dir, &mut warnings)?;
     if !old.is_empty() && !force {
-        let shown: Vec<&str> = old.iter().take(4).map(|s| s.as_str()).collect();
+        print_warnings(&warnings);
+        let shown: Vec<String> = old
+            .iter()
+            .take(4)
+            .map(|o| match o {
+                Ours::File(n) => n.clone(),
+                Ours::Folder(n) => format!("{n}/"),
+                Ours::Checkpoint => format!("{CHECKPOINT_DIR}/"),
+            })
+            .collect();
         let more = if old.len() > 4 {
             format!(" and {} more", old.len() - 4)
         } else {
             String::new()
         };
-        let resume = if dir.join(CHECKPOINT_DIR).is_dir() {
+        let resume = if old.contains(&Ours::Checkpoint) {
             ", or add --resume to continue the run whose checkpoint it holds"
         } else {
             ""
@@ -237,27 +513,18 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
             ),
         ));
     }
-    for name in &old {
-        let path = dir.join(name.trim_end_matches('/'));
-        let removed = if name.ends_with('/') {
-            std::fs::remove_dir_all(&path)
-        } else {
-            std::fs::remove_file(&path)
-        };
-        removed.map_err(|e| Error::io(&path, e))?;
-    }
+    remove_entries(dir, &old, &mut warnings)?;
+    print_warnings(&warnings);
     let manifest = dir.join(MANIFEST);
     if manifest.exists() {
         std::fs::remove_file(&manifest).map_err(|e| Error::io(&manifest, e))?;
     }
-    let canon = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
-    if let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) {
-        if claimed(parent) {
-            record_name(parent, &format!("{}/", name.to_string_lossy()))?;
-        }
+    if let (Some(parent), Some(name)) = (dir.parent(), dir.file_name())
+        && claimed(parent)
+    {
+        record_name(parent, &format!("{}/", name.to_string_lossy()))?;
     }
-    CLAIMED.lock().unwrap().push(canon);
-    Ok(())
+    claim(dir, held)
 }
 
 #[cfg(test)]
@@ -276,29 +543,33 @@ mod tests {
     #[test]
     fn a_file_takes_its_name_only_when_committed() {
         let dir = tempfile::tempdir().unwrap();
-        let mut f = AtomicFile::create(dir.path(), "a.csv").unwrap();
+        let mut f = AtomicFile::create(dir.path(), "summary.csv").unwrap();
         f.write_str("x,y\n").unwrap();
         let listed = names(dir.path());
         assert_eq!(listed.len(), 1);
         assert!(
-            listed[0].starts_with(".a.csv.") && listed[0].ends_with(".partial"),
+            listed[0].starts_with(".summary.csv.") && listed[0].ends_with(".partial"),
             "{listed:?}"
         );
-        assert_eq!(f.commit().unwrap(), dir.path().join("a.csv"));
-        assert_eq!(names(dir.path()), [MANIFEST, "a.csv"]);
+        assert_eq!(f.commit().unwrap(), dir.path().join("summary.csv"));
+        assert_eq!(names(dir.path()), [MANIFEST, "summary.csv"]);
         assert_eq!(
-            std::fs::read_to_string(dir.path().join("a.csv")).unwrap(),
+            std::fs::read_to_string(dir.path().join("summary.csv")).unwrap(),
             "x,y\n"
         );
         // Abandoned: nothing is left behind, and the manifest lists only what was committed.
-        let mut g = AtomicFile::create(dir.path(), "b.csv").unwrap();
+        let mut g = AtomicFile::create(dir.path(), "regimes.csv").unwrap();
         g.write_str("half").unwrap();
         drop(g);
-        assert_eq!(names(dir.path()), [MANIFEST, "a.csv"]);
+        assert_eq!(names(dir.path()), [MANIFEST, "summary.csv"]);
         assert_eq!(
             std::fs::read_to_string(dir.path().join(MANIFEST)).unwrap(),
-            "a.csv\n"
+            "summary.csv\n"
         );
+        // A name that is not an output name is never committed (nor listed for --force).
+        let h = AtomicFile::create(dir.path(), "thesis.tex").unwrap();
+        assert!(h.commit().is_err());
+        assert_eq!(names(dir.path()), [MANIFEST, "summary.csv"]);
     }
 
     #[test]

@@ -384,7 +384,7 @@ mod tests {
         ];
         let p = write_table(
             dir.path(),
-            "t",
+            "summary",
             "omega_rad_s,ic,motion,a_m,agree,attractors",
             &rows,
         )

@@ -7,6 +7,7 @@ pub mod columnar;
 pub mod csv;
 pub mod figures;
 pub mod maps;
+pub mod names;
 pub mod pages;
 pub mod parts;
 pub mod plot;

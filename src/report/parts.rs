@@ -17,7 +17,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// The checkpoint folder inside a run's output folder.
-pub const DIR: &str = atomic::CHECKPOINT_DIR;
+pub const DIR: &str = super::names::CHECKPOINT_DIR;
 const HEADER: &str = "key.json";
 
 /// One shard of a run: `index` of `count`, from 0.
@@ -153,7 +153,19 @@ impl Checkpoint {
             return Ok(Checkpoint { header, ..old });
         }
         if dir.exists() {
-            std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+            // prepare_dir has refused a folder that is no checkpoint of this program; an old
+            // checkpoint of this program's is cleared of its own files only.
+            let mut warnings = Vec::new();
+            atomic::remove_checkpoint(&dir, &mut warnings)?;
+            if dir.exists() {
+                return Err(Error::arg(
+                    "--out",
+                    format!(
+                        "{} holds files gpusweep did not write: move them",
+                        dir.display()
+                    ),
+                ));
+            }
         }
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         atomic::record_subdir(out, DIR)?;
@@ -309,7 +321,11 @@ impl Checkpoint {
 
     /// Deletes the checkpoint (after the final files are in place).
     pub fn remove(self) -> Result<()> {
-        std::fs::remove_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        let mut warnings = Vec::new();
+        atomic::remove_checkpoint(&self.dir, &mut warnings)?;
+        for w in warnings {
+            eprintln!("gpusweep: warning: {w}");
+        }
         match self.dir.parent() {
             Some(out) => atomic::unrecord_subdir(out, DIR),
             None => Ok(()),

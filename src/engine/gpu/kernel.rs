@@ -183,16 +183,16 @@ mod tests {
     fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
         let module = wgpu::naga::front::wgsl::parse_str(source).expect("kernel parses");
         for (_, ty) in module.types.iter() {
-            if ty.name.as_deref() == Some(name) {
-                if let wgpu::naga::TypeInner::Struct { members, span } = &ty.inner {
-                    return (
-                        members
-                            .iter()
-                            .map(|m| (m.name.clone().unwrap(), m.offset))
-                            .collect(),
-                        *span,
-                    );
-                }
+            if ty.name.as_deref() == Some(name)
+                && let wgpu::naga::TypeInner::Struct { members, span } = &ty.inner
+            {
+                return (
+                    members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap(), m.offset))
+                        .collect(),
+                    *span,
+                );
             }
         }
         panic!("struct {name} not in shader");

@@ -1,0 +1,263 @@
+//! Safety with the user's files, through the binary, one test per finding of the hostile
+//! review (named after its item): `--force` removes only what gpusweep wrote inside `--out`,
+//! a folder of the user's own is refused, files take the umask's mode, one run per folder.
+//!
+//! `GPUSWEEP_BIN=path/to/gpusweep` runs them against another build (an older release: each test
+//! fails there on the finding it is named after).
+
+use std::fs;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A tiny sweep: one speed, a few revolutions, no analysis.
+const TINY: &[&str] = &[
+    "--speeds",
+    "2000:2000:1",
+    "--transient-revs",
+    "4",
+    "--record-revs",
+    "3",
+    "--no-analysis",
+    "--backend",
+    "cpu",
+    "--quiet",
+];
+
+fn exe() -> String {
+    std::env::var("GPUSWEEP_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_gpusweep").to_string())
+}
+
+fn bin() -> Command {
+    let mut c = Command::new(exe());
+    c.env_remove("SLURM_ARRAY_TASK_ID");
+    c
+}
+
+fn tiny(out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .args(TINY)
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every path under `dir` (relative, sorted), with each file's bytes: what must not change.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Option<Vec<u8>>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(dir).unwrap().to_path_buf();
+            let meta = fs::symlink_metadata(&p).unwrap();
+            if meta.is_dir() {
+                stack.push(p);
+                out.push((rel, None));
+            } else {
+                out.push((rel, Some(fs::read(&p).unwrap_or_default())));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn item1_force_never_removes_anything_outside_out_or_of_the_users() {
+    let root = tempfile::tempdir().unwrap();
+    let r = root.path();
+    // Beside --out: a file, a folder with a results file and a thesis, a sibling results folder.
+    fs::write(r.join("victim.txt"), "keep me").unwrap();
+    fs::create_dir_all(r.join("victimdir/sub")).unwrap();
+    fs::write(r.join("victimdir/sub/thesis.tex"), "years of work").unwrap();
+    fs::create_dir_all(r.join("results-2025")).unwrap();
+    fs::write(r.join("results-2025/summary.csv"), "old results").unwrap();
+    fs::write(r.join("absolute.txt"), "keep me too").unwrap();
+    let out = r.join("out");
+    assert!(tiny(&out, &[]).status.success());
+    // The user's own notes in --out, and a link named like an output to a file outside.
+    fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::os::unix::fs::symlink(r.join("victim.txt"), out.join("summary.csv")).unwrap();
+    let abs = r.join("absolute.txt");
+    let hostile = format!(
+        "poincare.csv\n../victim.txt\n../victimdir/\n{}\n../\n./\n.\n..\nnotes.txt\n\
+         summary.csv\n../results-2025/summary.csv\nvictimdir/sub/\n\n",
+        abs.display()
+    );
+    fs::write(out.join(".gpusweep-files"), hostile).unwrap();
+    let before = snapshot(r);
+    let o = tiny(&out, &["--force"]);
+    let err = stderr(&o);
+    // The link named summary.csv is refused outright: the run would write over it.
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("summary.csv") && err.contains("link"), "{err}");
+    assert_eq!(snapshot(r), before, "a refused --force touched something");
+    fs::remove_file(out.join("summary.csv")).unwrap();
+    let o = tiny(&out, &["--force"]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    for entry in ["../victim.txt", "../victimdir/", "../", "./", "notes.txt"] {
+        assert!(
+            err.contains(&format!("lists `{entry}`")) && err.contains("left alone"),
+            "no warning for {entry}: {err}"
+        );
+    }
+    assert_eq!(fs::read_to_string(r.join("victim.txt")).unwrap(), "keep me");
+    assert_eq!(fs::read_to_string(&abs).unwrap(), "keep me too");
+    assert_eq!(
+        fs::read_to_string(r.join("victimdir/sub/thesis.tex")).unwrap(),
+        "years of work"
+    );
+    assert_eq!(
+        fs::read_to_string(r.join("results-2025/summary.csv")).unwrap(),
+        "old results"
+    );
+    assert_eq!(fs::read_to_string(out.join("notes.txt")).unwrap(), "mine");
+    assert!(out.join("poincare.csv").is_file() && out.join("run.json").is_file());
+}
+
+#[test]
+fn item2_a_folder_of_the_users_own_with_output_names_is_refused() {
+    let root = tempfile::tempdir().unwrap();
+    let mine = root.path().join("mine");
+    fs::create_dir_all(&mine).unwrap();
+    for n in ["poincare.csv", "summary.csv", "index.html"] {
+        fs::write(mine.join(n), format!("my own {n}")).unwrap();
+    }
+    let before = snapshot(&mine);
+    let o = tiny(&mine, &[]);
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    for n in ["poincare.csv", "summary.csv", "index.html", "--force"] {
+        assert!(err.contains(n), "{n}: {err}");
+    }
+    assert_eq!(
+        snapshot(&mine),
+        before,
+        "a refusal touched the user's files"
+    );
+    // --force replaces them: that is what it says.
+    assert!(tiny(&mine, &["--force"]).status.success());
+    assert_ne!(
+        fs::read_to_string(mine.join("poincare.csv")).unwrap(),
+        "my own poincare.csv"
+    );
+    // A folder of the user's own named like the checkpoint is never removed, even with --force.
+    let other = root.path().join("other");
+    fs::create_dir_all(other.join(".gpusweep-parts")).unwrap();
+    fs::write(other.join(".gpusweep-parts/data.bin"), "user data").unwrap();
+    let before = snapshot(&other);
+    for force in [&[][..], &["--force"][..]] {
+        let o = tiny(&other, force);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{force:?}");
+        assert!(
+            err.contains(".gpusweep-parts") && err.contains("not a gpusweep checkpoint"),
+            "{err}"
+        );
+        assert_eq!(snapshot(&other), before);
+    }
+}
+
+#[test]
+fn item8_files_take_the_umasks_mode() {
+    let root = tempfile::tempdir().unwrap();
+    for (umask, want) in [("022", 0o644), ("027", 0o640), ("002", 0o664)] {
+        let out = root.path().join(format!("u{umask}"));
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "umask {umask}; exec \"$0\" \"$@\" --out '{}'",
+                out.display()
+            ))
+            .arg(exe())
+            .args(TINY)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        for f in ["poincare.csv", "run.json"] {
+            let mode = fs::metadata(out.join(f)).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, want, "umask {umask}: {f} is {mode:o}");
+        }
+    }
+}
+
+#[test]
+fn item9_a_second_run_on_a_folder_in_use_is_refused_and_deletes_nothing() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("busy");
+    // A run long enough to be caught in the middle: many speeds, one chunk at a time.
+    let mut first = bin()
+        .args([
+            "--speeds",
+            "1700:2500:2",
+            "--transient-revs",
+            "200",
+            "--record-revs",
+            "20",
+        ])
+        .args([
+            "--no-analysis",
+            "--backend",
+            "cpu",
+            "--chunk",
+            "10",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    let parts = out.join(".gpusweep-parts");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !fs::read_dir(&parts).is_ok_and(|d| {
+        d.filter_map(|e| e.ok())
+            .any(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+    }) {
+        assert!(std::time::Instant::now() < deadline, "no part after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    for extra in [&["--force"][..], &["--resume"][..]] {
+        let o = bin()
+            .args([
+                "--speeds",
+                "1700:2500:2",
+                "--transient-revs",
+                "200",
+                "--record-revs",
+                "20",
+            ])
+            .args([
+                "--no-analysis",
+                "--backend",
+                "cpu",
+                "--chunk",
+                "10",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{extra:?} ran beside the first run");
+        assert!(
+            err.contains("in use by another gpusweep run") && err.contains("pid"),
+            "{err}"
+        );
+    }
+    let status = first.wait().unwrap();
+    assert!(
+        status.success(),
+        "the first run died: its parts were deleted under it?"
+    );
+    assert!(out.join("poincare.csv").is_file());
+}
