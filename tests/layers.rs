@@ -41,6 +41,7 @@ const CRATES: &[(&str, &[&str])] = &[
     ("rustfft", &["analysis"]),
     ("serde_json", &["report", "commands"]),
     ("rmp_serde", &["report"]),
+    ("blake3", &["report"]),
     ("csv", &["report", "cli"]),
     ("parquet", &["report"]),
     ("plotters", &["report"]),

@@ -261,3 +261,218 @@ fn item9_a_second_run_on_a_folder_in_use_is_refused_and_deletes_nothing() {
     );
     assert!(out.join("poincare.csv").is_file());
 }
+
+/// Ten speeds (in chunks of two unless told: each shard of two leaves three parts).
+const PARTS: &[&str] = &[
+    "--speeds",
+    "2000:2009:1",
+    "--transient-revs",
+    "4",
+    "--record-revs",
+    "3",
+    "--no-analysis",
+    "--backend",
+    "cpu",
+    "--quiet",
+];
+
+fn shard(out: &Path, i: u32, extra: &[&str]) -> Output {
+    let chunk = if extra.contains(&"--chunk") {
+        &[][..]
+    } else {
+        &["--chunk", "2"][..]
+    };
+    bin()
+        .args(PARTS)
+        .args(chunk)
+        .args(["--shard", &format!("{i}/2")])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn merge(shards: &[PathBuf], out: &Path) -> Output {
+    bin()
+        .arg("merge")
+        .args(shards)
+        .args(["--quiet", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for e in fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let q = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_tree(&p, &q);
+        } else {
+            fs::copy(&p, &q).unwrap();
+        }
+    }
+}
+
+/// A merged folder's files but run.json (which carries timings), by name.
+fn results(dir: &Path) -> Vec<(PathBuf, Option<Vec<u8>>)> {
+    snapshot(dir)
+        .into_iter()
+        .filter(|(p, _)| p != Path::new("run.json"))
+        .collect()
+}
+
+fn flip_bit(path: &Path, at: usize) {
+    let mut b = fs::read(path).unwrap();
+    let i = at.min(b.len() - 1);
+    b[i] ^= 0x10;
+    fs::write(path, b).unwrap();
+}
+
+const P0: &str = "part-000000000000-000000000002";
+const P1: &str = "part-000000000002-000000000004";
+
+/// Item 3: every kind of damage the review made is found before anything is computed; merge
+/// refuses it naming the part, resume recomputes a damaged part (saying so) and refuses a
+/// foreign one, and what a resume then merges is the undamaged run's files.
+#[test]
+fn item3_damaged_parts_are_refused_by_merge_and_recomputed_on_resume() {
+    let root = tempfile::tempdir().unwrap();
+    let base: Vec<PathBuf> = (0..2)
+        .map(|i| root.path().join(format!("base{i}")))
+        .collect();
+    for (i, d) in base.iter().enumerate() {
+        let o = shard(d, i as u32, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let want_dir = root.path().join("want");
+    let o = merge(&base, &want_dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = results(&want_dir);
+    // An overlapping part: instances 0..3 from the same run chunked by three.
+    let by3 = root.path().join("by3");
+    let o = shard(&by3, 0, &["--chunk", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    type Damage = fn(&Path, &Path);
+    let cases: &[(&str, Damage, &str, bool)] = &[
+        (
+            "a .samples truncated at an instance boundary",
+            |p, _| {
+                let f = p.join(format!("{P0}.samples"));
+                let n = fs::metadata(&f).unwrap().len();
+                fs::OpenOptions::new()
+                    .write(true)
+                    .open(&f)
+                    .unwrap()
+                    .set_len(n / 2)
+                    .unwrap();
+            },
+            P0,
+            false,
+        ),
+        (
+            "another part's .samples copied in",
+            |p, _| {
+                fs::copy(
+                    p.join(format!("{P1}.samples")),
+                    p.join(format!("{P0}.samples")),
+                )
+                .unwrap();
+            },
+            P0,
+            false,
+        ),
+        (
+            "a flipped bit in a .mp",
+            |p, _| flip_bit(&p.join(format!("{P1}.mp")), 40),
+            P1,
+            false,
+        ),
+        (
+            "a flipped bit in a .samples",
+            |p, _| flip_bit(&p.join(format!("{P1}.samples")), 100),
+            P1,
+            false,
+        ),
+        (
+            "an extra overlapping part",
+            |p, by3| {
+                for ext in ["mp", "samples"] {
+                    let n = format!("part-000000000000-000000000003.{ext}");
+                    fs::copy(by3.join(".gpusweep-parts").join(&n), p.join(&n)).unwrap();
+                }
+            },
+            "overlaps",
+            true,
+        ),
+        (
+            "a key.json edited to another run",
+            |p, _| {
+                let k = p.join("key.json");
+                let text = fs::read_to_string(&k).unwrap();
+                assert!(text.contains("\"steps_per_rev\": 256"));
+                fs::write(
+                    &k,
+                    text.replace("\"steps_per_rev\": 256", "\"steps_per_rev\": 512"),
+                )
+                .unwrap();
+            },
+            "another run",
+            true,
+        ),
+    ];
+    for (k, (what, damage, named, foreign)) in cases.iter().enumerate() {
+        let case: Vec<PathBuf> = (0..2)
+            .map(|i| root.path().join(format!("case{k}-{i}")))
+            .collect();
+        for (b, c) in base.iter().zip(&case) {
+            copy_tree(b, c);
+        }
+        damage(&case[0].join(".gpusweep-parts"), &by3);
+        let out = root.path().join(format!("merged{k}"));
+        let o = merge(&case, &out);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{what}: merge accepted it");
+        assert!(
+            e.contains(named),
+            "{what}: merge does not name {named}: {e}"
+        );
+        assert!(
+            !out.join("poincare.csv").exists(),
+            "{what}: a refused merge wrote output"
+        );
+        // The same command with --resume; the edited key.json is resumed with the option that
+        // matches it (what mixed two runs' parts).
+        let extra: &[&str] = if what.contains("key.json") {
+            &["--resume", "--steps-per-rev", "512"]
+        } else {
+            &["--resume"]
+        };
+        let o = shard(&case[0], 0, extra);
+        let e = stderr(&o);
+        if *foreign {
+            assert!(!o.status.success(), "{what}: resume accepted it");
+            assert!(
+                e.contains(named),
+                "{what}: resume does not name {named}: {e}"
+            );
+            continue;
+        }
+        assert!(o.status.success(), "{what}: {e}");
+        assert!(
+            e.contains(named) && e.contains("computing its instances again"),
+            "{what}: resume did not say it recomputes {named}: {e}"
+        );
+        let out = root.path().join(format!("resumed{k}"));
+        let o = merge(&case, &out);
+        assert!(o.status.success(), "{what}: {}", stderr(&o));
+        assert_eq!(
+            results(&out),
+            want,
+            "{what}: the resumed run's files differ"
+        );
+    }
+}

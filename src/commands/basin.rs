@@ -22,7 +22,7 @@ use crate::model::config::Config;
 use crate::model::equations::{STATE_COLUMNS, State};
 use crate::report::figures::{basin_svg, write_basin_map};
 use crate::report::parts::{Checkpoint, Header, Part};
-use crate::report::{atomic, csv};
+use crate::report::{atomic, csv, parts};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -289,12 +289,30 @@ fn finish(
     for cp in cps {
         for r in cp.done() {
             let part: Part<BasinPart> = cp.part(&r)?;
+            // The basin's counts are what is assembled: each part holds one row per instance.
+            if part.data.rows.len() as u64 != r.end - r.start {
+                return Err(Error::arg(
+                    cp.dir.join(parts::name(&r, "mp")).display().to_string(),
+                    format!(
+                        "damaged: it holds {} rows for instances {}..{}",
+                        part.data.rows.len(),
+                        r.start,
+                        r.end
+                    ),
+                ));
+            }
             computed_by.add(&part);
             for (m, t) in part.data.sets {
                 g.add_thinned(t, m);
             }
             rows.extend(part.data.rows);
         }
+    }
+    if rows.len() != total {
+        return Err(Error::arg(
+            "checkpoint",
+            format!("the parts hold {} of the basin's {total} cells", rows.len()),
+        ));
     }
     let computed_by = computed_by.computed_by();
     let (labels, atts) = g.finish();

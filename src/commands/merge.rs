@@ -24,7 +24,9 @@ fn open(dir: &Path) -> Result<Checkpoint> {
             ),
         ));
     }
-    Checkpoint::read(&dir.join(parts::DIR))
+    let cp = Checkpoint::read(&dir.join(parts::DIR))?;
+    cp.verify_intact()?;
+    Ok(cp)
 }
 
 /// Checks that `cps` (read from `dirs`) are every shard of one run, each complete; returns them

@@ -862,19 +862,56 @@ pub fn assemble(
         };
     let mut g = PartData::default();
     let mut backends = BackendTally::default();
+    // run.json's counts are what is assembled here, each part held to its own record.
+    let (mut instances, mut rows) = (0u64, 0u64);
     for cp in cps {
         for r in cp.done() {
-            if let Some(w) = &mut writer {
-                for s in cp.samples(&r)? {
-                    let s = s?;
+            let (mut got, mut got_rows) = (0u64, 0u64);
+            for s in cp.samples(&r)? {
+                let s = s?;
+                got += 1;
+                got_rows += s.samples.len() as u64;
+                if let Some(w) = &mut writer {
                     w.write_instance(s.omega, s.ic, s.cell, &s.samples, &sched)?;
                 }
             }
             let part: Part<PartData> = cp.part(&r)?;
+            // A map keeps no samples; an analysed pass keeps one summary row per instance.
+            let want = r.end - r.start;
+            let held = match (spec.map, pass.analysis.is_some()) {
+                (false, _) => got,
+                (true, true) => part.data.summaries.len() as u64,
+                (true, false) => want,
+            };
+            if held != want || got_rows != part.data.samples {
+                return Err(Error::arg(
+                    cp.dir
+                        .join(crate::report::parts::name(&r, "samples"))
+                        .display()
+                        .to_string(),
+                    format!(
+                        "damaged: it holds {held} instances and {got_rows} samples, its part \
+                            records {want} and {}",
+                        part.data.samples
+                    ),
+                ));
+            }
+            instances += held;
+            rows += got_rows;
             backends.add(&part);
             g.extend(part.data);
         }
     }
+    if instances != pass.n {
+        return Err(Error::arg(
+            "checkpoint",
+            format!(
+                "the parts hold {instances} of the run's {} instances",
+                pass.n
+            ),
+        ));
+    }
+    g.samples = rows;
     let files = match writer {
         Some(w) => vec![w.commit()?],
         None => Vec::new(),

@@ -6,6 +6,12 @@
 //! little-endian f64) and `part-A-B.mp` (its analysis, MessagePack, every f64 bit for bit). Both
 //! are written under temporary names and renamed; the `.mp` is renamed last, so a part whose
 //! `.mp` exists is complete, and a kill at any instant leaves only complete parts.
+//!
+//! Every part is verifiable on its own: its `.mp` records its instance range, the hash of the run
+//! it belongs to (`run_hash` of key.json's kind, key and size), the length and BLAKE3 hash of its
+//! `.samples`, and ends in the BLAKE3 hash of its own bytes. `Checkpoint::verify` checks every part
+//! against these before anything is computed or assembled: a flipped bit, a truncated or swapped
+//! file, a part of another run or one that overlaps another is found and named.
 
 use super::atomic::{self, AtomicFile};
 use crate::error::{Error, Result};
@@ -87,17 +93,88 @@ pub fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> 
 }
 
 /// A completed part as read back: its instance range, the backend that computed it and its
-/// analysis payload.
+/// analysis payload, with what proves it belongs where it lies (`PartSeal`).
 #[derive(Serialize, Deserialize)]
 pub struct Part<T> {
     pub start: u64,
     pub end: u64,
     pub backend: String,
+    #[serde(flatten)]
+    pub seal: PartSeal,
     pub data: T,
 }
 
-fn name(r: &Range<u64>, ext: &str) -> String {
+/// What a part's `.mp` records to be checked against: the run it belongs to and its samples.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PartSeal {
+    /// `run_hash` of the run that wrote it (hex).
+    pub run: String,
+    /// Length of its `.samples` file, bytes.
+    pub samples_len: u64,
+    /// BLAKE3 of its `.samples` file (hex).
+    pub samples_hash: String,
+}
+
+/// A part's `.mp` read for its range and seal only (the analysis payload is skipped).
+#[derive(Deserialize)]
+struct PartHead {
+    start: u64,
+    end: u64,
+    #[serde(flatten)]
+    seal: PartSeal,
+}
+
+/// The identity of a run's parts: BLAKE3 of its kind, key and size (what key.json says, less
+/// the shard and command, which differ between the shards of one run), hex.
+pub fn run_hash(h: &Header) -> String {
+    let id = serde_json::json!({
+        "kind": h.kind,
+        "key": h.key,
+        "instances": h.instances,
+        "group": h.group,
+    });
+    blake3::hash(id.to_string().as_bytes()).to_hex().to_string()
+}
+
+/// What is wrong with a part of a checkpoint.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Damage {
+    /// Its bytes no longer match what it recorded: recomputed on resume, refused by merge.
+    Corrupt(String),
+    /// It belongs to another run, or covers instances another part covers, or lies outside the
+    /// run: refused by resume and merge alike (it was put there, not broken).
+    Foreign(String),
+}
+
+/// One part of a checkpoint that failed verification.
+#[derive(Clone, Debug)]
+pub struct Bad {
+    /// The part's file name (`part-A-B.mp`, or its `.samples` with no `.mp`).
+    pub file: String,
+    pub range: Option<Range<u64>>,
+    pub damage: Damage,
+}
+
+impl Bad {
+    pub fn describe(&self) -> String {
+        let (Damage::Corrupt(why) | Damage::Foreign(why)) = &self.damage;
+        format!("{}: {why}", self.file)
+    }
+}
+
+const HASH_LEN: usize = 32;
+
+/// The file name of part `r` with extension `ext` (`mp` or `samples`).
+pub fn name(r: &Range<u64>, ext: &str) -> String {
     format!("part-{:012}-{:012}.{ext}", r.start, r.end)
+}
+
+/// The range a part file name carries (`part-A-B.EXT`), with its extension.
+fn parse_name(n: &str) -> Option<(Range<u64>, &str)> {
+    let (mid, ext) = n.strip_prefix("part-")?.split_once('.')?;
+    let (a, b) = mid.split_once('-')?;
+    let digits = |s: &str| s.len() == 12 && s.bytes().all(|c| c.is_ascii_digit());
+    (digits(a) && digits(b)).then(|| (a.parse().unwrap()..b.parse().unwrap(), ext))
 }
 
 /// A run's checkpoint folder, opened for writing parts or reading them.
@@ -150,7 +227,9 @@ impl Checkpoint {
                     ),
                 ));
             }
-            return Ok(Checkpoint { header, ..old });
+            let cp = Checkpoint { header, ..old };
+            cp.verify_for_resume()?;
+            return Ok(cp);
         }
         if dir.exists() {
             // prepare_dir has refused a folder that is no checkpoint of this program; an old
@@ -199,15 +278,11 @@ impl Checkpoint {
                 .file_name()
                 .to_string_lossy()
                 .into_owned();
-            let Some(mid) = n.strip_prefix("part-").and_then(|m| m.strip_suffix(".mp")) else {
-                continue;
-            };
-            let mut it = mid.split('-').map(|v| v.parse::<u64>());
-            if let (Some(Ok(a)), Some(Ok(b)), None) = (it.next(), it.next(), it.next()) {
-                done.push(a..b);
+            if let Some((r, "mp")) = parse_name(&n) {
+                done.push(r);
             }
         }
-        done.sort_by_key(|r| r.start);
+        done.sort_by_key(|r| (r.start, r.end));
         Ok(Checkpoint {
             dir: dir.to_path_buf(),
             header,
@@ -258,10 +333,12 @@ impl Checkpoint {
         Ok(SamplesWriter {
             file: AtomicFile::create(&self.dir, &name(r, "samples"))?,
             bytes: 0,
+            hash: blake3::Hasher::new(),
         })
     }
 
-    /// Records part `r` as complete: its samples first, then its analysis.
+    /// Records part `r` as complete: its samples first, then its analysis, sealed (PartSeal and
+    /// the hash of the `.mp` itself at its end).
     pub fn commit<T: Serialize>(
         &self,
         r: Range<u64>,
@@ -269,16 +346,24 @@ impl Checkpoint {
         data: &T,
         samples: SamplesWriter,
     ) -> Result<()> {
+        let seal = PartSeal {
+            run: run_hash(&self.header),
+            samples_len: samples.bytes,
+            samples_hash: samples.hash.finalize().to_hex().to_string(),
+        };
         samples.file.commit_unlisted()?;
         let part = Part {
             start: r.start,
             end: r.end,
             backend: backend.to_string(),
+            seal,
             data,
         };
         let path = self.dir.join(name(&r, "mp"));
-        let bytes = rmp_serde::to_vec_named(&part)
+        let mut bytes = rmp_serde::to_vec_named(&part)
             .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+        let own = blake3::hash(&bytes);
+        bytes.extend_from_slice(own.as_bytes());
         let mut f = AtomicFile::create(&self.dir, &name(&r, "mp"))?;
         f.writer().write_all(&bytes).map_err(|e| f.error(e))?;
         f.commit_unlisted()?;
@@ -286,16 +371,213 @@ impl Checkpoint {
         Ok(())
     }
 
-    /// Reads part `r`'s analysis.
+    /// The `.mp` bytes of part `r` without their trailing hash, once that hash matches.
+    fn sealed_bytes(&self, file: &str) -> std::result::Result<Vec<u8>, Damage> {
+        let path = self.dir.join(file);
+        let mut bytes =
+            std::fs::read(&path).map_err(|e| Damage::Corrupt(format!("cannot be read: {e}")))?;
+        if bytes.len() < HASH_LEN {
+            return Err(Damage::Corrupt("truncated".into()));
+        }
+        let tail = bytes.split_off(bytes.len() - HASH_LEN);
+        if blake3::hash(&bytes).as_bytes()[..] != tail[..] {
+            return Err(Damage::Corrupt(
+                "its checksum does not match its contents".into(),
+            ));
+        }
+        Ok(bytes)
+    }
+
+    /// Reads part `r`'s analysis (verify has checked its seal).
     pub fn part<T: DeserializeOwned>(&self, r: &Range<u64>) -> Result<Part<T>> {
-        let path = self.dir.join(name(r, "mp"));
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let file = name(r, "mp");
+        let path = self.dir.join(&file);
+        let bytes = self.sealed_bytes(&file).map_err(|d| {
+            Error::io(
+                &path,
+                std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{d:?}")),
+            )
+        })?;
         rmp_serde::from_slice(&bytes).map_err(|e| {
             Error::io(
                 &path,
                 std::io::Error::new(std::io::ErrorKind::InvalidData, e),
             )
         })
+    }
+
+    /// Checks every part: its own hash, that its name, recorded range and this run agree, that
+    /// its range is whole units inside the run, that no other part covers the same instances,
+    /// and that its `.samples` has the recorded length and hash. Returns what failed; the
+    /// caller decides (resume recomputes `Corrupt` parts and refuses `Foreign` ones; merge
+    /// refuses both). A `.samples` without its `.mp` is a part a kill cut short: harmless,
+    /// reported as `Corrupt` so that resume removes it.
+    pub fn verify(&self) -> Result<Vec<Bad>> {
+        let run = run_hash(&self.header);
+        let (n, group) = (self.header.instances, self.header.group.max(1));
+        let mut bad = Vec::new();
+        let mut good: Vec<Range<u64>> = Vec::new();
+        let mut mp = std::collections::BTreeSet::new();
+        let mut samples = std::collections::BTreeSet::new();
+        for entry in std::fs::read_dir(&self.dir).map_err(|e| Error::io(&self.dir, e))? {
+            let n = entry
+                .map_err(|e| Error::io(&self.dir, e))?
+                .file_name()
+                .to_string_lossy()
+                .into_owned();
+            match parse_name(&n) {
+                Some((r, "mp")) => {
+                    mp.insert((r.start, r.end));
+                }
+                Some((r, "samples")) => {
+                    samples.insert((r.start, r.end));
+                }
+                _ => {}
+            }
+        }
+        for &(a, b) in samples.difference(&mp) {
+            bad.push(Bad {
+                file: name(&(a..b), "samples"),
+                range: Some(a..b),
+                damage: Damage::Corrupt("a part cut short (no .mp)".into()),
+            });
+        }
+        for &(a, b) in &mp {
+            let r = a..b;
+            let file = name(&r, "mp");
+            let damage = match self.check_part(&file, &r, &run) {
+                Ok(()) if a >= b || b > n || a % group != 0 || (b % group != 0 && b != n) => {
+                    Some(Damage::Foreign(format!(
+                        "instances {a}..{b} are not whole units of this run ({n} instances in \
+                            units of {group})"
+                    )))
+                }
+                Ok(()) => good.iter().find(|g| g.start < b && a < g.end).map(|g| {
+                    Damage::Foreign(format!(
+                        "it overlaps part {}..{} (instances {}..{} twice)",
+                        g.start,
+                        g.end,
+                        a.max(g.start),
+                        b.min(g.end)
+                    ))
+                }),
+                Err(d) => Some(d),
+            };
+            match damage {
+                Some(damage) => bad.push(Bad {
+                    file,
+                    range: Some(r),
+                    damage,
+                }),
+                None => good.push(r),
+            }
+        }
+        Ok(bad)
+    }
+
+    fn check_part(&self, file: &str, r: &Range<u64>, run: &str) -> std::result::Result<(), Damage> {
+        let bytes = self.sealed_bytes(file)?;
+        let head: PartHead = rmp_serde::from_slice(&bytes)
+            .map_err(|e| Damage::Corrupt(format!("unreadable: {e}")))?;
+        if head.seal.run != run {
+            return Err(Damage::Foreign(
+                "it belongs to another run (its run hash differs from key.json's)".into(),
+            ));
+        }
+        if (head.start, head.end) != (r.start, r.end) {
+            return Err(Damage::Foreign(format!(
+                "its file name says instances {}..{}, its contents {}..{}",
+                r.start, r.end, head.start, head.end
+            )));
+        }
+        let path = self.dir.join(name(r, "samples"));
+        let f = std::fs::File::open(&path)
+            .map_err(|e| Damage::Corrupt(format!("its .samples cannot be read: {e}")))?;
+        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+        if len != head.seal.samples_len {
+            return Err(Damage::Corrupt(format!(
+                "its .samples holds {len} bytes, {} were written",
+                head.seal.samples_len
+            )));
+        }
+        let mut hasher = blake3::Hasher::new();
+        hasher
+            .update_reader(BufReader::with_capacity(1 << 20, f))
+            .map_err(|e| Damage::Corrupt(format!("its .samples cannot be read: {e}")))?;
+        if hasher.finalize().to_hex().as_str() != head.seal.samples_hash {
+            return Err(Damage::Corrupt(
+                "its .samples does not match the checksum its .mp recorded".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Verifies every part before a resumed run computes anything: a damaged part is removed
+    /// (and so computed again), saying so; a foreign or overlapping part refuses the resume.
+    fn verify_for_resume(&self) -> Result<()> {
+        let bad = self.verify()?;
+        let foreign: Vec<String> = bad
+            .iter()
+            .filter(|b| matches!(b.damage, Damage::Foreign(_)))
+            .map(Bad::describe)
+            .collect();
+        if !foreign.is_empty() {
+            return Err(Error::arg(
+                "--resume",
+                format!(
+                    "the checkpoint in {} holds parts that are not this run's: {} (remove them, \
+                        or start over with --force)",
+                    self.dir.display(),
+                    foreign.join("; ")
+                ),
+            ));
+        }
+        for b in &bad {
+            if b.file.ends_with(".mp") {
+                eprintln!(
+                    "gpusweep: part {} is damaged ({}): computing its instances again",
+                    b.file,
+                    b.describe().split_once(": ").map_or("", |x| x.1)
+                );
+            }
+            self.drop_part(b)?;
+        }
+        Ok(())
+    }
+
+    /// Refuses a checkpoint with any part that fails verification, naming each (what merge
+    /// requires of a shard).
+    pub fn verify_intact(&self) -> Result<()> {
+        let bad = self.verify()?;
+        if bad.is_empty() {
+            return Ok(());
+        }
+        let shown: Vec<String> = bad.iter().take(5).map(Bad::describe).collect();
+        Err(Error::arg(
+            "merge",
+            format!(
+                "the checkpoint in {} has {} damaged or foreign part(s): {}{}; finish the shard \
+                    again with its command and --resume",
+                self.dir.display(),
+                bad.len(),
+                shown.join("; "),
+                if bad.len() > 5 { "; …" } else { "" }
+            ),
+        ))
+    }
+
+    /// Removes a damaged part's files (a resumed run then computes its instances again).
+    pub fn drop_part(&self, bad: &Bad) -> Result<()> {
+        if let Some(r) = &bad.range {
+            for ext in ["mp", "samples"] {
+                let p = self.dir.join(name(r, ext));
+                if p.exists() {
+                    std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+                }
+            }
+            self.done.lock().unwrap().retain(|d| d != r);
+        }
+        Ok(())
     }
 
     /// Reads part `r`'s samples, instance by instance.
@@ -341,10 +623,11 @@ pub struct InstanceSamples {
     pub samples: Vec<State<f64>>,
 }
 
-/// Appends instances' samples to a part's samples file.
+/// Appends instances' samples to a part's samples file, hashing them as they go.
 pub struct SamplesWriter {
     file: AtomicFile,
     pub bytes: u64,
+    hash: blake3::Hasher,
 }
 
 impl SamplesWriter {
@@ -360,6 +643,7 @@ impl SamplesWriter {
             }
         }
         self.bytes += buf.len() as u64;
+        self.hash.update(&buf);
         self.file
             .writer()
             .write_all(&buf)
@@ -502,5 +786,131 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(e.contains("a changed"), "{e}");
+    }
+
+    /// A checkpoint of 10 instances with parts 0..4 and 4..10, and its header.
+    fn two_parts(out: &Path, key: i64) -> (Checkpoint, Header) {
+        let header = Header {
+            kind: "sweep".into(),
+            key: serde_json::json!({ "a": key }),
+            instances: 10,
+            group: 2,
+            shard: None,
+            command: vec![],
+        };
+        let cp = Checkpoint::open(out, header.clone(), false).unwrap();
+        for r in [0..4, 4..10] {
+            let mut w = cp.samples_writer(&r).unwrap();
+            for i in r.clone() {
+                let s: State<f64> = std::array::from_fn(|c| (i * 12 + c as u64) as f64);
+                w.write(2000.0 + i as f64, 0, 0, &[s, s]).unwrap();
+            }
+            cp.commit(r, "cpu", &vec![1.0, 2.0], w).unwrap();
+        }
+        (cp, header)
+    }
+
+    fn damage_of(cp: &Checkpoint) -> Vec<(String, bool)> {
+        cp.verify()
+            .unwrap()
+            .into_iter()
+            .map(|b| (b.file.clone(), matches!(b.damage, Damage::Foreign(_))))
+            .collect()
+    }
+
+    fn flip(path: &Path, at: usize) {
+        let mut b = std::fs::read(path).unwrap();
+        b[at] ^= 0x10;
+        std::fs::write(path, b).unwrap();
+    }
+
+    #[test]
+    fn every_kind_of_damage_is_found_and_named() {
+        let first = "part-000000000000-000000000004";
+        let second = "part-000000000004-000000000010";
+        let fresh = || {
+            let out = tempfile::tempdir().unwrap();
+            let (cp, h) = two_parts(out.path(), 1);
+            assert!(damage_of(&cp).is_empty(), "a sound checkpoint");
+            (out, cp, h)
+        };
+        let corrupt = |f: &str| vec![(format!("{f}.mp"), false)];
+        // A flipped bit in the .mp, in the .samples; a .samples truncated at an instance
+        // boundary; another part's .samples copied over this one's.
+        let (_o, cp, _) = fresh();
+        flip(&cp.dir.join(format!("{first}.mp")), 9);
+        assert_eq!(damage_of(&cp), corrupt(first));
+        let (_o, cp, _) = fresh();
+        flip(&cp.dir.join(format!("{second}.samples")), 100);
+        assert_eq!(damage_of(&cp), corrupt(second));
+        let (_o, cp, _) = fresh();
+        let p = cp.dir.join(format!("{second}.samples"));
+        let b = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &b[..b.len() / 6 * 5]).unwrap();
+        assert_eq!(damage_of(&cp), corrupt(second));
+        let (_o, cp, _) = fresh();
+        std::fs::copy(
+            cp.dir.join(format!("{first}.samples")),
+            cp.dir.join(format!("{second}.samples")),
+        )
+        .unwrap();
+        assert_eq!(damage_of(&cp), corrupt(second));
+        // An extra part overlapping another (a copy renamed), a part of another run copied in,
+        // a part moved to another name: foreign.
+        let (_o, cp, _) = fresh();
+        for ext in ["mp", "samples"] {
+            std::fs::copy(
+                cp.dir.join(format!("{second}.{ext}")),
+                cp.dir.join(format!("part-000000000002-000000000006.{ext}")),
+            )
+            .unwrap();
+        }
+        let d = damage_of(&cp);
+        assert!(
+            d.iter().all(|(_, foreign)| *foreign) && !d.is_empty(),
+            "{d:?}"
+        );
+        let (_o, cp, _) = fresh();
+        let other = tempfile::tempdir().unwrap();
+        let (theirs, _) = two_parts(other.path(), 2);
+        for ext in ["mp", "samples"] {
+            std::fs::copy(
+                theirs.dir.join(format!("{first}.{ext}")),
+                cp.dir.join(format!("{first}.{ext}")),
+            )
+            .unwrap();
+        }
+        assert_eq!(damage_of(&cp), vec![(format!("{first}.mp"), true)]);
+        // Resume: a corrupt part is removed and so recomputed; a foreign one refuses it.
+        let (o, cp, h) = fresh();
+        flip(&cp.dir.join(format!("{first}.samples")), 3);
+        let again = Checkpoint::open(o.path(), h.clone(), true).unwrap();
+        assert_eq!(again.done(), vec![4..10]);
+        assert!(damage_of(&again).is_empty());
+        let (o, cp, h) = fresh();
+        for ext in ["mp", "samples"] {
+            std::fs::copy(
+                theirs.dir.join(format!("{second}.{ext}")),
+                cp.dir.join(format!("{second}.{ext}")),
+            )
+            .unwrap();
+        }
+        let e = Checkpoint::open(o.path(), h, true)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains(second) && e.contains("another run"), "{e}");
+        // An edited key.json (another run's key) makes every part foreign.
+        let (o, cp, h) = fresh();
+        let edited = Header {
+            key: serde_json::json!({ "a": 3 }),
+            ..h.clone()
+        };
+        std::fs::write(
+            cp.dir.join("key.json"),
+            serde_json::to_string(&edited).unwrap(),
+        )
+        .unwrap();
+        assert!(Checkpoint::open(o.path(), edited, true).is_err());
     }
 }
