@@ -122,8 +122,14 @@ fn double_well_duffing_period_doubling_cascade() {
             l.std_err
         );
         assert_eq!(got, want, "γ = {gamma}");
-        if let Motion::Periodic(_) = want {
-            assert!(l.per_rev < 0.0);
+        // What summary.csv writes of it: the motion's label and its period column (0 unless
+        // periodic).
+        match want {
+            Motion::Periodic(k) => {
+                assert!(l.per_rev < 0.0);
+                assert_eq!((got.label(), got.period()), (format!("period-{k}"), k));
+            }
+            _ => assert_eq!((got.label().as_str(), got.period()), ("chaotic", 0)),
         }
     }
 }
