@@ -733,16 +733,17 @@ fn between<'a>(line: &'a str, from: &str, to: &str) -> &'a str {
 
 #[test]
 fn a_run_that_cannot_fit_is_refused_before_it_starts() {
-    // 4·10^9 recorded revolutions of one instance: about 416 GB of samples in memory (the figure
-    // names --record-revs). Neither this run nor the next creates its folder.
+    // 10^7 recorded revolutions (the limit) of 256 instances read back at once: about 570 GB of
+    // samples in memory (the figure names --record-revs). Neither this run nor the next creates
+    // its folder.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let o = out.to_str().unwrap();
     let (ok, err) = gpusweep(&[
         "--speeds",
-        "2000:2000:1",
+        "2000:2255:1",
         "--record-revs",
-        "4000000000",
+        "10000000",
         "--backend",
         "cpu",
         "--out",
@@ -770,7 +771,7 @@ fn a_run_that_cannot_fit_is_refused_before_it_starts() {
     let revs_times_instances = (free / 25).max(1);
     let revs = revs_times_instances
         .div_ceil(10_000)
-        .clamp(2000, 20_000_000);
+        .clamp(2000, 10_000_000);
     let instances = revs_times_instances.div_ceil(revs).max(2);
     let speeds = format!("2000:{}:1", 2000 + instances - 1);
     let revs = revs.to_string();

@@ -233,7 +233,7 @@ fn sharded_sweep_merges_into_the_files_of_one_run() {
             .output()
             .unwrap(),
     );
-    assert!(e.contains("one of the shard folders"), "{e}");
+    assert!(e.contains("inside the shard folder"), "{e}");
     assert!(shard(1).join(PARTS).join("key.json").exists());
 }
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The test command: installs what the tests need when it is missing (lavapipe; slurm-wlm and
-# munge for tests/slurm.sh), then checks the house rules (rustfmt, clippy with every warning an
+# The test command: installs what the tests need when it is missing (lavapipe; GNU time;
+# slurm-wlm and munge for tests/slurm.sh), then checks the house rules (rustfmt, clippy with every warning an
 # error) and runs every test, with the GPU fault hook built in (feature fault-injection).
 # GPU tests run on the first Vulkan adapter found; on a machine without a GPU that is Mesa's
 # lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is present.
@@ -24,6 +24,18 @@ if ! have_vulkan_driver; then
         apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
     else
         echo "tests/run.sh: no Vulkan driver and no root apt-get: GPU tests will skip (they fail under CI=true)" >&2
+    fi
+fi
+
+# GNU time measures the peak memory the estimate is held to (tests/safety.rs).
+if [ ! -x /usr/bin/time ]; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        echo "tests/run.sh: installing GNU time for the memory-estimate test"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq
+        apt-get install -y -qq time >/dev/null
+    else
+        echo "tests/run.sh: no /usr/bin/time and no root apt-get: the memory-estimate test will skip (it fails under CI)" >&2
     fi
 fi
 

@@ -5,6 +5,8 @@
 //! `GPUSWEEP_BIN=path/to/gpusweep` runs them against another build (an older release: each test
 //! fails there on the finding it is named after).
 
+mod common;
+
 use std::fs;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
@@ -475,4 +477,519 @@ fn item3_damaged_parts_are_refused_by_merge_and_recomputed_on_resume() {
             "{what}: the resumed run's files differ"
         );
     }
+}
+
+/// Runs `args` under `/usr/bin/time -f %M` (GNU time, which tests/run.sh installs): returns
+/// (success, stderr, peak resident bytes of the gpusweep process). Measured by a process of its
+/// own, since a child's rusage also counts the test process it was forked from.
+fn run_measured(args: &[&str], out: &Path) -> (bool, String, u64) {
+    let o = Command::new("/usr/bin/time")
+        .args(["-f", "peak-rss-kib %M", "--"])
+        .arg(exe())
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    let kib: u64 = e
+        .lines()
+        .find_map(|l| l.strip_prefix("peak-rss-kib "))
+        .expect(&e)
+        .trim()
+        .parse()
+        .unwrap();
+    (o.status.success(), e, kib * 1024)
+}
+
+/// Whether GNU time is there to measure a peak (CI installs it: there its absence fails).
+fn have_time() -> bool {
+    if Path::new("/usr/bin/time").exists() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none_or(|v| v.is_empty()),
+        "CI is set but /usr/bin/time is missing (tests/run.sh installs it)"
+    );
+    eprintln!("NOTICE: peak memory not measured: no /usr/bin/time");
+    false
+}
+
+/// The figure after `what` in the estimate line ("… about 9.02 MB of memory and 0.90 kB of
+/// output …"), in bytes.
+fn estimated(stderr: &str, what: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("estimate:"))
+        .expect(stderr);
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let at = (3..words.len())
+        .find(|&i| words[i].trim_end_matches(',') == what && words[i - 1] == "of")
+        .expect(line)
+        - 3;
+    let v: f64 = words[at].parse().unwrap();
+    let unit = match words[at + 1] {
+        "kB" => 1e3,
+        "MB" => 1e6,
+        "GB" => 1e9,
+        u => panic!("unit {u} in {line}"),
+    };
+    (v * unit) as u64
+}
+
+/// Bytes of every file under `dir`.
+fn written(dir: &Path) -> u64 {
+    snapshot(dir)
+        .iter()
+        .filter_map(|(_, b)| b.as_ref().map(|b| b.len() as u64))
+        .sum()
+}
+
+/// Item 4: sizes beyond the stated limits are refused before anything is written, naming the
+/// option; `--ics file:` of an endless device is refused within its bound; and the memory
+/// estimate bounds the measured peak within 25 % on shapes that stress each of its terms (a
+/// lavapipe run among them).
+#[test]
+fn item4_sizes_are_checked_and_the_estimate_bounds_the_peak() {
+    let root = tempfile::tempdir().unwrap();
+    for (args, named) in [
+        (
+            &["--transient-revs", "18446744073709551615", "--no-analysis"][..],
+            "--transient-revs",
+        ),
+        (
+            &["--transient-revs", "18446744073709551615"][..],
+            "--transient-revs",
+        ),
+        (
+            &["--transient-revs", "9223372036854775807"][..],
+            "--transient-revs",
+        ),
+        (&["--steps-per-rev", "4294967295"][..], "--steps-per-rev"),
+        (&["--steps-per-rev", "1000000000"][..], "--steps-per-rev"),
+        (&["--record-revs", "4000000000"][..], "--record-revs"),
+        (&["--lyapunov-revs", "4000000000"][..], "--lyapunov-revs"),
+        (&["--ics", "file:/dev/zero"][..], "--ics"),
+    ] {
+        let out = root.path().join("refused");
+        let o = bin()
+            .args(["--speeds", "2000:2000:1", "--backend", "cpu", "--quiet"])
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+        assert!(
+            e.starts_with("gpusweep: ") && e.contains(named),
+            "{args:?}: {e}"
+        );
+        assert!(!out.exists(), "{args:?} left {}", out.display());
+    }
+    let tiny = |more: &[&'static str]| -> Vec<&'static str> {
+        [
+            &[
+                "--speeds",
+                "2000:2000:1",
+                "--transient-revs",
+                "4",
+                "--record-revs",
+                "3",
+            ][..],
+            more,
+        ]
+        .concat()
+    };
+    let shapes: Vec<(&str, Vec<&str>)> = vec![
+        ("one instance", tiny(&["--no-analysis", "--backend", "cpu"])),
+        (
+            "201 instances",
+            vec![
+                "--speeds",
+                "2000:2020:0.1",
+                "--transient-revs",
+                "50",
+                "--record-revs",
+                "50",
+                "--no-analysis",
+                "--backend",
+                "cpu",
+            ],
+        ),
+        (
+            "201 instances analysed",
+            vec![
+                "--speeds",
+                "2000:2020:0.1",
+                "--transient-revs",
+                "50",
+                "--record-revs",
+                "50",
+                "--lyapunov-revs",
+                "20",
+                "--backend",
+                "cpu",
+            ],
+        ),
+        (
+            "2^18 steps a revolution",
+            vec![
+                "--speeds",
+                "2000:2000:1",
+                "--transient-revs",
+                "1",
+                "--record-revs",
+                "2",
+                "--steps-per-rev",
+                "262144",
+                "--no-analysis",
+                "--backend",
+                "cpu",
+            ],
+        ),
+        (
+            "10^5 recorded revolutions",
+            vec![
+                "--speeds",
+                "2000:2003:1",
+                "--transient-revs",
+                "1",
+                "--record-revs",
+                "100000",
+                "--steps-per-rev",
+                "16",
+                "--no-analysis",
+                "--backend",
+                "cpu",
+            ],
+        ),
+    ];
+    if !have_time() {
+        return;
+    }
+    let mut shapes = shapes;
+    if common::have_adapter("item4's lavapipe shapes") {
+        shapes.push((
+            "lavapipe, 21 instances",
+            vec![
+                "--speeds",
+                "2000:2020:1",
+                "--transient-revs",
+                "20",
+                "--record-revs",
+                "20",
+                "--no-analysis",
+                "--backend",
+                "gpu",
+            ],
+        ));
+        shapes.push((
+            "lavapipe, 10^5 recorded revolutions",
+            vec![
+                "--speeds",
+                "2000:2003:1",
+                "--transient-revs",
+                "1",
+                "--record-revs",
+                "100000",
+                "--steps-per-rev",
+                "16",
+                "--no-analysis",
+                "--backend",
+                "gpu",
+            ],
+        ));
+    }
+    for (k, (what, args)) in shapes.iter().enumerate() {
+        let out = root.path().join(format!("shape{k}"));
+        let (ok, e, peak) = run_measured(args, &out);
+        assert!(ok, "{what}: {e}");
+        let est = estimated(&e, "memory");
+        let ratio = est as f64 / peak as f64;
+        println!("{what}: estimate {est} B, peak {peak} B, ratio {ratio:.3}");
+        assert!(
+            (1.0..=1.25).contains(&ratio),
+            "{what}: estimate {est} B against a peak of {peak} B"
+        );
+    }
+}
+
+/// A tmpfs of `size` mounted at a fresh folder, unmounted when dropped (None, with a notice,
+/// where mounting is not permitted: not root, or a container without the capability).
+struct SmallDisk(PathBuf);
+
+impl SmallDisk {
+    fn mount(at: &Path, size: &str) -> Option<SmallDisk> {
+        fs::create_dir_all(at).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(at)
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !ok {
+            eprintln!("NOTICE: the full-disk part of item7 skipped: cannot mount a tmpfs here");
+        }
+        ok.then(|| SmallDisk(at.to_path_buf()))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// Item 7: the output estimate is within 25 % of what is written, and a disk that fills while
+/// the run goes stops it with the resume command; that command, once there is room, writes the
+/// uninterrupted run's files.
+#[test]
+fn item7_the_output_estimate_holds_and_a_full_disk_says_how_to_resume() {
+    let root = tempfile::tempdir().unwrap();
+    let shapes: [&[&str]; 4] = [
+        &[
+            "--speeds",
+            "2000:2000:1",
+            "--transient-revs",
+            "4",
+            "--record-revs",
+            "3",
+        ],
+        &[
+            "--speeds",
+            "2000:2020:0.1",
+            "--transient-revs",
+            "50",
+            "--record-revs",
+            "50",
+        ],
+        &[
+            "--speeds",
+            "2000:2020:0.1",
+            "--transient-revs",
+            "50",
+            "--record-revs",
+            "50",
+            "--lyapunov-revs",
+            "20",
+        ],
+        &[
+            "--speeds",
+            "2000:2003:1",
+            "--transient-revs",
+            "1",
+            "--record-revs",
+            "100000",
+            "--steps-per-rev",
+            "16",
+        ],
+    ];
+    for (k, args) in shapes.iter().enumerate() {
+        let out = root.path().join(format!("shape{k}"));
+        let analysis: &[&str] = if args.contains(&"--lyapunov-revs") {
+            &[]
+        } else {
+            &["--no-analysis"]
+        };
+        let o = bin()
+            .args(*args)
+            .args(analysis)
+            .args(["--backend", "cpu", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = stderr(&o);
+        assert!(o.status.success(), "{e}");
+        let (est, got) = (estimated(&e, "output"), written(&out));
+        let ratio = est as f64 / got as f64;
+        println!("{args:?}: output estimate {est} B, written {got} B, ratio {ratio:.3}");
+        assert!(
+            (0.8..=1.25).contains(&ratio),
+            "{args:?}: {est} B estimated, {got} B written"
+        );
+    }
+
+    // The full disk: a 16 MB tmpfs, filled by another writer once the first part is in.
+    let sweep = [
+        "--speeds",
+        "2000:2040:0.1",
+        "--transient-revs",
+        "200",
+        "--record-revs",
+        "50",
+        "--chunk",
+        "10",
+        "--no-analysis",
+        "--backend",
+        "cpu",
+        "--quiet",
+    ];
+    let want_dir = root.path().join("whole");
+    let o = bin()
+        .args(sweep)
+        .arg("--out")
+        .arg(&want_dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let Some(disk) = SmallDisk::mount(&root.path().join("disk"), "16m") else {
+        return;
+    };
+    let out = disk.0.join("run");
+    let child = bin()
+        .args(sweep)
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let parts = out.join(".gpusweep-parts");
+    let first = std::time::Instant::now();
+    while !fs::read_dir(&parts).is_ok_and(|d| {
+        d.flatten()
+            .any(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+    }) {
+        assert!(first.elapsed().as_secs() < 60, "no part appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let filler = disk.0.join("filler");
+    {
+        use std::io::Write;
+        let mut f = fs::File::create(&filler).unwrap();
+        let block = vec![0u8; 1 << 16];
+        while f.write_all(&block).is_ok() {}
+    }
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert!(
+        !o.status.success(),
+        "the run did not notice the full disk: {e}"
+    );
+    assert!(
+        e.contains("No space left") && e.contains("--resume"),
+        "no resume hint on a full disk: {e}"
+    );
+    fs::remove_file(&filler).unwrap();
+    let o = bin()
+        .args(sweep)
+        .arg("--resume")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(results(&out), results(&want_dir));
+}
+
+/// Item 10: each message of the review names the option or place that is wrong.
+#[test]
+fn item10_messages_name_what_is_wrong() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("o");
+    let refused = |args: &[&str]| -> String {
+        let o = bin()
+            .args(TINY)
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?} was accepted");
+        assert!(!out.exists(), "{args:?} left an output folder");
+        stderr(&o)
+    };
+    // A negative speed is a value, not an unknown flag.
+    let e = bin()
+        .args(["--speeds", "-5:100:1", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = stderr(&e);
+    assert!(
+        e.contains("--speeds") && !e.contains("unexpected argument"),
+        "{e}"
+    );
+    // --config: missing, a folder, binary garbage, a TOML error with its line and column.
+    let garbage = root.path().join("garbage.toml");
+    fs::write(&garbage, [0xff, 0xfe, 0x00, 0x9c, 0x80]).unwrap();
+    let bad = root.path().join("bad.toml");
+    fs::write(&bad, "[rotor]\nm_p = 32.1\nk = = 3\n").unwrap();
+    let missing = root.path().join("missing.toml");
+    for (path, says) in [
+        (&missing, "no such file"),
+        (&root.path().to_path_buf(), "folder"),
+        (&garbage, "UTF-8"),
+    ] {
+        let e = refused(&["--config", path.to_str().unwrap()]);
+        assert!(e.contains("--config") && e.contains(says), "{e}");
+    }
+    let e = refused(&["--config", bad.to_str().unwrap()]);
+    assert!(
+        e.contains("bad.toml") && e.contains("line 3, column 5"),
+        "{e}"
+    );
+    // --ics file: a 10 MB header is not echoed; a column twice is refused.
+    let huge = root.path().join("huge.csv");
+    fs::write(&huge, format!("{}\n1\n", "x".repeat(10 << 20))).unwrap();
+    let e = refused(&["--ics", &format!("file:{}", huge.display())]);
+    assert!(
+        e.contains("--ics") && e.len() < 500,
+        "{} bytes: {}",
+        e.len(),
+        &e[..300]
+    );
+    let twice = root.path().join("twice.csv");
+    fs::write(&twice, "x_p,y_p,x_p\n1e-6,0,2e-6\n").unwrap();
+    let e = refused(&["--ics", &format!("file:{}", twice.display())]);
+    assert!(e.contains("x_p") && e.contains("twice"), "{e}");
+
+    // merge: never into a shard or its checkpoint; a failed merge leaves no folder.
+    let s0 = root.path().join("s0");
+    let o = shard(&s0, 0, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s1 = root.path().join("s1");
+    let o = shard(&s1, 1, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = snapshot(&s0);
+    for inside in [
+        s0.clone(),
+        s0.join("merged"),
+        s0.join(".gpusweep-parts"),
+        s0.join(".gpusweep-parts/merged"),
+    ] {
+        let o = merge(&[s0.clone(), s1.clone()], &inside);
+        let e = stderr(&o);
+        assert!(
+            !o.status.success(),
+            "merge into {} accepted",
+            inside.display()
+        );
+        assert!(
+            e.contains("--out") && e.contains("inside the shard folder"),
+            "{e}"
+        );
+        assert_eq!(
+            snapshot(&s0),
+            before,
+            "merge into {} changed the shard",
+            inside.display()
+        );
+    }
+    let failed = root.path().join("failed");
+    fs::remove_file(s1.join(".gpusweep-parts").join(format!("{P0}.mp")))
+        .or_else(|_| {
+            let p = s1.join(".gpusweep-parts");
+            let mp = fs::read_dir(&p)
+                .unwrap()
+                .flatten()
+                .find(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+                .unwrap()
+                .path();
+            fs::write(&mp, b"damaged")
+        })
+        .unwrap();
+    let o = merge(&[s0.clone(), s1.clone()], &failed);
+    assert!(!o.status.success());
+    assert!(!failed.exists(), "a failed merge left {}", failed.display());
 }

@@ -309,7 +309,7 @@ impl RunArgs {
 #[derive(Args, Debug)]
 struct SweepArgs {
     /// Speed grid LO:HI:STEP in rad/s (HI included when on the grid), e.g. 1700:2500:0.5.
-    #[arg(long, value_name = "LO:HI:STEP")]
+    #[arg(long, value_name = "LO:HI:STEP", allow_hyphen_values = true)]
     speeds: Option<String>,
     #[command(flatten)]
     ensemble: EnsembleArgs,

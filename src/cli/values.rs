@@ -384,23 +384,78 @@ fn distinct_coords(axes: &[Axis]) -> Result<()> {
 }
 
 /// A CSV file whose header names state coordinates; the others come from `base`.
+/// Largest `--ics file:` read (4·2²⁰ rows of twelve coordinates fit in it), and its longest
+/// header line: a file, pipe or device without end is refused when the limit is reached, not
+/// read into memory.
+pub const MAX_ICS_FILE_BYTES: u64 = 1 << 30;
+const MAX_ICS_HEADER_BYTES: u64 = 1 << 16;
+
+/// At most `n` characters of `text`, for echoing a value from a user's file.
+fn clip(text: &str, n: usize) -> String {
+    match text.char_indices().nth(n) {
+        Some((i, _)) => format!("{}… ({} bytes)", &text[..i], text.len()),
+        None => text.to_string(),
+    }
+}
+
 fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
+    use std::io::{BufRead, Read};
     let bad = |e: &dyn std::fmt::Display| bad_ics(format!("{path}: {e}"));
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(&e))?;
-    let header = rdr.headers().map_err(|e| bad(&e))?.clone();
-    let cols: Vec<usize> = header
-        .iter()
-        .map(|h| coord_index(h).ok_or_else(|| bad(&format!("unknown column `{h}`"))))
-        .collect::<Result<_>>()?;
+    let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
+    let mut input = std::io::BufReader::new(file.take(MAX_ICS_FILE_BYTES + 1));
+    let mut head = Vec::new();
+    (&mut input)
+        .take(MAX_ICS_HEADER_BYTES)
+        .read_until(b'\n', &mut head)
+        .map_err(|e| bad(&e))?;
+    if head.last() != Some(&b'\n') && head.len() as u64 >= MAX_ICS_HEADER_BYTES {
+        return Err(bad(&format!(
+            "its first line (the header) is longer than {MAX_ICS_HEADER_BYTES} bytes"
+        )));
+    }
+    let header = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(head.as_slice())
+        .records()
+        .next()
+        .transpose()
+        .map_err(|e| bad(&e))?
+        .ok_or_else(|| bad(&"it is empty (a header of coordinate names comes first)"))?;
+    let mut cols: Vec<usize> = Vec::new();
+    for h in header.iter() {
+        let c = coord_index(h).ok_or_else(|| bad(&format!("unknown column `{}`", clip(h, 40))))?;
+        if cols.contains(&c) {
+            return Err(bad(&format!("column `{h}` appears twice")));
+        }
+        cols.push(c);
+    }
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(input);
     let mut out = Vec::new();
     for (line, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| bad(&e))?;
+        if rec
+            .position()
+            .is_some_and(|p| p.byte() + head.len() as u64 > MAX_ICS_FILE_BYTES)
+        {
+            break;
+        }
+        if rec.len() != cols.len() {
+            return Err(bad_ics(format!(
+                "{path} line {}: {} fields, the header names {}",
+                line + 2,
+                rec.len(),
+                cols.len()
+            )));
+        }
         let mut s = base;
         for (c, v) in cols.iter().zip(rec.iter()) {
             let not_finite = || {
                 bad_ics(format!(
-                    "{path} line {}: `{v}` is not a finite number",
-                    line + 2
+                    "{path} line {}: `{}` is not a finite number",
+                    line + 2,
+                    clip(v, 40)
                 ))
             };
             s[*c] = v
@@ -414,6 +469,11 @@ fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
         if out.len() > MAX_ICS {
             return Err(bad(&format!("more than {MAX_ICS} initial conditions")));
         }
+    }
+    if rdr.position().byte() + head.len() as u64 > MAX_ICS_FILE_BYTES {
+        return Err(bad(&format!(
+            "larger than the limit of {MAX_ICS_FILE_BYTES} bytes"
+        )));
     }
     if out.is_empty() {
         return Err(bad(&"no initial conditions"));

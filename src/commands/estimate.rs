@@ -3,7 +3,7 @@
 //! with the figure and the option to change, and the estimate is the first line on stderr.
 
 use super::spec::{SweepSpec, available_memory};
-use crate::analysis::summary::{DENSE_LIMIT, DENSE_REVS, Summary};
+use crate::analysis::summary::{DENSE_GROUP, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS};
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, Precision};
@@ -14,6 +14,17 @@ use std::path::Path;
 /// f64, 61 MB in f32), plus about 12 per varied-parameter column.
 const ROW_BYTES_F64: u64 = 300;
 const ROW_BYTES_F32: u64 = 190;
+
+/// Bytes of the output files besides the sample table: run.json and the manifest; the report's
+/// pages and PNGs; summary.csv and attractors.csv per instance; bifurcation.svg per point, at
+/// most SVG_MOST (the main sweep's 320 200 points make 7.4 MB); waterfall.csv and .svg per
+/// picked speed.
+const RUN_FILES: u64 = 2_000;
+const PAGE_FILES: u64 = 150_000;
+const ANALYSED_ROWS: u64 = 750;
+const SVG_POINT: u64 = 85;
+const SVG_MOST: u64 = 7_500_000;
+const WATERFALL_SPEED: u64 = 9_500;
 
 /// Instance-steps per second per CPU thread, from docs/PERFORMANCE.md (2 threads: SIMD RK4 15.2
 /// M/s in f64 and 30.7 M/s in f32; lavapipe 11.4 and 17.4 M/s).
@@ -26,15 +37,24 @@ const CPU_DRIVER_RATE: [f64; 2] = [5.7e6, 8.7e6];
 const ANALYSIS_THREAD_S: f64 = 0.054;
 
 /// Resident memory of the program itself before any ensemble (binary, allocator, threads): a
-/// one-instance sweep peaks at 77 MB here. Drawing the bifurcation diagram and waterfall adds a
-/// fixed PLOT_MEMORY and BYTES_PER_DIAGRAM_POINT per point: fitted to the CPU sweeps of 201 and
-/// 1601 speeds in 256-instance chunks (101 and 116 MB peak).
-const BASE_MEMORY: u64 = 77_000_000;
-const PLOT_MEMORY: u64 = 17_000_000;
-/// What a CPU Vulkan driver adds (its device memory is host memory, and llvmpipe compiles the
-/// recording, pairs and dense pipelines: 215 MB peak for the 201-speed sweep).
-const CPU_DRIVER_MEMORY: u64 = 150 << 20;
-const BYTES_PER_DIAGRAM_POINT: u64 = 50;
+/// one-instance sweep without analysis peaks at 7.7 MB here (`/usr/bin/time -v`, the shapes
+/// of tests/safety.rs item4).
+const BASE_MEMORY: u64 = 9_000_000;
+/// Host bytes per recorded revolution of a result being read (twice its 96 bytes of f64 state,
+/// and their bookkeeping).
+const HOST_RECORD: u64 = 224;
+/// What a CPU Vulkan driver adds (its device memory is host memory; llvmpipe compiles the
+/// pipelines): 92 MB peak for a 21-instance sweep on lavapipe without analysis.
+const CPU_DRIVER_MEMORY: u64 = 86_000_000;
+/// The analysis: fixed costs (plots, report), and on a GPU its pairs and dense pipelines
+/// (121 MB peak for the same lavapipe sweep analysed).
+const ANALYSIS_MEMORY: u64 = 4_000_000;
+const GPU_ANALYSIS_MEMORY: u64 = 45_000_000;
+/// Per analysed sweep instance, and per recorded revolution of it: the largest measured here
+/// (1601 speeds over 1700–2500 rad/s, 50 and 200 recorded revolutions: 89 and 138 MB peak).
+/// Instances whose motion keeps less (a period-1 range) stay well below it.
+const ANALYSED_INSTANCE: u64 = 16_000;
+const ANALYSED_RECORD: u64 = 260;
 
 /// What a run is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -88,23 +108,47 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         .unwrap_or_else(|| default_chunk(engine, n))
         .min(n);
     let batch = (engine.batch_size() as u64).min(chunk);
-    let per_result = record * (DIM as u64 * 8 + 8) + 300;
-    let driver = if engine.info().device_type.as_deref() == Some("Cpu") {
-        CPU_DRIVER_MEMORY
+    // A result's samples are on the host twice while a batch is read (its own f64 states and
+    // what is streamed into the part): 215 bytes a revolution measured, about 300 besides.
+    let per_result = record * HOST_RECORD + 300;
+    let on_cpu_driver = engine.info().device_type.as_deref() == Some("Cpu");
+    let driver = if on_cpu_driver { CPU_DRIVER_MEMORY } else { 0 };
+    // Phase tables: four arrays of 2N+1 values, built once on the CPU; a GPU keeps an f64
+    // build, its own copy and the device buffer (host memory on a CPU driver).
+    let gpu = engine.info().kind != "cpu";
+    let table_copies = if gpu { 3 } else { 1 };
+    let tables = table_copies * 4 * (2 * s.steps_per_rev as u64 + 1) * 8;
+    // A CPU driver's device buffers are host memory: a chunk's samples and their staging copy.
+    let device = if on_cpu_driver {
+        2 * chunk
+            * record
+            * DIM as u64
+            * if engine.precision() == Precision::F32 {
+                4
+            } else {
+                8
+            }
     } else {
         0
     };
-    let mut memory =
-        BASE_MEMORY + driver + batch * per_result + chunk * (size_of::<Instance>() as u64 + 64);
+    let mut memory = BASE_MEMORY
+        + driver
+        + device
+        + tables
+        + batch * per_result
+        + chunk * (size_of::<Instance>() as u64 + 64);
     if analysed {
-        // Summaries of every instance, and at most 2·10⁶ diagram points.
-        let points = if sweep_outputs {
-            (n * record).min(2_000_000)
+        memory += ANALYSIS_MEMORY + if gpu { GPU_ANALYSIS_MEMORY } else { 0 };
+        if sweep_outputs {
+            // The most seen per analysed instance (its summary, attractor sets, diagram points;
+            // what it keeps depends on its motion), and the dense windows of a group.
+            memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
+            if n <= DENSE_LIMIT {
+                memory += n.min(DENSE_GROUP as u64) * DENSE_REVS * s.steps_per_rev as u64 * 8;
+            }
         } else {
-            0
-        };
-        let plots = if sweep_outputs { PLOT_MEMORY } else { 0 };
-        memory += n * size_of::<Summary>() as u64 + plots + points * BYTES_PER_DIAGRAM_POINT;
+            memory += n * (size_of::<Summary>() as u64 + 4000);
+        }
     }
     let row = if engine.precision() == Precision::F32 {
         ROW_BYTES_F32
@@ -112,7 +156,18 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         ROW_BYTES_F64
     } + 12 * spec.params.len() as u64;
     let samples = if sweep_outputs { n * record * row } else { 0 };
-    let output = samples + if analysed { n * 700 } else { 0 };
+    // Measured file sizes (tests/safety.rs item7): run.json; with the analysis, the pages and
+    // plots, a summary and attractor row per instance, the diagram's SVG (a mark per point until
+    // the marks fill its plot) and a waterfall spectrum per picked speed.
+    let mut output = RUN_FILES + samples;
+    if analysed {
+        output += n * ANALYSED_ROWS;
+        if sweep_outputs {
+            output += PAGE_FILES
+                + (n * record * SVG_POINT).min(SVG_MOST)
+                + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED;
+        }
+    }
     // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
     // analysis as MessagePack (about 1 kB; a basin's grouping sets up to 3 kB more).
     let part_samples = if sweep_outputs {
@@ -170,15 +225,21 @@ fn rate(info: &BackendInfo, p: Precision, method: Method) -> Option<f64> {
     }
 }
 
+/// Bytes in kB, MB or GB with three significant digits.
 fn human(b: u64) -> String {
-    let b = b as f64;
-    if b >= 1e9 {
-        format!("{:.1} GB", b / 1e9)
-    } else if b >= 1e6 {
-        format!("{:.0} MB", b / 1e6)
+    let (v, unit) = match b as f64 {
+        b if b >= 1e9 => (b / 1e9, "GB"),
+        b if b >= 1e6 => (b / 1e6, "MB"),
+        b => (b / 1e3, "kB"),
+    };
+    let decimals = if v >= 100.0 {
+        0
+    } else if v >= 10.0 {
+        1
     } else {
-        format!("{:.0} kB", b / 1e3)
-    }
+        2
+    };
+    format!("{v:.decimals$} {unit}")
 }
 
 impl Estimate {

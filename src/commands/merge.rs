@@ -157,16 +157,15 @@ pub fn run_merge(
         return Err(Error::arg("merge", "needs the shard folders to combine"));
     }
     let started = Instant::now();
-    // Merging into a shard's own folder would replace (with --force: delete) the parts it reads.
-    let canon = |p: &Path| p.canonicalize().ok();
-    if let Some(d) = dirs
-        .iter()
-        .find(|d| canon(d).is_some() && canon(d) == canon(out))
-    {
+    // Merging into a shard's folder or its checkpoint would replace (with --force: delete) the
+    // parts it reads.
+    let target = resolved(out);
+    if let Some(d) = dirs.iter().find(|d| target.starts_with(resolved(d))) {
         return Err(Error::arg(
             "--out",
             format!(
-                "{} is one of the shard folders: merge into a folder of its own",
+                "{} is inside the shard folder {}: merge into a folder of its own",
+                out.display(),
                 d.display()
             ),
         ));
@@ -175,11 +174,57 @@ pub fn run_merge(
     let shards = check(dirs, cps)?;
     let kind = shards[0].0.header.kind.clone();
     let key = shards[0].0.header.key.clone();
+    let created = !out.exists();
     atomic::prepare_dir(out, force)?;
+    let merged = write_merged(
+        shards, &kind, key, out, force, quiet, format, command, started,
+    );
+    if merged.is_err() && created {
+        // A failed merge leaves no folder of its own behind.
+        atomic::discard_new_dir(out);
+    }
+    merged
+}
+
+/// `p` made absolute with every link resolved, also where its last components do not exist
+/// yet (so that a folder to be created can be compared with existing ones).
+fn resolved(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let mut rest = Vec::new();
+    let mut base = abs.as_path();
+    loop {
+        if let Ok(c) = base.canonicalize() {
+            return rest.iter().rev().fold(c, |acc: PathBuf, n| acc.join(n));
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => return abs,
+        }
+    }
+}
+
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the checked shards and everything the merged run.json records"
+)]
+fn write_merged(
+    shards: Vec<(Checkpoint, ShardRecord)>,
+    kind: &str,
+    key: serde_json::Value,
+    out: &Path,
+    force: bool,
+    quiet: bool,
+    format: Format,
+    command: Vec<String>,
+    started: Instant,
+) -> Result<Vec<PathBuf>> {
     let (cps, records): (Vec<Checkpoint>, Vec<ShardRecord>) = shards.into_iter().unzip();
     let refs: Vec<&Checkpoint> = cps.iter().collect();
     let info = records[0].backend.clone();
-    let files = match kind.as_str() {
+    let files = match kind {
         "basin" => basin::merge(&key, &refs, out, force, quiet, info, records, started)?,
         _ => {
             let key: RunKey = serde_json::from_value(key)

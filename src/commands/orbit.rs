@@ -47,12 +47,8 @@ impl OrbitSpec {
                 format!("must be 1..=4096, got {}", self.dense_revs),
             ));
         }
-        if self.sched.record_revs == 0 || self.sched.steps_per_rev < 4 {
-            return Err(Error::arg(
-                "--record-revs",
-                "record revolutions must be >= 1 and steps per revolution >= 4",
-            ));
-        }
+        self.sched.check()?;
+        super::spec::check_lyapunov_revs(Some(self.lyapunov_revs), self.lyapunov_max_revs)?;
         if self.lyapunov_revs < 20 || !self.lyapunov_revs.is_multiple_of(10) {
             return Err(Error::arg(
                 "--lyapunov-revs",

@@ -604,7 +604,8 @@ pub fn run_pass(
             let (data, samples) = pass
                 .compute(&mut *engines[0], r.clone(), &cp, &progress, &mut carried)
                 .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
-            cp.commit(r, &backends[0], &data, samples)?;
+            cp.commit(r, &backends[0], &data, samples)
+                .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))?;
         }
     } else {
         run_chunks(engines, todo, &|engine, k, r| {
@@ -613,6 +614,7 @@ pub fn run_pass(
                 .compute(engine, r.clone(), &cp, &progress, &mut None)
                 .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
             cp.commit(r, &backends[k], &data, samples)
+                .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))
         })?;
     }
     bar.finish();
@@ -638,7 +640,10 @@ pub fn run_pass(
             shard_only: true,
         });
     }
-    let outcome = assemble(&pass, &[&cp], info, command, Vec::new(), started)?;
+    // A full disk (or any write error) while the files are written keeps every part: the
+    // same command with --resume writes them again.
+    let outcome = assemble(&pass, &[&cp], info, command.clone(), Vec::new(), started)
+        .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))?;
     cp.remove()?;
     Ok(outcome)
 }

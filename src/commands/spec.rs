@@ -3,7 +3,7 @@
 
 use crate::engine::backend::{EngineSpec, Method};
 use crate::error::{Error, Result};
-use crate::integrate::ensemble::{Axis, Instance, Precision};
+use crate::integrate::ensemble::{Axis, Instance, MAX_RECORD_REVS, Precision};
 use crate::model::config::{Config, ModelParams, PARAMS};
 use crate::model::equations::State;
 use crate::report::columnar::Format;
@@ -238,12 +238,8 @@ impl SweepSpec {
     /// Rejects settings that cannot produce a result, before any file is touched.
     pub fn validate(&self) -> Result<()> {
         let e = &self.engine;
-        if e.sched.steps_per_rev < 4 {
-            return Err(Error::arg(
-                "--steps-per-rev",
-                format!("must be >= 4, got {}", e.sched.steps_per_rev),
-            ));
-        }
+        e.sched.check()?;
+        check_lyapunov_revs(self.lyapunov_revs, self.lyapunov_max_revs)?;
         if !self.basins.speeds.is_empty()
             && (self.basins.axes.is_none()
                 || self.lyapunov_revs.is_none()
@@ -295,9 +291,6 @@ impl SweepSpec {
                 "cannot be combined with --force (which would clear the checkpoint)",
             ));
         }
-        if e.sched.record_revs == 0 {
-            return Err(Error::arg("--record-revs", "must be >= 1"));
-        }
         if e.method == Method::Adaptive {
             if e.precision == Some(Precision::F32) {
                 return Err(Error::arg(
@@ -316,7 +309,16 @@ impl SweepSpec {
 
     /// Refuses ensembles whose bookkeeping alone would not fit in memory.
     fn validate_size(&self) -> Result<()> {
-        let n = self.instance_count();
+        // Checked: a product of --param value counts can exceed any integer.
+        let n = self
+            .params
+            .iter()
+            .try_fold(
+                (self.speeds.count as u64).checked_mul(self.ics.len() as u64),
+                |n, p| n.map(|n| n.checked_mul(p.values.len() as u64)),
+            )
+            .flatten()
+            .unwrap_or(u64::MAX);
         if n > MAX_INSTANCES {
             return Err(Error::arg(
                 "--speeds",
@@ -341,6 +343,22 @@ impl SweepSpec {
         }
         Ok(())
     }
+}
+
+/// Refuses Lyapunov lengths beyond the stated limit (`MAX_RECORD_REVS`, like the samples).
+pub fn check_lyapunov_revs(revs: Option<u32>, max_revs: u32) -> Result<()> {
+    for (name, v) in [
+        ("--lyapunov-revs", revs.unwrap_or(0)),
+        ("--lyapunov-max-revs", max_revs),
+    ] {
+        if v > MAX_RECORD_REVS {
+            return Err(Error::arg(
+                name,
+                format!("must be at most {MAX_RECORD_REVS}, got {v}"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// MemAvailable from /proc/meminfo, bytes (None where unknown).

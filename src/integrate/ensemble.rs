@@ -102,10 +102,50 @@ pub struct Schedule {
     pub record_revs: u32,
 }
 
+/// Most RK4 steps per revolution: the phase tables (64 bytes a step in f64) stay near 67 MB, and
+/// a step is then 2π/ω/2²⁰, far below any time scale of the model.
+pub const MAX_STEPS_PER_REV: u32 = 1 << 20;
+/// Most transient revolutions: 10⁹ is about a month of rotor time at 2000 rad/s.
+pub const MAX_TRANSIENT_REVS: u64 = 1_000_000_000;
+/// Most recorded revolutions per instance (and Lyapunov revolutions): 10⁷ samples are 1 GB of
+/// one instance's states in f64.
+pub const MAX_RECORD_REVS: u32 = 10_000_000;
+
 impl Schedule {
     /// Revolutions actually integrated (the last sample ends the run).
     pub fn total_revs(&self) -> u64 {
         self.transient_revs + self.record_revs.max(1) as u64 - 1
+    }
+
+    /// Refuses a schedule outside the stated limits, naming the option: within them every count
+    /// derived from it (steps, samples, bytes) fits in a u64 with room for 2³² instances.
+    pub fn check(&self) -> crate::error::Result<()> {
+        use crate::error::Error;
+        if !(4..=MAX_STEPS_PER_REV).contains(&self.steps_per_rev) {
+            return Err(Error::arg(
+                "--steps-per-rev",
+                format!(
+                    "must be 4..={MAX_STEPS_PER_REV}, got {}",
+                    self.steps_per_rev
+                ),
+            ));
+        }
+        if self.transient_revs > MAX_TRANSIENT_REVS {
+            return Err(Error::arg(
+                "--transient-revs",
+                format!(
+                    "must be at most {MAX_TRANSIENT_REVS}, got {}",
+                    self.transient_revs
+                ),
+            ));
+        }
+        if !(1..=MAX_RECORD_REVS).contains(&self.record_revs) {
+            return Err(Error::arg(
+                "--record-revs",
+                format!("must be 1..={MAX_RECORD_REVS}, got {}", self.record_revs),
+            ));
+        }
+        Ok(())
     }
 }
 

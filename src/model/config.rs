@@ -77,20 +77,40 @@ impl Config {
 
     /// Loads a config file whose keys override the preset.
     pub fn load(path: &Path) -> Result<Config> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let cannot = |why: String| Error::arg("--config", format!("{}: {why}", path.display()));
+        let bytes = std::fs::read(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::IsADirectory => cannot("is a folder, not a TOML file".into()),
+            std::io::ErrorKind::NotFound => cannot("no such file".into()),
+            _ => cannot(e.to_string()),
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            cannot(format!(
+                "not a TOML text file (invalid UTF-8 at byte {})",
+                e.utf8_error().valid_up_to()
+            ))
+        })?;
         Self::from_overrides(&path.display().to_string(), &text)
     }
 
     /// Parses `text` as a (possibly partial) TOML override of the preset and validates the result.
     pub fn from_overrides(source_name: &str, text: &str) -> Result<Config> {
-        let syntax = |name: &str, e: toml::de::Error| Error::ConfigSyntax {
-            source_name: name.to_string(),
-            msg: e.message().to_string(),
+        // The message with the line and column (from 1) where the parser stopped.
+        let syntax = |name: &str, text: &str, e: toml::de::Error| {
+            let at = e.span().map_or(String::new(), |sp| {
+                let before = &text[..sp.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                format!("line {line}, column {col}: ")
+            });
+            Error::ConfigSyntax {
+                source_name: name.to_string(),
+                msg: format!("{at}{}", e.message().trim_end()),
+            }
         };
         let mut base: toml::Table = DEFAULT_TOML
             .parse()
-            .map_err(|e| syntax("<embedded preset>", e))?;
-        let user: toml::Table = text.parse().map_err(|e| syntax(source_name, e))?;
+            .map_err(|e| syntax("<embedded preset>", DEFAULT_TOML, e))?;
+        let user: toml::Table = text.parse().map_err(|e| syntax(source_name, text, e))?;
         for (section, value) in user {
             let Some(base_section) = base.get_mut(&section).and_then(|v| v.as_table_mut()) else {
                 return Err(Error::field(
@@ -141,7 +161,10 @@ impl Config {
         // Type errors (a string where a number belongs, 8.5 balls) surface here; report the field.
         let cfg: Config = toml::Value::Table(base)
             .try_into()
-            .map_err(|e: toml::de::Error| syntax(source_name, e))?;
+            .map_err(|e: toml::de::Error| Error::ConfigSyntax {
+                source_name: source_name.to_string(),
+                msg: e.message().trim_end().to_string(),
+            })?;
         cfg.validate()?;
         Ok(cfg)
     }

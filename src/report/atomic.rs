@@ -527,6 +527,21 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     claim(dir, held)
 }
 
+/// Removes `dir`, which this process created, when it holds nothing but its manifest and
+/// temporary files (a failed command leaves no empty folder behind); otherwise leaves it.
+pub fn discard_new_dir(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if n == MANIFEST || names::is_partial_of(&n, names::is_output_file) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    let _ = std::fs::remove_dir(dir);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
