@@ -562,8 +562,16 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
     let insts: Vec<Instance> = (0..n)
         .map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / n as f64))
         .collect();
+    let on_cpu_driver = g.info.device_type == wgpu::DeviceType::Cpu;
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
-    assert_eq!(e.window_steps(n, 8), 255);
+    // A CPU driver's dispatches are shorter still (a stop request is seen within a second).
+    let per_dispatch = if on_cpu_driver {
+        gpusweep::engine::gpu::engine::CPU_DRIVER_DISPATCH
+    } else {
+        1 << 26
+    };
+    assert_eq!(e.window_steps(n, 8), per_dispatch / n as u64);
+    assert!(e.window_steps(n, 8) < 256);
     // One kernel run of them all, as on a GPU (lavapipe's device budget would split them).
     e.max_chunk = n;
     let res = e.run_chunk(&insts, &AtomicU64::new(0)).unwrap();

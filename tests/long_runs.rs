@@ -1,7 +1,7 @@
 //! Long and large runs end to end through the binary: shards merged into exactly the files of
 //! one run (sweep, map, basin), a run killed with SIGKILL and resumed into identical files,
-//! SIGTERM stopping a sweep and a basin at a chunk boundary, two devices equal to one, Parquet
-//! tables equal to the CSV ones, resume and merge refusing another run's parts by the
+//! SIGTERM stopping a sweep and a basin (inside or between chunks), two devices equal to one,
+//! Parquet tables equal to the CSV ones, resume and merge refusing another run's parts by the
 //! field that differs, and a GPU fault that keeps the checkpoint for `--resume --backend cpu`.
 
 mod common;
@@ -391,7 +391,7 @@ fn killed_run_resumes_into_the_files_of_an_uninterrupted_one() {
 }
 
 #[test]
-fn sigterm_stops_at_a_chunk_boundary_and_says_how_to_resume() {
+fn sigterm_stops_the_run_and_says_how_to_resume() {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("o");
     let args = [LONG, &["--chunk", "2"]].concat();
@@ -407,7 +407,7 @@ fn sigterm_stops_at_a_chunk_boundary_and_says_how_to_resume() {
     let o = child.wait_with_output().unwrap();
     let e = failed(&o);
     assert!(
-        e.contains("stopped by SIGTERM at a chunk boundary") && e.contains("--resume"),
+        e.contains("stopped by SIGTERM") && e.contains("--resume"),
         "{e}"
     );
     assert!(
@@ -765,7 +765,7 @@ fn a_stopped_basin_resumes_into_the_files_of_an_uninterrupted_one() {
     );
     let e = failed(&child.wait_with_output().unwrap());
     assert!(
-        e.contains("stopped by SIGTERM at a chunk boundary") && e.contains("--resume"),
+        e.contains("stopped by SIGTERM") && e.contains("--resume"),
         "{e}"
     );
     assert!(

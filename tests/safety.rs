@@ -993,3 +993,62 @@ fn item10_messages_name_what_is_wrong() {
     assert!(!o.status.success());
     assert!(!failed.exists(), "a failed merge left {}", failed.display());
 }
+
+/// Item 5: SIGTERM stops a run inside its only chunk on every integrator (SIMD RK4, DOP853, the
+/// GPU kernel on lavapipe) within a second, printing the resume command; the checkpoint keeps
+/// nothing of the dropped chunk. (tests/long_runs.rs resumes a sweep and a basin so stopped.)
+#[test]
+fn item5_a_signal_stops_a_running_chunk() {
+    let root = tempfile::tempdir().unwrap();
+    let mut engines: Vec<(&str, Vec<&str>)> = vec![
+        ("rk4", vec!["--backend", "cpu"]),
+        ("dop853", vec!["--backend", "cpu", "--method", "adaptive"]),
+    ];
+    if common::have_adapter("item5 on the GPU") {
+        engines.push(("gpu", vec!["--backend", "gpu", "--precision", "f32"]));
+    }
+    for (what, engine) in engines {
+        let out = root.path().join(what);
+        // One instance of 10⁷ revolutions: minutes in one chunk on any of them.
+        let child = bin()
+            .args(["--speeds", "2000:2000:1", "--transient-revs", "10000000"])
+            .args(["--record-revs", "3", "--no-analysis", "--quiet"])
+            .args(&engine)
+            .arg("--out")
+            .arg(&out)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        while !out.join(".gpusweep-parts").join("key.json").exists() {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        // Well into the chunk (a GPU has compiled its pipeline by now).
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        let signalled = std::time::Instant::now();
+        let pid = child.id().to_string();
+        assert!(
+            Command::new("kill")
+                .args(["-TERM", &pid])
+                .status()
+                .unwrap()
+                .success()
+        );
+        let o = child.wait_with_output().unwrap();
+        let took = signalled.elapsed().as_secs_f64();
+        let e = stderr(&o);
+        println!("{what}: stopped {took:.2} s after SIGTERM");
+        assert!(!o.status.success(), "{what}: {e}");
+        assert!(
+            e.contains("stopped by SIGTERM inside a chunk") && e.contains("--resume"),
+            "{what}: {e}"
+        );
+        assert!(took < 3.0, "{what}: {took:.2} s from SIGTERM to exit");
+        // What it leaves is a checkpoint a resume accepts (nothing of the chunk was kept).
+        let parts: Vec<String> = fs::read_dir(out.join(".gpusweep-parts"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(parts, ["key.json"], "{what}");
+        assert!(!out.join("run.json").exists(), "{what}");
+    }
+}

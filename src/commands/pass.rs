@@ -755,6 +755,16 @@ pub fn failed_mid_run(
     mine: &Range<u64>,
     command: &[String],
 ) -> Error {
+    if let Some(signal) = super::stop::requested() {
+        return stopped(
+            format!(
+                "stopped by {signal} inside a chunk (its instances are computed again on resume)"
+            ),
+            cp,
+            mine,
+            command,
+        );
+    }
     let hint = if info.kind == "gpu" {
         " (add --backend cpu to finish on the CPU)"
     } else {

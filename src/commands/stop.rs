@@ -1,6 +1,8 @@
-//! SIGINT and SIGTERM as a request to stop at the next chunk boundary, so that a stopped run
-//! leaves a consistent checkpoint; a second SIGINT ends the process at once.
+//! SIGINT and SIGTERM as a request to stop: the running chunk stops within a revolution (it is
+//! dropped; the completed parts stay a consistent checkpoint) and the run ends with the resume
+//! command; a second signal ends the process at once.
 
+use crate::integrate::cancel;
 use std::sync::Arc;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,10 +18,15 @@ pub fn install() -> std::io::Result<()> {
             (Arc::new(AtomicBool::new(false)), "SIGTERM"),
         ]
     });
-    // A second Ctrl-C while the first waits for the chunk to end exits with 130 straight away.
+    // A second signal while the first is being acted on exits at once (130 after SIGINT, 143
+    // after SIGTERM, as a shell reports them).
     signal_hook::flag::register_conditional_shutdown(SIGINT, 130, flags[0].0.clone())?;
-    signal_hook::flag::register(SIGINT, flags[0].0.clone())?;
-    signal_hook::flag::register(SIGTERM, flags[1].0.clone())?;
+    signal_hook::flag::register_conditional_shutdown(SIGTERM, 143, flags[1].0.clone())?;
+    for (signal, (flag, _)) in [SIGINT, SIGTERM].into_iter().zip(flags) {
+        signal_hook::flag::register(signal, flag.clone())?;
+        // The integrators read this one once a revolution: the running chunk stops too.
+        signal_hook::flag::register(signal, cancel::flag())?;
+    }
     Ok(())
 }
 

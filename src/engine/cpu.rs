@@ -3,8 +3,8 @@
 use super::backend::{BackendInfo, Engine, Method};
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
-use crate::integrate::fixed;
 use crate::integrate::reference::{self, Tolerances};
+use crate::integrate::{cancel, fixed};
 use crate::model::equations::State;
 use std::sync::atomic::AtomicU64;
 
@@ -46,17 +46,20 @@ impl Engine for CpuEngine {
             (Method::Rk4, Precision::F64) => fixed::advance::<f64>(insts, states, rev, n),
             (Method::Rk4, Precision::F32) => fixed::advance::<f32>(insts, states, rev, n),
         }
-        Ok(())
+        cancel::check()
     }
     fn run_chunk(
         &mut self,
         insts: &[Instance],
         progress: &AtomicU64,
     ) -> Result<Vec<InstanceResult>> {
-        Ok(match (self.method, self.precision) {
+        let results = match (self.method, self.precision) {
             (Method::Adaptive, _) => reference::run(insts, self.sched, self.tol, progress),
             (Method::Rk4, Precision::F64) => fixed::run::<f64>(insts, self.sched, progress),
             (Method::Rk4, Precision::F32) => fixed::run::<f32>(insts, self.sched, progress),
-        })
+        };
+        // The integrators return early on a stop request; what they hold then is incomplete.
+        cancel::check()?;
+        Ok(results)
     }
 }

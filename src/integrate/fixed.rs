@@ -216,6 +216,10 @@ fn integrate_block<E: Scalar, const L: usize>(
     let mut totals = vec![LoadTotals::default(); n];
     let total = sh.sched.total_revs();
     for rev in 0..=total {
+        // A stop asked for mid-chunk: the block's results are dropped with the chunk.
+        if super::cancel::requested() {
+            return;
+        }
         if rev >= sh.sched.transient_revs {
             for (l, o) in out.iter_mut().enumerate() {
                 if o.status.is_ok() {

@@ -1,8 +1,10 @@
 //! Integrators and what they integrate: the RK4 tableau and the fixed-step SIMD ensemble (also the
 //! arithmetic twin of the WGSL kernel), DOP853 and the adaptive reference driver, the
 //! backend-independent description of an ensemble and its results, the bearing-load
-//! statistics every backend accumulates, and the Benettin pairs a Lyapunov round advances.
+//! statistics every backend accumulates, the Benettin pairs a Lyapunov round advances, and the
+//! request to stop that every integrator reads.
 
+pub mod cancel;
 pub mod dop853;
 pub mod ensemble;
 pub mod fixed;

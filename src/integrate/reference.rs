@@ -132,6 +132,9 @@ pub fn integrate_instance(
     let mut totals = LoadTotals::default();
     let total = sched.total_revs();
     for rev in 0..=total {
+        if super::cancel::requested() {
+            return InstanceResult::failed(Status::Ok, stats);
+        }
         let recording = rev >= sched.transient_revs;
         if recording {
             samples.push(y);

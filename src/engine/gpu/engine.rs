@@ -50,6 +50,10 @@ pub const MAX_STEPS_PER_INVOCATION: u64 = 1024;
 /// (shared by all loops). Kept below it with room for the sample and state loops.
 pub const CPU_DRIVER_LOOP_BUDGET: u64 = 60_000;
 
+/// Most instance-steps of one dispatch on a CPU driver (about 0.4 s on lavapipe here), so that
+/// a stop request is acted on within a second.
+pub const CPU_DRIVER_DISPATCH: u64 = 1 << 22;
+
 /// The kernel's status value for an invocation that ended before its last step.
 const CUT_SHORT: u32 = u32::MAX;
 
@@ -494,6 +498,8 @@ impl GpuEngine {
         let mut g0 = rev_begin * n_steps;
         let mut in_flight: Option<InFlight> = None;
         for k in 0.. {
+            // A stop asked for mid-chunk ends it here (a window in flight is abandoned with it).
+            crate::integrate::cancel::check()?;
             let w = Window::new(
                 g0,
                 (g0 + window).min(total * n_steps),
@@ -557,10 +563,14 @@ impl GpuEngine {
             return w as u64;
         }
         let mut cap = MAX_STEPS_PER_INVOCATION;
+        let mut per_dispatch = self.steps_per_dispatch;
         if self.gpu.info.device_type == wgpu::DeviceType::Cpu {
             cap = cap.min(CPU_DRIVER_LOOP_BUDGET / (5 * n_balls as u64 + 2));
+            // A CPU driver takes about 10⁷ instance-steps a second: dispatches of a few tenths
+            // of a second let a stop request be seen within a second.
+            per_dispatch = per_dispatch.min(CPU_DRIVER_DISPATCH);
         }
-        (self.steps_per_dispatch / n as u64).clamp(1, cap)
+        (per_dispatch / n as u64).clamp(1, cap)
     }
 
     /// Writes the window's control block and revolution table and submits one dispatch over all
