@@ -1052,3 +1052,65 @@ fn item5_a_signal_stops_a_running_chunk() {
         assert!(!out.join("run.json").exists(), "{what}");
     }
 }
+
+/// Item 11: a run far outside the model's range (a 0.1 m eccentricity, a Hertz stiffness of
+/// 10⁻³ N/m^1.5: the rotor ends centimetres off centre against a 5 μm clearance) is reported as
+/// outside-model-range in summary.csv and the report, not as a class; the preset is not.
+#[test]
+fn item11_results_outside_the_models_range_are_flagged_not_classified() {
+    let root = tempfile::tempdir().unwrap();
+    for (k, (param, inside)) in [("e=0.1", false), ("k_b=1e-3", false), ("e=3e-5", true)]
+        .into_iter()
+        .enumerate()
+    {
+        let out = root.path().join(format!("r{k}"));
+        let o = bin()
+            .args([
+                "--speeds",
+                "2000:2004:2",
+                "--transient-revs",
+                "50",
+                "--record-revs",
+                "20",
+            ])
+            .args([
+                "--lyapunov-revs",
+                "20",
+                "--backend",
+                "cpu",
+                "--quiet",
+                "--param",
+                param,
+            ])
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut rdr = csv::Reader::from_path(out.join("summary.csv")).unwrap();
+        let h = rdr.headers().unwrap().clone();
+        let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+        let (motion, delta) = (col("motion"), col("peak_deflection_m"));
+        let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
+        assert_eq!(rows.len(), 3);
+        for r in &rows {
+            let d: f64 = r[delta].parse().unwrap();
+            // The 6306's balls: 5.95 mm, 1 % of which is the bound.
+            assert_eq!(
+                r[motion] == *"outside-model-range",
+                !inside,
+                "{param}: {r:?}"
+            );
+            assert_eq!(d <= 0.01 * 5.95e-3, inside, "{param}: deflection {d} m");
+        }
+        let md = fs::read_to_string(out.join("regimes.md")).unwrap();
+        let html = fs::read_to_string(out.join("index.html")).unwrap();
+        for page in [&md, &html] {
+            assert_eq!(
+                page.contains("3 of 3 instances left the model's range"),
+                !inside,
+                "{param}"
+            );
+        }
+    }
+}

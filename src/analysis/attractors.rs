@@ -89,6 +89,7 @@ fn class_rank(m: &Motion) -> (u32, u32) {
         Motion::QuasiPeriodic => (1, 0),
         Motion::Chaotic => (2, 0),
         Motion::Failed => (3, 0),
+        Motion::OutOfRange => (4, 0),
     }
 }
 

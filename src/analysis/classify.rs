@@ -22,6 +22,9 @@ pub enum Motion {
     QuasiPeriodic,
     Chaotic,
     Failed,
+    /// Integrated, but outside the range the model holds in (analysis::summary::ModelRange):
+    /// no class is claimed for it.
+    OutOfRange,
 }
 
 impl Motion {
@@ -31,6 +34,7 @@ impl Motion {
             Motion::QuasiPeriodic => "quasi-periodic".into(),
             Motion::Chaotic => "chaotic".into(),
             Motion::Failed => "diverged/failed".into(),
+            Motion::OutOfRange => "outside-model-range".into(),
         }
     }
     pub fn period(&self) -> u32 {

@@ -87,7 +87,7 @@ pub fn pieces<const D: usize>(samples: &[[f64; D]], motion: Motion) -> u32 {
     match motion {
         Motion::Periodic(k) => k,
         Motion::QuasiPeriodic => torus_pieces(samples),
-        Motion::Chaotic | Motion::Failed => 0,
+        Motion::Chaotic | Motion::Failed | Motion::OutOfRange => 0,
     }
 }
 

@@ -88,6 +88,7 @@ fn kind(a: &Motion, b: &Motion, jump: bool) -> String {
         (Periodic(_), QuasiPeriodic) | (QuasiPeriodic, Periodic(_)) => {
             "Neimark-Sacker (torus) bifurcation"
         }
+        (OutOfRange, _) | (_, OutOfRange) => "edge of the model's range",
         (_, Chaotic) | (Chaotic, _) => "onset/end of chaos",
         (Failed, _) | (_, Failed) => "failure boundary",
         (QuasiPeriodic, QuasiPeriodic) => "torus to torus",

@@ -42,6 +42,56 @@ impl AnalysisSettings {
     }
 }
 
+/// Where the model holds: the Hertz law Q = k_b·δ^1.5 is a small-deformation result (a contact
+/// small beside the ball), and the Jeffcott rotor's displacements are a bearing's micrometres.
+/// A recorded window beyond either bound is reported as outside the model's range, not
+/// classified.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelRange {
+    /// Largest ball deflection δ = (Q_peak/k_b)^(2/3), as a fraction of the ball radius.
+    pub deflection_per_radius: f64,
+    /// Largest displacement of any mass, m.
+    pub displacement_m: f64,
+}
+
+/// 1 % of the ball radius (60 μm for the 6306's 5.95 mm balls; its rated static load deflects
+/// a ball by about 15 μm), and a millimetre (200 clearances of the preset).
+pub const MODEL_RANGE: ModelRange = ModelRange {
+    deflection_per_radius: 0.01,
+    displacement_m: 1e-3,
+};
+
+/// The peak ball deflection over the record window, m: from the peak ball load where the loads
+/// were accumulated, else from the sampled journal positions (δ = |r| − γ).
+pub fn peak_deflection(inst: &Instance, r: &InstanceResult) -> f64 {
+    let p = &inst.params;
+    match &r.loads {
+        Some(l) => {
+            let q = l.bearings[0].peak_ball_n.max(l.bearings[1].peak_ball_n);
+            (q.max(0.0) / p.k_b).powf(2.0 / 3.0)
+        }
+        None => {
+            r.samples
+                .iter()
+                .flat_map(|s| [s[0].hypot(s[1]), s[4].hypot(s[5])])
+                .fold(0.0, f64::max)
+                - p.gamma
+        }
+    }
+    .max(0.0)
+}
+
+/// Whether an integrated instance stayed inside `range` over its record window.
+pub fn in_model_range(inst: &Instance, r: &InstanceResult, range: &ModelRange) -> bool {
+    let displacement = r
+        .samples
+        .iter()
+        .flat_map(|s| s[..6].iter().map(|v| v.abs()))
+        .fold(0.0, f64::max);
+    peak_deflection(inst, r) <= range.deflection_per_radius * inst.params.r_b
+        && displacement <= range.displacement_m
+}
+
 /// Smallest, largest and mean value of one coordinate over the Poincaré set, m.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Extent {
@@ -99,6 +149,8 @@ pub struct Summary {
     pub xp_pp_dense: f64,
     /// Bearing loads over the record window (None for a failed instance or a one-sample record).
     pub loads: Option<Loads>,
+    /// Peak ball deflection over the record window, m (what `ModelRange` bounds).
+    pub peak_deflection_m: f64,
 }
 
 impl Summary {
@@ -178,7 +230,9 @@ fn summarize(
         .take(MAX_K01_SAMPLES)
         .collect();
     let k01 = zero_one_k(&phi);
-    let (motion, indicators_agree) = if r.status.is_ok() {
+    let (motion, indicators_agree) = if r.status.is_ok() && !in_model_range(inst, r, &MODEL_RANGE) {
+        (Motion::OutOfRange, true)
+    } else if r.status.is_ok() {
         motion_of(
             &sc,
             if set.lyapunov_revs > 0 { lyap } else { None },
@@ -209,6 +263,11 @@ fn summarize(
         attractor: 0,
         xp_pp_dense: f64::NAN,
         loads: r.loads,
+        peak_deflection_m: if r.status.is_ok() {
+            peak_deflection(inst, r)
+        } else {
+            f64::NAN
+        },
     }
 }
 

@@ -5,11 +5,12 @@
 
 use super::progress::Progress;
 use super::spec::{Cell, Direction, ParamSweep, SpeedGrid, SweepSpec};
+use crate::analysis::classify::Motion;
 use crate::analysis::coexistence::{AttractorRow, identify_attractors};
 use crate::analysis::lyapunov::LyapunovEstimate;
 use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
 use crate::analysis::summary::{
-    self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS,
+    self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, MODEL_RANGE, Summary, WATERFALL_SPEEDS,
 };
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
@@ -1056,9 +1057,26 @@ fn finish_pass(
     computed_by: Vec<PartBackend>,
 ) -> Result<SweepOutcome> {
     let spec = pass.spec;
-    let context = pass
-        .analysis
-        .map(|_| context_line(spec, &info, pass.precision));
+    let out_of_range = g
+        .summaries
+        .iter()
+        .filter(|r| r.motion == Motion::OutOfRange)
+        .count();
+    let context = pass.analysis.map(|_| {
+        let mut c = context_line(spec, &info, pass.precision);
+        if out_of_range > 0 {
+            c += &format!(
+                " {out_of_range} of {} instances left the model's range (a peak ball deflection \
+                    above {} % of the ball radius, where the Hertz law no longer holds, or a \
+                    displacement above {} mm): they are reported as outside-model-range, not \
+                    classified.",
+                g.summaries.len(),
+                MODEL_RANGE.deflection_per_radius * 100.0,
+                MODEL_RANGE.displacement_m * 1e3
+            );
+        }
+        c
+    });
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
         Some(c) => write_analysis(pass, &g, c, &mut files)?,
         None => (Vec::new(), Vec::new()),

@@ -234,6 +234,7 @@ impl Config {
             g: self.environment.g,
             cage_ratio: self.cage_ratio(),
             n_b: b.n_b,
+            r_b: b.r_b,
         }
     }
 }
@@ -334,6 +335,9 @@ pub struct ModelParams {
     pub cage_ratio: f64,
     /// Number of balls.
     pub n_b: u32,
+    /// Ball radius, m: not in the equations; it bounds the Hertz regime they hold in (see
+    /// analysis::summary::in_model_range).
+    pub r_b: f64,
 }
 
 impl ModelParams {

@@ -17,7 +17,7 @@ pub const SUMMARY_HEADER: &str = "omega_rad_s,ic,motion,period,pieces,lyapunov_1
     y_p_min_m,y_p_max_m,y_p_mean_m,x_R_min_m,x_R_max_m,x_R_mean_m,y_R_min_m,y_R_max_m,y_R_mean_m,\
     f1_hz,a1_m,f2_hz,a2_m,strobe_f1_per_rev,strobe_a1_m,strobe_f2_per_rev,strobe_a2_m,attractor,\
     peak_force_R_N,peak_force_L_N,peak_ball_load_R_N,peak_ball_load_L_N,mean_loaded_balls_R,\
-    mean_loaded_balls_L,contact_loss_R,contact_loss_L";
+    mean_loaded_balls_L,contact_loss_R,contact_loss_L,peak_deflection_m";
 
 /// The varied model parameters' columns, placed after `ic` (after ω in attractors.csv): their
 /// names with SI units and each parameter cell's values. Empty without --param, so the files
@@ -106,7 +106,7 @@ fn summary_line(r: &Summary, cols: &ParamColumns) -> String {
         line += &format!(",{},{}", num(*fr), num(*a));
     }
     line += &format!(",{}", r.attractor);
-    line + &load_fields(r.loads.as_ref())
+    line + &load_fields(r.loads.as_ref()) + &format!(",{}", num(r.peak_deflection_m))
 }
 
 /// The bearing-load columns of summary.csv (empty fields without loads): peak resultant force

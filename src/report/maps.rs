@@ -110,6 +110,7 @@ fn map_color(c: &MapCell) -> RGBColor {
         Motion::QuasiPeriodic => RGBColor(255, 127, 14),
         Motion::Chaotic => RGBColor(214, 39, 40),
         Motion::Failed => RGBColor(127, 127, 127),
+        Motion::OutOfRange => RGBColor(0, 0, 0),
     }
 }
 
