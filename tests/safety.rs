@@ -1,6 +1,9 @@
-//! Safety with the user's files, through the binary, one test per finding of the hostile
-//! review (named after its item): `--force` removes only what gpusweep wrote inside `--out`,
-//! a folder of the user's own is refused, files take the umask's mode, one run per folder.
+//! Safety with the user's files and honesty with damaged data, through the binary: one test per
+//! finding of the hostile review, named after its item (`--force` confined to gpusweep's own
+//! files, a user's folder refused, verified parts, checked sizes and a measured estimate, a
+//! signal inside a chunk, crash-consistent removal, a full disk, modes from the umask, one run
+//! per folder, messages, the validity flag), and the two campaigns: SIGKILLs at random moments
+//! with resume, and random damage to checkpoint parts.
 //!
 //! `GPUSWEEP_BIN=path/to/gpusweep` runs them against another build (an older release: each test
 //! fails there on the finding it is named after).
@@ -318,11 +321,21 @@ fn copy_tree(from: &Path, to: &Path) {
     }
 }
 
-/// A merged folder's files but run.json (which carries timings), by name.
-fn results(dir: &Path) -> Vec<(PathBuf, Option<Vec<u8>>)> {
+/// A folder's files but run.json (which carries timings), by name, with a digest and the
+/// length of each (what the runs compared must agree on, byte for byte).
+fn results(dir: &Path) -> Vec<(PathBuf, Option<(u64, usize)>)> {
+    use std::hash::{Hash, Hasher};
     snapshot(dir)
         .into_iter()
         .filter(|(p, _)| p != Path::new("run.json"))
+        .map(|(p, b)| {
+            let digest = b.map(|b| {
+                let mut h = std::collections::hash_map::DefaultHasher::new();
+                b.hash(&mut h);
+                (h.finish(), b.len())
+            });
+            (p, digest)
+        })
         .collect()
 }
 
@@ -1113,4 +1126,436 @@ fn item11_results_outside_the_models_range_are_flagged_not_classified() {
             );
         }
     }
+}
+
+/// A small xorshift generator: the campaigns are random but repeatable (the seed is printed).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n.max(1)
+    }
+}
+
+/// An analysed sweep of eleven chunks: its assembly (plots, report) is a good share of it.
+const CAMPAIGN: &[&str] = &[
+    "--speeds",
+    "2000:2040:1",
+    "--transient-revs",
+    "100",
+    "--record-revs",
+    "40",
+    "--lyapunov-revs",
+    "20",
+    "--lyapunov-max-revs",
+    "20",
+    "--chunk",
+    "4",
+    "--backend",
+    "cpu",
+    "--quiet",
+];
+
+/// Files a folder may hold between runs: the final names, the manifest, the checkpoint.
+fn stray_files(out: &Path) -> Vec<PathBuf> {
+    snapshot(out)
+        .into_iter()
+        .map(|(p, _)| p)
+        .filter(|p| {
+            let top = p
+                .components()
+                .next()
+                .unwrap()
+                .as_os_str()
+                .to_string_lossy()
+                .into_owned();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            !(gpusweep::report::names::is_output_file(&name)
+                || name == ".gpusweep-files"
+                || top == ".gpusweep-parts"
+                    && (p.components().count() == 1
+                        || name == "key.json"
+                        || name.starts_with("part-")
+                            && (name.ends_with(".mp") || name.ends_with(".samples"))))
+        })
+        .collect()
+}
+
+/// Item 6 and the kill/resume campaign: 24 SIGKILLs of one sweep, at random moments, while a
+/// final file is written (assembly) and when the last appears (checkpoint removal). After
+/// each, every final file present is the uninterrupted run's (run.json aside) and nothing else
+/// is left but the checkpoint; the next run is the same command with --resume where a
+/// checkpoint remains. The last run's files are the uninterrupted run's, and nothing stray
+/// remains. The states a kill left before these fixes (an .mp without its .samples, a
+/// `.NAME.XXXX.partial`) are made by hand too: resume and --force recover both.
+#[test]
+fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
+    let root = tempfile::tempdir().unwrap();
+    let want_dir = root.path().join("whole");
+    let t0 = std::time::Instant::now();
+    let o = bin()
+        .args(CAMPAIGN)
+        .arg("--out")
+        .arg(&want_dir)
+        .output()
+        .unwrap();
+    let whole_s = t0.elapsed().as_secs_f64();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = results(&want_dir);
+    let seed = 0x9e3779b97f4a7c15_u64;
+    let mut rng = Rng(seed);
+    let out = root.path().join("cut");
+    let mut phases = std::collections::BTreeMap::<&str, u32>::new();
+    let mut kills = 0;
+    let mut runs = 0;
+    while kills < 24 {
+        runs += 1;
+        assert!(runs < 80, "the campaign does not get its kills in");
+        let resume = out.join(".gpusweep-parts").join("key.json").exists();
+        let done = out.join("run.json").exists() && !resume;
+        let extra: &[&str] = match (resume, done) {
+            (true, _) => &["--resume"],
+            (false, true) => &["--force"],
+            _ => &[],
+        };
+        let mut child = bin()
+            .args(CAMPAIGN)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // A third of the kills while a final file is written, a sixth on the last (index.html: the
+        // checkpoint is being removed), the rest at a random moment of the run's length.
+        let how = match kills % 6 {
+            0 | 3 => "first final file",
+            5 => "index.html",
+            _ => "random",
+        };
+        let start = std::time::Instant::now();
+        let at = std::time::Duration::from_secs_f64(whole_s * rng.below(1000) as f64 / 1000.0);
+        let hit = loop {
+            if child.try_wait().unwrap().is_some() {
+                break false;
+            }
+            let now = match how {
+                "random" => start.elapsed() >= at,
+                "index.html" => out.join("index.html").exists() && !done,
+                _ => fs::read_dir(&out).is_ok_and(|d| {
+                    d.flatten()
+                        .any(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+                }),
+            };
+            if now {
+                child.kill().unwrap();
+                break true;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        };
+        child.wait().unwrap();
+        if !hit {
+            continue;
+        }
+        kills += 1;
+        // What the kill interrupted, from what it left.
+        let parts = out.join(".gpusweep-parts");
+        let finals = want
+            .iter()
+            .filter(|(p, _)| p != Path::new(".gpusweep-files") && out.join(p).exists())
+            .count();
+        let names: Vec<String> = snapshot(&out)
+            .into_iter()
+            .map(|(p, _)| p.to_string_lossy().into_owned())
+            .collect();
+        // A final file's temporary (a part's lives inside the checkpoint folder).
+        let partial = names
+            .iter()
+            .any(|n| !n.contains('/') && n.ends_with(".partial"));
+        let mps = names.iter().filter(|n| n.ends_with(".mp")).count();
+        // 41 speeds in chunks of 4: 11 parts.
+        let phase = match (parts.join("key.json").exists(), finals) {
+            (false, 0) => "start-up",
+            (false, _) => "after the checkpoint",
+            _ if partial => "writing the files",
+            (true, n) if n == want.len() - 1 && mps < 11 => "removing the checkpoint",
+            _ => "computing",
+        };
+        *phases.entry(phase).or_default() += 1;
+        // The manifest grows as the files are written; every other file is whole or absent.
+        let now = results(&out);
+        for (p, digest) in want
+            .iter()
+            .filter(|(p, _)| p != Path::new(".gpusweep-files"))
+        {
+            if let Some((_, got)) = now.iter().find(|(q, _)| q == p) {
+                assert_eq!(
+                    got,
+                    digest,
+                    "kill {kills} ({phase}): {} differs",
+                    p.display()
+                );
+            }
+        }
+        let stray: Vec<PathBuf> = stray_files(&out)
+            .into_iter()
+            .filter(|p| !p.to_string_lossy().ends_with(".partial"))
+            .collect();
+        assert!(stray.is_empty(), "kill {kills} ({phase}) left {stray:?}");
+    }
+    // Finish: resume where a checkpoint remains, else the run is complete.
+    if out.join(".gpusweep-parts").join("key.json").exists() || !out.join("run.json").exists() {
+        let extra: &[&str] = if out.join(".gpusweep-parts").join("key.json").exists() {
+            &["--resume"]
+        } else {
+            &[]
+        };
+        let o = bin()
+            .args(CAMPAIGN)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(
+        results(&out),
+        want,
+        "the campaign's files differ from the uninterrupted run"
+    );
+    assert!(stray_files(&out).is_empty(), "{:?}", stray_files(&out));
+    assert!(!out.join(".gpusweep-parts").exists());
+    println!(
+        "seed {seed:#x}: {kills} SIGKILLs in {runs} runs: {phases:?}; every resume gave the uninterrupted files"
+    );
+
+    // The states the old removal order and a kill among the final writes left.
+    let stopped = root.path().join("stopped");
+    let mut child = bin()
+        .args(CAMPAIGN)
+        .arg("--out")
+        .arg(&stopped)
+        .spawn()
+        .unwrap();
+    while fs::read_dir(stopped.join(".gpusweep-parts")).map_or(0, |d| {
+        d.flatten()
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+            .count()
+    }) < 4
+    {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let parts = stopped.join(".gpusweep-parts");
+    let samples = fs::read_dir(&parts)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.to_string_lossy().ends_with(".samples"))
+        .unwrap();
+    fs::remove_file(&samples).unwrap();
+    fs::write(stopped.join(".summary.csv.AbC123.partial"), "half a file").unwrap();
+    let o = bin()
+        .args(CAMPAIGN)
+        .arg("--resume")
+        .arg("--out")
+        .arg(&stopped)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("computing its instances again"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(results(&stopped), want);
+    fs::write(stopped.join(".poincare.csv.XyZ789.partial"), "half a file").unwrap();
+    let o = bin()
+        .args(CAMPAIGN)
+        .arg("--force")
+        .arg("--out")
+        .arg(&stopped)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(results(&stopped), want);
+    assert!(
+        stray_files(&stopped).is_empty(),
+        "{:?}",
+        stray_files(&stopped)
+    );
+}
+
+/// The corruption campaign: 36 random damages (seeded) of a finished shard's parts, each kind
+/// of a hostile edit or a failing disk. Every one is refused by merge, naming the part; resume
+/// recomputes a damaged part or refuses a foreign one; no damaged byte reaches an output.
+#[test]
+fn corruption_campaign_no_damaged_part_reaches_an_output() {
+    let root = tempfile::tempdir().unwrap();
+    let base: Vec<PathBuf> = (0..2)
+        .map(|i| root.path().join(format!("base{i}")))
+        .collect();
+    for (i, d) in base.iter().enumerate() {
+        let o = shard(d, i as u32, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let want_dir = root.path().join("want");
+    assert!(merge(&base, &want_dir).status.success());
+    let want = results(&want_dir);
+    let parts0 = base[0].join(".gpusweep-parts");
+    let mut names: Vec<String> = fs::read_dir(&parts0)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("part-"))
+        .collect();
+    names.sort();
+    let kinds = [
+        "truncate",
+        "flip a bit",
+        "zero a run of bytes",
+        "append bytes",
+        "delete the .samples",
+        "delete the .mp",
+        "another part's file in its place",
+        "swap two parts' .mp",
+        "a part under a shifted name",
+    ];
+    let seed = 0x2545f4914f6cdd1d_u64;
+    let mut rng = Rng(seed);
+    let mut tally = std::collections::BTreeMap::<String, u32>::new();
+    for trial in 0..36 {
+        let kind = kinds[trial % kinds.len()];
+        let case: Vec<PathBuf> = (0..2)
+            .map(|i| root.path().join(format!("c{trial}-{i}")))
+            .collect();
+        for (b, c) in base.iter().zip(&case) {
+            copy_tree(b, c);
+        }
+        let dir = case[0].join(".gpusweep-parts");
+        let pick = |rng: &mut Rng| dir.join(&names[rng.below(names.len() as u64) as usize]);
+        let f = pick(&mut rng);
+        let len = fs::metadata(&f).unwrap().len();
+        match kind {
+            "truncate" => {
+                let to = rng.below(len);
+                fs::OpenOptions::new()
+                    .write(true)
+                    .open(&f)
+                    .unwrap()
+                    .set_len(to)
+                    .unwrap();
+            }
+            "flip a bit" => {
+                let mut b = fs::read(&f).unwrap();
+                let i = rng.below(len) as usize;
+                b[i] ^= 1 << rng.below(8);
+                fs::write(&f, b).unwrap();
+            }
+            "zero a run of bytes" => {
+                let mut b = fs::read(&f).unwrap();
+                let i = rng.below(len) as usize;
+                let n = 1 + rng.below(16) as usize;
+                let was = b.clone();
+                let end = (i + n).min(b.len());
+                b[i..end].fill(0);
+                if b == was {
+                    b[i] = 0xff;
+                }
+                fs::write(&f, b).unwrap();
+            }
+            "append bytes" => {
+                let mut b = fs::read(&f).unwrap();
+                b.extend((0..1 + rng.below(64)).map(|k| k as u8));
+                fs::write(&f, b).unwrap();
+            }
+            "delete the .samples" | "delete the .mp" => {
+                let ext = if kind.ends_with("samples") {
+                    "samples"
+                } else {
+                    "mp"
+                };
+                let stem = f.to_string_lossy().rsplit_once('.').unwrap().0.to_string();
+                fs::remove_file(format!("{stem}.{ext}")).unwrap();
+            }
+            "another part's file in its place" | "swap two parts' .mp" => {
+                let ext = f.extension().unwrap().to_string_lossy().into_owned();
+                let ext = if kind.starts_with("swap") {
+                    "mp".to_string()
+                } else {
+                    ext
+                };
+                let same: Vec<&String> = names.iter().filter(|n| n.ends_with(&ext)).collect();
+                let (a, b) = (same[0], same[1 + rng.below(same.len() as u64 - 1) as usize]);
+                let (pa, pb) = (dir.join(a), dir.join(b));
+                let (ba, bb) = (fs::read(&pa).unwrap(), fs::read(&pb).unwrap());
+                fs::write(&pa, &bb).unwrap();
+                if kind.starts_with("swap") {
+                    fs::write(&pb, &ba).unwrap();
+                }
+            }
+            _ => {
+                // A part renamed one instance on: a range it does not hold.
+                let stem = f.to_string_lossy().rsplit_once('.').unwrap().0.to_string();
+                let (a, b) = stem
+                    .rsplit_once("part-")
+                    .unwrap()
+                    .1
+                    .split_once('-')
+                    .unwrap();
+                let (a, b): (u64, u64) = (a.parse().unwrap(), b.parse().unwrap());
+                for ext in ["mp", "samples"] {
+                    fs::rename(
+                        format!("{stem}.{ext}"),
+                        dir.join(format!("part-{:012}-{:012}.{ext}", a + 1, b + 1)),
+                    )
+                    .unwrap();
+                }
+            }
+        }
+        let out = root.path().join(format!("m{trial}"));
+        let o = merge(&case, &out);
+        let e = stderr(&o);
+        assert!(
+            !o.status.success(),
+            "trial {trial} ({kind}): merge accepted it"
+        );
+        assert!(
+            !out.join("poincare.csv").exists(),
+            "trial {trial} ({kind}) wrote output"
+        );
+        assert!(
+            e.contains("part-") || e.contains("instances"),
+            "trial {trial} ({kind}): {e}"
+        );
+        let o = shard(&case[0], 0, &["--resume"]);
+        let verdict = if o.status.success() {
+            let out = root.path().join(format!("r{trial}"));
+            let m = merge(&case, &out);
+            assert!(m.status.success(), "trial {trial} ({kind}): {}", stderr(&m));
+            assert_eq!(
+                results(&out),
+                want,
+                "trial {trial} ({kind}): damage reached an output"
+            );
+            "recomputed on resume"
+        } else {
+            assert!(
+                stderr(&o).contains("part-"),
+                "trial {trial} ({kind}): {}",
+                stderr(&o)
+            );
+            "refused on resume"
+        };
+        *tally.entry(format!("{kind}: {verdict}")).or_default() += 1;
+    }
+    println!("seed {seed:#x}: 36 damaged parts, 36 refused by merge; {tally:#?}");
 }

@@ -108,6 +108,10 @@ fn claimed(dir: &Path) -> bool {
 
 /// Adds `name` (a file, or a folder with a trailing `/`) to `dir`'s manifest.
 fn record_name(dir: &Path, name: &str) -> Result<()> {
+    // A resumed run writes again what a killed one had listed: each name once.
+    if manifest_entries(dir).iter().any(|n| n == name) {
+        return Ok(());
+    }
     let manifest = dir.join(MANIFEST);
     let mut f = std::fs::OpenOptions::new()
         .create(true)
