@@ -685,6 +685,10 @@ fn item4_sizes_are_checked_and_the_estimate_bounds_the_peak() {
     let mut shapes = shapes;
     if common::have_adapter("item4's lavapipe shapes") {
         shapes.push((
+            "--backend auto choosing the CPU, one instance",
+            tiny(&["--no-analysis"]),
+        ));
+        shapes.push((
             "lavapipe, 21 instances",
             vec![
                 "--speeds",

@@ -46,15 +46,20 @@ const HOST_RECORD: u64 = 224;
 /// What a CPU Vulkan driver adds (its device memory is host memory; llvmpipe compiles the
 /// pipelines): 92 MB peak for a 21-instance sweep on lavapipe without analysis.
 const CPU_DRIVER_MEMORY: u64 = 86_000_000;
+/// What listing the Vulkan adapters leaves loaded when the run then uses the CPU (`--backend
+/// auto`): 75 MB peak for the one-instance sweep that peaks at 7.7 MB with `--backend cpu`.
+const DRIVER_PROBE_MEMORY: u64 = 70_000_000;
 /// The analysis: fixed costs (plots, report), and on a GPU its pairs and dense pipelines
 /// (121 MB peak for the same lavapipe sweep analysed).
 const ANALYSIS_MEMORY: u64 = 4_000_000;
 const GPU_ANALYSIS_MEMORY: u64 = 45_000_000;
-/// Per analysed sweep instance, and per recorded revolution of it: the largest measured here
-/// (1601 speeds over 1700–2500 rad/s, 50 and 200 recorded revolutions: 89 and 138 MB peak).
-/// Instances whose motion keeps less (a period-1 range) stay well below it.
-const ANALYSED_INSTANCE: u64 = 16_000;
-const ANALYSED_RECORD: u64 = 260;
+/// Per analysed sweep instance, and per recorded revolution of it (its summary, attractor
+/// sets, diagram points), fitted to the main sweep (1601 speeds, 200 recorded revolutions:
+/// 119 MB peak with `--backend auto`, estimated 142 MB). What an instance keeps depends on its
+/// motion: the same speeds after a 10-revolution transient, far from settled, peaked at 138 MB
+/// with `--backend cpu` against 72 MB estimated.
+const ANALYSED_INSTANCE: u64 = 4_000;
+const ANALYSED_RECORD: u64 = 25;
 
 /// What a run is expected to take.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,10 +117,17 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     // what is streamed into the part): 215 bytes a revolution measured, about 300 besides.
     let per_result = record * HOST_RECORD + 300;
     let on_cpu_driver = engine.info().device_type.as_deref() == Some("Cpu");
-    let driver = if on_cpu_driver { CPU_DRIVER_MEMORY } else { 0 };
+    let gpu = engine.info().kind != "cpu";
+    let driver = if on_cpu_driver {
+        CPU_DRIVER_MEMORY
+    } else if crate::engine::gpu::device::probed() && !gpu {
+        // `--backend auto` listed the adapters before it chose the CPU.
+        DRIVER_PROBE_MEMORY
+    } else {
+        0
+    };
     // Phase tables: four arrays of 2N+1 values, built once on the CPU; a GPU keeps an f64
     // build, its own copy and the device buffer (host memory on a CPU driver).
-    let gpu = engine.info().kind != "cpu";
     let table_copies = if gpu { 3 } else { 1 };
     let tables = table_copies * 4 * (2 * s.steps_per_rev as u64 + 1) * 8;
     // A CPU driver's device buffers are host memory: a chunk's samples and their staging copy.
@@ -140,8 +152,8 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     if analysed {
         memory += ANALYSIS_MEMORY + if gpu { GPU_ANALYSIS_MEMORY } else { 0 };
         if sweep_outputs {
-            // The most seen per analysed instance (its summary, attractor sets, diagram points;
-            // what it keeps depends on its motion), and the dense windows of a group.
+            // Each analysed instance's summary, sets and diagram points, and the dense windows
+            // of a group.
             memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
             if n <= DENSE_LIMIT {
                 memory += n.min(DENSE_GROUP as u64) * DENSE_REVS * s.steps_per_rev as u64 * 8;

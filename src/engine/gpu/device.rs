@@ -47,6 +47,15 @@ fn type_rank(t: wgpu::DeviceType) -> u32 {
     }
 }
 
+/// Set once the Vulkan drivers have been loaded (to list the adapters): they stay in memory,
+/// which the memory estimate counts even for a run that then chose the CPU.
+static PROBED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether this process has loaded the Vulkan drivers.
+pub fn probed() -> bool {
+    PROBED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 impl Gpu {
     /// The Vulkan adapters, GPUs first (discrete, integrated, virtual), CPU drivers last: the
     /// order --devices indexes.
@@ -56,6 +65,9 @@ impl Gpu {
         let instance = wgpu::Instance::new(desc);
         let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN));
         adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
+        if !adapters.is_empty() {
+            PROBED.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
         adapters
     }
 
