@@ -222,6 +222,12 @@ fn two_frequency_signal_is_quasi_periodic_not_periodic() {
         })
         .collect();
     assert_eq!(detect_period(&s7, &th()), Some(7));
+    // A period needs a repeat to be seen: one sample (or none) shows none; two equal ones are
+    // period-1 and two different ones are not.
+    assert_eq!(detect_period::<2>(&[], &th()), None);
+    assert_eq!(detect_period(&s7[..1], &th()), None);
+    assert_eq!(detect_period(&[s7[0], s7[0]], &th()), Some(1));
+    assert_eq!(detect_period(&s7[..2], &th()), None);
 }
 
 /// Hardening Duffing x'' + 0.1x' + x + 0.05x³ = 0.5 cos Ωt: harmonic balance gives the branch
