@@ -10,8 +10,8 @@
 //!
 //! Pieces: a quasi-periodic set made of k closed curves visited in turn (the paper's
 //! "quasi-periodic with period-k character") puts samples n, n+k, n+2k, … on one curve. k is the
-//! largest count up to MAX_PIECES whose k subsequences lie apart from each other (max norm,
-//! scaled), SEPARATION times farther than neighbouring points within a subsequence.
+//! smallest count up to MAX_PIECES whose k subsequences each span a small part of the set: the
+//! order of visits, which holds where the curves lie too close for a gap between them to show.
 
 use super::classify::Motion;
 
@@ -77,8 +77,19 @@ fn correlation(a: &[f64], b: &[f64]) -> f64 {
 
 /// Largest number of pieces looked for.
 pub const MAX_PIECES: usize = 16;
-/// How much farther apart the pieces must be than neighbouring points within one piece.
-const SEPARATION: f64 = 3.0;
+/// Most a subsequence may span, as a fraction of the whole set's extent, for its k
+/// subsequences to be k pieces visited in turn. At 1770 rad/s on configs/paper-like.toml the
+/// seven subsequences of a 400-sample orbit span 0.23 of the set, those of every other k ≤ 15
+/// 0.98–1.0.
+const ORDER_RATIO: f64 = 0.5;
+
+/// Most the two halves of a subsequence may lie apart (their centroids, as a fraction of the
+/// subsequence's extent): a piece is visited throughout the record, while a single curve whose
+/// rotation is near a rational p/k is swept once, slowly, by each subsequence. At 1780 and
+/// 1800 rad/s on configs/paper-like.toml (7 and 16 subsequences spanning 0.56 and 0.34 of the
+/// set) the halves lie 0.59 and 0.40 apart; the seven pieces at 1770 and 1790 rad/s, 0.07 and
+/// 0.15.
+const DRIFT_RATIO: f64 = 0.25;
 
 /// Separated pieces of a Poincaré set (scaled samples, in visiting order) of class `motion`: k
 /// for period-k, the number of closed curves visited in turn for a quasi-periodic set, 0 for
@@ -91,55 +102,48 @@ pub fn pieces<const D: usize>(samples: &[[f64; D]], motion: Motion) -> u32 {
     }
 }
 
-fn dist<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
-    (0..D).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max)
+/// The largest extent (max − min) over the components of `set`.
+fn extent<'a, const D: usize>(set: impl Iterator<Item = &'a [f64; D]>) -> f64 {
+    let (lo, hi) = set.fold(
+        ([f64::INFINITY; D], [f64::NEG_INFINITY; D]),
+        |(lo, hi), s| {
+            (
+                std::array::from_fn(|c| lo[c].min(s[c])),
+                std::array::from_fn(|c| hi[c].max(s[c])),
+            )
+        },
+    );
+    (0..D).map(|c| hi[c] - lo[c]).fold(0.0, f64::max)
 }
 
-/// Whether the k subsequences s_j, s_{j+k}, s_{j+2k}, … of n points are separated pieces,
-/// judged on their pairwise distances `d` (row-major n × n): the closest two points of different
-/// subsequences are farther apart than SEPARATION × the largest within-subsequence
-/// nearest-neighbour distance (no gap of a sparsely sampled curve is taken for a separation) and
-/// than a quarter of the largest subsequence's diameter (subsequences that each wander over
-/// several pieces are not pieces).
-fn separated(d: &[f64], n: usize, k: usize) -> bool {
-    let (mut within, mut between, mut diameter) = (0.0f64, f64::INFINITY, 0.0f64);
-    for i in 0..n {
-        let mut nn = f64::INFINITY;
-        for j in (0..n).filter(|&j| j != i) {
-            let d = d[i * n + j];
-            if i % k == j % k {
-                nn = nn.min(d);
-                diameter = diameter.max(d);
-            } else {
-                between = between.min(d);
-            }
-        }
-        within = within.max(nn);
-    }
-    between > SEPARATION * within && between > 0.25 * diameter
-}
-
-/// The largest k ≤ MAX_PIECES whose k subsequences are separated (a k-piece set visited in
-/// turn; a multiple of k splits a piece into interleaved halves, which are not), else 1.
+/// The order of visits: the smallest k ≤ MAX_PIECES (at least 8 samples each) whose k
+/// subsequences s_j, s_{j+k}, s_{j+2k}, … each span at most ORDER_RATIO of the whole set (one
+/// piece if none does) and whose halves lie over each other. A set of k curves visited in turn
+/// puts each subsequence on one curve, however close the curves lie; a multiple of k does so
+/// too, so the smallest is taken; a single curve, or curves visited in no fixed order, leave
+/// every subsequence spread over the set.
 fn torus_pieces<const D: usize>(samples: &[[f64; D]]) -> u32 {
-    let n = samples.len();
-    let top = MAX_PIECES.min(n / 8);
-    if top < 2 {
+    let top = MAX_PIECES.min(samples.len() / 8);
+    let whole = extent(samples.iter());
+    if top < 2 || !whole.is_finite() || whole <= 0.0 {
         return 1;
     }
-    // The distances once for all k (they were the classification's largest host cost: 15
-    // recomputations of every pair of 12-D samples per quasi-periodic instance).
-    let mut d = vec![0.0; n * n];
-    for i in 0..n {
-        for j in i + 1..n {
-            let v = dist(&samples[i], &samples[j]);
-            (d[i * n + j], d[j * n + i]) = (v, v);
-        }
-    }
     (2..=top)
-        .rev()
-        .find(|&k| separated(&d, n, k))
+        .find(|&k| {
+            (0..k).all(|j| {
+                let sub: Vec<&[f64; D]> = samples[j..].iter().step_by(k).collect();
+                let span = extent(sub.iter().copied());
+                let (a, b) = sub.split_at(sub.len() / 2);
+                let (ca, cb) = (centroid(a), centroid(b));
+                let apart = (0..D).map(|c| (ca[c] - cb[c]).abs()).fold(0.0, f64::max);
+                span <= ORDER_RATIO * whole && apart <= DRIFT_RATIO * span
+            })
+        })
         .map_or(1, |k| k as u32)
+}
+
+fn centroid<const D: usize>(set: &[&[f64; D]]) -> [f64; D] {
+    std::array::from_fn(|c| set.iter().map(|s| s[c]).sum::<f64>() / set.len() as f64)
 }
 
 #[cfg(test)]
@@ -207,5 +211,22 @@ mod tests {
             })
             .collect();
         assert_eq!(pieces(&shuffled, Motion::QuasiPeriodic), 1);
+        // Seven curves visited in turn, each as wide as the gaps between them (what the gap
+        // test missed at 1770 rad/s), are seven pieces; one circle whose rotation is near 1/7
+        // is one (each subsequence sweeps an arc once).
+        let seven: Vec<[f64; 2]> = (0..200)
+            .map(|n| {
+                let (c, a) = (TAU * (n % 7) as f64 / 7.0, TAU * rho * n as f64);
+                [4.0 * c.cos() + 1.5 * a.cos(), 4.0 * c.sin() + 1.5 * a.sin()]
+            })
+            .collect();
+        assert_eq!(pieces(&seven, Motion::QuasiPeriodic), 7);
+        let near: Vec<[f64; 2]> = (0..200)
+            .map(|n| {
+                let a = TAU * (1.0 / 7.0 + 0.0007) * n as f64;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        assert_eq!(pieces(&near, Motion::QuasiPeriodic), 1);
     }
 }
