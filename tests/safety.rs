@@ -1220,7 +1220,7 @@ fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
     let mut runs = 0;
     while kills < 24 {
         runs += 1;
-        assert!(runs < 80, "the campaign does not get its kills in");
+        assert!(runs < 200, "the campaign does not get its kills in");
         let resume = out.join(".gpusweep-parts").join("key.json").exists();
         let done = out.join("run.json").exists() && !resume;
         let extra: &[&str] = match (resume, done) {
@@ -1244,7 +1244,16 @@ fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
             _ => "random",
         };
         let start = std::time::Instant::now();
-        let at = std::time::Duration::from_secs_f64(whole_s * rng.below(1000) as f64 / 1000.0);
+        // A resumed run has only the missing parts to compute: the random moment falls within
+        // what is left (and the assembly), so that a loaded machine still gets its kills in.
+        let parts_done = fs::read_dir(out.join(".gpusweep-parts")).map_or(0, |d| {
+            d.flatten()
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+                .count()
+        });
+        let left = (1.0 - parts_done as f64 / 11.0).max(0.3);
+        let at =
+            std::time::Duration::from_secs_f64(whole_s * left * rng.below(1000) as f64 / 1000.0);
         let hit = loop {
             if child.try_wait().unwrap().is_some() {
                 break false;
@@ -1252,10 +1261,18 @@ fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
             let now = match how {
                 "random" => start.elapsed() >= at,
                 "index.html" => out.join("index.html").exists() && !done,
-                _ => fs::read_dir(&out).is_ok_and(|d| {
-                    d.flatten()
-                        .any(|e| e.file_name().to_string_lossy().ends_with(".partial"))
-                }),
+                // A final file being written, or every part in: the assembly has begun.
+                _ => {
+                    fs::read_dir(&out).is_ok_and(|d| {
+                        d.flatten()
+                            .any(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+                    }) || fs::read_dir(out.join(".gpusweep-parts")).is_ok_and(|d| {
+                        d.flatten()
+                            .filter(|e| e.file_name().to_string_lossy().ends_with(".mp"))
+                            .count()
+                            == 11
+                    }) && !done
+                }
             };
             if now {
                 child.kill().unwrap();
