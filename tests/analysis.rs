@@ -3,7 +3,9 @@
 //! chaotic Duffing system against a variational estimate, the Lorenz system's published exponent,
 //! and a two-frequency signal.
 
-use gpusweep::analysis::classify::{Motion, Thresholds, classify, detect_period};
+use gpusweep::analysis::classify::{
+    DecidedBy, Evidence, Motion, Psi, Thresholds, classify, detect_period,
+};
 use gpusweep::analysis::lyapunov::{LyapunovEstimate, benettin};
 use gpusweep::integrate::rk4::{RK4_C, rk4_step};
 use std::convert::Infallible;
@@ -68,6 +70,16 @@ impl Duffing {
     }
 }
 
+/// The class of a system forced at one frequency (no ball-pass phase), from λ1 alone.
+fn one_frequency(s: &[[f64; 2]], l: LyapunovEstimate) -> Motion {
+    let ev = Evidence {
+        lyap: Some(l),
+        k01: f64::NAN,
+        psi: None,
+    };
+    classify(s, &ev, &th()).motion
+}
+
 fn th() -> Thresholds {
     Thresholds {
         abs_tol: 1e-6,
@@ -92,7 +104,7 @@ fn forced_linear_oscillator_is_period_1_with_exponent_minus_zeta() {
         l.std_err / sys.period()
     );
     assert!((lam + 0.1).abs() < 0.002, "{lam}");
-    assert_eq!(classify(&s, Some(l), &th()), Motion::Periodic(1));
+    assert_eq!(one_frequency(&s, l), Motion::Periodic(1));
 }
 
 #[test]
@@ -114,7 +126,7 @@ fn double_well_duffing_period_doubling_cascade() {
             omega: 1.2,
         };
         let (s, l) = sys.run([1.0, 0.0], 600, 128, 400);
-        let got = classify(&s, Some(l), &th());
+        let got = one_frequency(&s, l);
         println!(
             "Duffing γ = {gamma}: {} (λ1 = {:.4} ± {:.4} per period)",
             got.label(),
@@ -189,7 +201,7 @@ fn ueda_oscillator_exponent_agrees_with_the_variational_estimate() {
         "Benettin {lam} vs variational {tangent}"
     );
     assert!((tangent - 0.1035).abs() < 0.005, "variational {tangent}");
-    assert_eq!(classify(&s, Some(l), &th()), Motion::Chaotic);
+    assert_eq!(one_frequency(&s, l), Motion::Chaotic);
 }
 
 #[test]
@@ -204,14 +216,50 @@ fn two_frequency_signal_is_quasi_periodic_not_periodic() {
         std_err: 1e-3,
         revs: 200,
     };
-    assert_eq!(classify(&s, Some(neutral), &th()), Motion::QuasiPeriodic);
+    assert_eq!(one_frequency(&s, neutral), Motion::QuasiPeriodic);
+    // Were the system forced at a second frequency whose phase advances by ρ a sample, the same
+    // circle would be a function of that phase: locked (period-1), not a 3-torus; λ1 near zero
+    // does not contradict a lock (a finite run cannot tell it from slightly negative), a
+    // positive one does.
+    let x: Vec<f64> = s.iter().map(|v| v[0]).collect();
+    let forced = |lyap| Evidence {
+        lyap: Some(lyap),
+        k01: f64::NAN,
+        psi: Some(Psi {
+            rotation: rho,
+            observable: &x,
+        }),
+    };
+    let locked = LyapunovEstimate {
+        per_rev: -0.3,
+        ..neutral
+    };
+    let v = classify(&s, &forced(locked), &th());
+    assert_eq!(
+        (v.motion, v.decided_by, v.psi_cover),
+        (Motion::Periodic(1), DecidedBy::CurveLyapunov, 1)
+    );
+    let v = classify(&s, &forced(neutral), &th());
+    assert_eq!(
+        (v.motion, v.decided_by),
+        (Motion::Periodic(1), DecidedBy::Curve)
+    );
+    let growing = LyapunovEstimate {
+        per_rev: 0.2,
+        ..neutral
+    };
+    let v = classify(&s, &forced(growing), &th());
+    assert_eq!(
+        (v.motion, v.decided_by),
+        (Motion::Undetermined, DecidedBy::CurveVsLyapunov)
+    );
     // The same set with a significantly positive exponent is chaotic.
     let positive = LyapunovEstimate {
         per_rev: 0.2,
         std_err: 0.01,
         revs: 200,
     };
-    assert_eq!(classify(&s, Some(positive), &th()), Motion::Chaotic);
+    assert_eq!(one_frequency(&s, positive), Motion::Chaotic);
     // A rational rotation number 3/7 is period-7.
     let s7: Vec<[f64; 2]> = (0..200)
         .map(|n| {
@@ -350,7 +398,7 @@ fn initial_conditions_in_the_band_reach_two_attractors() {
         for j in 0..12 {
             let y0 = [-6.0 + i as f64, -6.0 + j as f64];
             let (s, l) = sys.run(y0, 300, 32, 40);
-            let m = classify(&s, Some(l), &th());
+            let m = one_frequency(&s, l);
             assert_eq!(m, Motion::Periodic(1));
             amps.push(s[0][0]);
             g.add(&s, m);
@@ -403,11 +451,13 @@ fn lorenz_exponent_is_0_906_within_one_percent() {
 }
 
 #[test]
-fn quasi_periodically_forced_oscillator_has_a_three_piece_torus() {
+fn oscillator_forced_on_a_torus_is_locked_period_3() {
     // x'' + 0.2x' + x = cos(t/3) + 0.1 cos(√2 t), strobed every 2π: the steady state is
     // a₁cos(t/3 + φ₁) + a₂cos(√2 t + φ₂); the first term cycles through three values from one
     // sample to the next and the second is incommensurate, so the Poincaré set is three closed
-    // curves visited in turn (small enough, with this second amplitude, not to overlap).
+    // curves visited in turn (small enough, with this second amplitude, not to overlap). Each is
+    // a function of the second forcing's phase ψ (it advances by frac(√2) a sample): the response
+    // is locked to the forcing torus, period-3 in the rotor's terms, and both exponents are −0.1.
     use gpusweep::analysis::indicators::{pieces, zero_one_k};
     let h = TAU / STEPS as f64;
     let f = |t: f64, v: &[f64; 2]| {
@@ -427,15 +477,102 @@ fn quasi_periodically_forced_oscillator_has_a_three_piece_torus() {
             y = rk4_step(h, &y, |s, v| f(t0 + RK4_C[s] * h, v));
         }
     }
-    let neutral = LyapunovEstimate {
+    let damped = LyapunovEstimate {
         per_rev: -0.1 * TAU,
         std_err: 1e-3,
         revs: 300,
     };
-    let motion = classify(&samples, Some(neutral), &th());
-    assert_eq!(motion, Motion::QuasiPeriodic);
-    assert_eq!(pieces(&samples, motion), 3);
-    let k = zero_one_k(&samples.iter().map(|s| s[0]).collect::<Vec<f64>>());
+    let x: Vec<f64> = samples.iter().map(|s| s[0]).collect();
+    let k = zero_one_k(&x);
     println!("three-piece torus: K = {k:.3}");
     assert!(k < 0.2, "{k}");
+    let ev = Evidence {
+        lyap: Some(damped),
+        k01: k,
+        psi: Some(Psi {
+            rotation: 2f64.sqrt().fract(),
+            observable: &x,
+        }),
+    };
+    let v = classify(&samples, &ev, &th());
+    assert_eq!(
+        (v.motion, v.decided_by, v.psi_cover),
+        (Motion::Periodic(3), DecidedBy::CurveLyapunov, 1)
+    );
+    assert_eq!(pieces(&samples, v.motion), 3);
+    // Read without the second forcing's phase, the three curves are a torus with λ1 < 0: a
+    // contradiction the class says, not a guess.
+    let blind = classify(&samples, &Evidence { psi: None, ..ev }, &th());
+    assert_eq!(
+        (blind.motion, blind.decided_by),
+        (Motion::Undetermined, DecidedBy::NegativeNoCurve)
+    );
+}
+
+#[test]
+fn van_der_pol_forced_on_a_torus_is_a_three_torus() {
+    // x'' − 0.3(1 − x²)x' + x = 0.2 cos(Ω₁t) + 0.2 cos(Ω₂t), Ω₁ = 3.3 (strobed), Ω₂ = ρΩ₁ with ρ
+    // the golden mean: the limit cycle near frequency 1 locks to neither forcing, so the response
+    // carries a frequency of its own. Its Poincaré set is a band over ψ, λ1 = 0 (the cycle's
+    // phase is neutral) and K is regular: quasi-periodic in the strict sense.
+    use gpusweep::analysis::indicators::zero_one_k;
+    let (w1, rho) = (3.3, (5f64.sqrt() - 1.0) / 2.0);
+    let h = TAU / w1 / STEPS as f64;
+    let advance = |y: &mut [f64; 2], period: usize| {
+        for j in 0..STEPS {
+            *y = rk4_step(h, y, |s, v| {
+                let tau = (j as f64 + RK4_C[s]) * h;
+                // Ω₂t = 2πρ·period + Ω₂τ, reduced each period.
+                let psi = TAU * (rho * period as f64).fract() + rho * w1 * tau;
+                [
+                    v[1],
+                    0.3 * (1.0 - v[0] * v[0]) * v[1] - v[0]
+                        + 0.2 * (w1 * tau).cos()
+                        + 0.2 * psi.cos(),
+                ]
+            });
+        }
+    };
+    let mut y = [2.0, 0.0];
+    let (transient, record) = (300, 600);
+    let mut samples = Vec::new();
+    for p in 0..transient + record {
+        if p >= transient {
+            samples.push(y);
+        }
+        advance(&mut y, p);
+    }
+    let start = transient + record;
+    let l = benettin::<2, Infallible>(&[y], &[[1.0, 1.0]], 1e-8, 2000, |b, k| {
+        b.iter_mut().for_each(|s| advance(s, start + k as usize));
+        Ok(())
+    })
+    .unwrap()[0]
+        .unwrap();
+    let x: Vec<f64> = samples.iter().map(|s| s[0]).collect();
+    let k01 = zero_one_k(&x);
+    let ev = Evidence {
+        lyap: Some(l),
+        k01,
+        psi: Some(Psi {
+            rotation: rho,
+            observable: &x,
+        }),
+    };
+    let v = classify(&samples, &ev, &th());
+    println!(
+        "forced van der Pol: λ1 = {:.5} ± {:.5} per period, K = {k01:.3}, ψ roughness {:.3}: {}",
+        l.per_rev,
+        l.std_err,
+        v.psi_roughness,
+        v.motion.label()
+    );
+    assert!(
+        v.psi_roughness > gpusweep::analysis::torus::ROUGHNESS,
+        "{v:?}"
+    );
+    assert_eq!(
+        (v.motion, v.decided_by),
+        (Motion::QuasiPeriodic, DecidedBy::LyapunovZeroOne)
+    );
 }

@@ -1,10 +1,11 @@
-//! The shipped configs/paper-like.toml keeps the signature cells of docs/paper-study: a
-//! seven-piece torus at 1790 rad/s, a two-piece torus at 2060 rad/s and chaos at 2120 rad/s, with
-//! the default sweep schedule from rest. These are the study's own results (paper-like/sweep),
+//! The shipped configs/paper-like.toml keeps the signature cells of docs/paper-study: a response
+//! locked to the forcing torus with seven curves at 1790 rad/s (the paper's period-7 character),
+//! a locked period-2 at 2060 rad/s and chaos at 2120 rad/s, with the default sweep schedule from
+//! rest. These are the study's own results (paper-like/sweep),
 //! so a change to the model, the integrator or the classifier that moves them shows up here; if
 //! such a change is intended, rerun `bash docs/paper-study/run.sh` and update the study with it.
 
-use gpusweep::analysis::classify::Motion;
+use gpusweep::analysis::classify::{DecidedBy, Motion};
 use gpusweep::analysis::summary::{AnalysisSettings, analyze_chunk};
 use gpusweep::engine::cpu::CpuEngine;
 use gpusweep::integrate::ensemble::{Instance, Precision, Schedule};
@@ -35,21 +36,25 @@ fn paper_like_preset_keeps_the_studys_tori_and_chaos() {
     for r in &rows {
         let (l, e) = r.lyapunov_per_second();
         println!(
-            "{} rad/s: {} with {} pieces, λ1 = {l:.2} ± {e:.2} 1/s, K = {:.3}",
+            "{} rad/s: {} ({}) with {} pieces, λ1 = {l:.2} ± {e:.2} 1/s, K = {:.3}, ψ roughness \
+                {:.3}",
             r.omega,
             r.motion.label(),
+            r.decided_by.label(),
             r.pieces,
-            r.k01
+            r.k01,
+            r.psi_roughness
         );
     }
+    // Locked: seven (two) curves over the ball-pass phase, and λ1 < 0 bears the lock out.
     assert_eq!(
-        (rows[0].motion, rows[0].pieces),
-        (Motion::QuasiPeriodic, 7),
+        (rows[0].motion, rows[0].pieces, rows[0].decided_by),
+        (Motion::Periodic(7), 7, DecidedBy::CurveLyapunov),
         "1790 rad/s"
     );
     assert_eq!(
-        (rows[1].motion, rows[1].pieces),
-        (Motion::QuasiPeriodic, 2),
+        (rows[1].motion, rows[1].pieces, rows[1].decided_by),
+        (Motion::Periodic(2), 2, DecidedBy::CurveLyapunov),
         "2060 rad/s"
     );
     assert_eq!(rows[2].motion, Motion::Chaotic, "2120 rad/s");

@@ -88,8 +88,9 @@ fn class_rank(m: &Motion) -> (u32, u32) {
         Motion::Periodic(k) => (0, *k),
         Motion::QuasiPeriodic => (1, 0),
         Motion::Chaotic => (2, 0),
-        Motion::Failed => (3, 0),
-        Motion::OutOfRange => (4, 0),
+        Motion::Undetermined => (3, 0),
+        Motion::Failed => (4, 0),
+        Motion::OutOfRange => (5, 0),
     }
 }
 

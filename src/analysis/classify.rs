@@ -1,26 +1,41 @@
-//! Motion classes from a Poincaré (stroboscopic) set and the largest Lyapunov exponent.
+//! Motion classes of a rotor forced on a torus (unbalance at ω, ball passage at N_b ω_c), from
+//! its stroboscopic set, the ball-pass phase of each sample, the largest Lyapunov exponent and
+//! the 0–1 test. Each class names the tests that decided it (`DecidedBy`); where they disagree,
+//! or the evidence stays within its errors after the longest run, the class is "undetermined".
 //!
-//! Thresholds and why:
-//! - period-k: the smallest k ≤ 64 with max_n |s_{n+k} − s_n| ≤ max(rel_tol·E, abs_tol) in every
-//!   scaled component, where E is the set's extent (largest max − min over components). A
-//!   tolerance relative to the set's own size separates a period-2 orbit 50 μm across from a
-//!   closed curve 50 nm across; abs_tol (default 1e-4 of the scale: 0.5 nm with the clearance as
-//!   scale) stands for numerical noise, well above f32 rounding (~1e-12 m) and below any physical
-//!   amplitude. rel_tol 1e-3: a quasi-periodic set revisits a point within k steps only to
-//!   2π|kρ − p|·E, which exceeds 1e-3·E unless its rotation number ρ is within 1.6e-4/k of a
-//!   rational p/k — then the motion is, to this resolution, period-k.
-//! - chaotic: λ1 > max(chaos_per_rev, 3·std_err) per forcing period: a separation growing by e
-//!   at least every 100 periods, and significantly so. A quasi-periodic set has λ1 = 0; a finite
-//!   run measures it as 0 ± std_err.
-//! - quasi-periodic: neither — bounded, not periodic up to 64, λ1 not significantly positive.
+//! The tests and their thresholds:
+//! - repeat: the smallest k ≤ 64 with max_n |s_{n+k} − s_n| ≤ max(rel_tol·E, abs_tol) in every
+//!   scaled component, where E is the set's extent (largest max − min over components). abs_tol
+//!   (1e-4 of the scale: 0.5 nm with the clearance as scale) stands for numerical noise, well
+//!   above f32 rounding (~1e-12 m) and below any physical amplitude; rel_tol 1e-3 separates a
+//!   period-2 orbit 50 μm across from a closed curve 50 nm across. A repeat means the
+//!   ball-passage content is below that resolution: period-k outright.
+//! - ψ-curve (analysis::torus): k subsequences, each a smooth closed curve over the ball-pass
+//!   phase (covering it up to twice): the response is locked to the forcing torus. The curve
+//!   must be resolved (ratio ≤ 1.1) unless λ1 < 0 confirms the lock (then ≤ 1.5).
+//! - λ1 (Benettin): its sign is significant where |λ1| > max(chaos_per_rev, 3·std_err) per
+//!   forcing period (an e-fold every 100 periods at least, and by three standard errors);
+//!   "near zero" where |λ1| ≤ chaos_per_rev; "open" in between. A locked response has λ1 < 0,
+//!   a 3-torus λ1 = 0 (its own phase neither grows nor shrinks), chaos λ1 > 0.
+//! - 0–1 test (analysis::indicators): K > 0.5 says chaos.
+//!
+//! The classes: period-k (locked: a repeat, or a ψ-curve with λ1 not significantly above 0);
+//! quasi-periodic (a 3-torus: no ψ-curve, λ1 near zero, K regular); chaotic (no ψ-curve, λ1 > 0
+//! with K chaotic, or K chaotic while λ1 is open); undetermined (every other combination).
 
 use super::lyapunov::LyapunovEstimate;
+use super::torus::locking;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Motion {
+    /// Locked to the forcing torus with k subsequences (the paper's period-k).
     Periodic(u32),
+    /// A 3-torus: a frequency of the response's own beside ω and N_b ω_c.
     QuasiPeriodic,
     Chaotic,
+    /// The tests disagree, or stay within their errors after the longest run (`DecidedBy`
+    /// says which).
+    Undetermined,
     Failed,
     /// Integrated, but outside the range the model holds in (analysis::summary::ModelRange):
     /// no class is claimed for it.
@@ -33,6 +48,7 @@ impl Motion {
             Motion::Periodic(k) => format!("period-{k}"),
             Motion::QuasiPeriodic => "quasi-periodic".into(),
             Motion::Chaotic => "chaotic".into(),
+            Motion::Undetermined => "undetermined".into(),
             Motion::Failed => "diverged/failed".into(),
             Motion::OutOfRange => "outside-model-range".into(),
         }
@@ -92,28 +108,187 @@ pub fn detect_period<const D: usize>(samples: &[[f64; D]], th: &Thresholds) -> O
         .map(|k| k as u32)
 }
 
-/// Whether λ1 leaves the verdict open: positive beyond the chaos threshold but not yet by three
-/// standard errors. A longer run decides it (the same rule as `classify`).
-pub fn lyapunov_open(l: &LyapunovEstimate, th: &Thresholds) -> bool {
-    l.per_rev > th.chaos_per_rev && l.per_rev <= 3.0 * l.std_err
+/// What λ1 says, against the thresholds (see the module's docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sign {
+    Negative,
+    NearZero,
+    Positive,
+    /// Beyond chaos_per_rev in size but not by three standard errors.
+    Open,
 }
 
-/// Classifies one instance. `samples` are scaled; `lyap` None means the exponent could not be
-/// computed (the instance then counts as failed).
-pub fn classify<const D: usize>(
-    samples: &[[f64; D]],
-    lyap: Option<LyapunovEstimate>,
-    th: &Thresholds,
-) -> Motion {
+/// The sign of λ1 that `l` shows.
+pub fn lyapunov_sign(l: &LyapunovEstimate, th: &Thresholds) -> Sign {
+    let size = l.per_rev.abs();
+    if size <= th.chaos_per_rev {
+        Sign::NearZero
+    } else if size <= 3.0 * l.std_err {
+        Sign::Open
+    } else if l.per_rev > 0.0 {
+        Sign::Positive
+    } else {
+        Sign::Negative
+    }
+}
+
+/// Whether λ1 leaves its verdict open: beyond the threshold in size but not by three standard
+/// errors. A longer run decides it.
+pub fn lyapunov_open(l: &LyapunovEstimate, th: &Thresholds) -> bool {
+    lyapunov_sign(l, th) == Sign::Open
+}
+
+/// K above this says chaos (Gottwald & Melbourne's K is near 0 or near 1 in clear cases).
+pub const K01_CHAOS: f64 = 0.5;
+
+/// Which tests decided a class, or why none could: summary.csv's `decided_by`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum DecidedBy {
+    /// The set repeats after k samples.
+    Repeat,
+    /// k ψ-curves and λ1 < 0.
+    CurveLyapunov,
+    /// k ψ-curves; λ1 not computed, or not resolved from zero (and not positive).
+    Curve,
+    /// λ1 and the 0–1 test agree.
+    LyapunovZeroOne,
+    /// λ1 alone (K undefined: too few samples).
+    Lyapunov,
+    /// The 0–1 test alone (λ1 open or not computed).
+    ZeroOne,
+    /// Undetermined: ψ-curves, but λ1 is above zero by more than 3 standard errors.
+    CurveVsLyapunov,
+    /// Undetermined: λ1 and the 0–1 test disagree.
+    LyapunovVsZeroOne,
+    /// Undetermined: λ1 < 0 but no ψ-curve resolved: locked at a higher order than the test
+    /// tries (k > 16, or covering ψ more than twice), or a strange non-chaotic attractor (a
+    /// fractal set with λ1 < 0, which quasi-periodically forced systems can have).
+    NegativeNoCurve,
+    /// Undetermined: λ1 open after the longest run and K regular (or undefined).
+    Open,
+    /// Undetermined: no λ1 and no K.
+    Nothing,
+    /// Failed or outside the model's range: no test run.
+    NotClassified,
+}
+
+impl DecidedBy {
+    pub fn label(&self) -> &'static str {
+        match self {
+            DecidedBy::Repeat => "repeat",
+            DecidedBy::CurveLyapunov => "psi-curve+lyapunov",
+            DecidedBy::Curve => "psi-curve",
+            DecidedBy::LyapunovZeroOne => "lyapunov+0-1",
+            DecidedBy::Lyapunov => "lyapunov",
+            DecidedBy::ZeroOne => "0-1",
+            DecidedBy::CurveVsLyapunov => "psi-curve-vs-lyapunov",
+            DecidedBy::LyapunovVsZeroOne => "lyapunov-vs-0-1",
+            DecidedBy::NegativeNoCurve => "lyapunov-negative-no-curve",
+            DecidedBy::Open => "lyapunov-open",
+            DecidedBy::Nothing => "no-evidence",
+            DecidedBy::NotClassified => "-",
+        }
+    }
+}
+
+/// Everything a class rests on beside the samples.
+#[derive(Clone, Copy, Debug)]
+pub struct Evidence<'a> {
+    /// λ1, None where it was not computed or could not be.
+    pub lyap: Option<LyapunovEstimate>,
+    /// K of the 0–1 test (NaN where undefined).
+    pub k01: f64,
+    /// The second forcing's phase and what the ψ-curve test reads; None for a system forced at
+    /// one frequency only.
+    pub psi: Option<Psi<'a>>,
+}
+
+/// The ψ-curve test's input: a scalar observable once per revolution (contiguous, from the
+/// first sample on; summary uses the scaled x_p of the record and of the Benettin reference
+/// after it, so that k up to MAX_LOCK_K has enough samples) and the ball-pass phase advance per
+/// revolution, cycles (analysis::torus::ball_pass_rotation).
+#[derive(Clone, Copy, Debug)]
+pub struct Psi<'a> {
+    pub rotation: f64,
+    pub observable: &'a [f64],
+}
+
+/// A class and what it rests on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Verdict {
+    pub motion: Motion,
+    pub decided_by: DecidedBy,
+    /// Times each locked curve covers ψ (0 unless locked by the ψ-curve test).
+    pub psi_cover: u32,
+    /// Smallest roughness of the ψ-curve test (≈ 0 curves, 0.2–0.7 a band or a cloud; NaN
+    /// where not run).
+    pub psi_roughness: f64,
+}
+
+/// Classifies one instance from its scaled `samples` and `ev` (see the module's docs for the
+/// rules).
+pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresholds) -> Verdict {
+    let verdict = |motion, decided_by| Verdict {
+        motion,
+        decided_by,
+        psi_cover: 0,
+        psi_roughness: f64::NAN,
+    };
     if samples.is_empty() || samples.iter().any(|s| s.iter().any(|v| !v.is_finite())) {
-        return Motion::Failed;
+        return verdict(Motion::Failed, DecidedBy::NotClassified);
     }
     if let Some(k) = detect_period(samples, th) {
-        return Motion::Periodic(k);
+        return verdict(Motion::Periodic(k), DecidedBy::Repeat);
     }
-    match lyap {
-        None => Motion::Failed,
-        Some(l) if l.per_rev > th.chaos_per_rev.max(3.0 * l.std_err) => Motion::Chaotic,
-        Some(_) => Motion::QuasiPeriodic,
+    let sign = ev.lyap.map(|l| lyapunov_sign(&l, th));
+    let locking = ev.psi.map(|p| {
+        let seq: Vec<[f64; 1]> = p.observable.iter().map(|&v| [v]).collect();
+        locking(&seq, p.rotation)
+    });
+    let roughness = locking.map_or(f64::NAN, |l| l.best_roughness);
+    let k_chaos = ev.k01.is_finite().then_some(ev.k01 > K01_CHAOS);
+    if let Some(lock) = locking.and_then(|l| l.lock) {
+        // λ1 of a locked response is negative, but near a bifurcation its size is below what a
+        // finite run resolves: only a λ1 significantly above zero (by 3 standard errors)
+        // contradicts the lock.
+        let (motion, by) = match (ev.lyap, sign) {
+            (None, _) => (Motion::Periodic(lock.period()), DecidedBy::Curve),
+            (Some(_), Some(Sign::Negative)) => {
+                (Motion::Periodic(lock.period()), DecidedBy::CurveLyapunov)
+            }
+            (Some(l), _) if l.per_rev <= 3.0 * l.std_err => {
+                (Motion::Periodic(lock.period()), DecidedBy::Curve)
+            }
+            _ => (Motion::Undetermined, DecidedBy::CurveVsLyapunov),
+        };
+        return Verdict {
+            motion,
+            decided_by: by,
+            psi_cover: if motion == Motion::Undetermined {
+                0
+            } else {
+                lock.cover
+            },
+            psi_roughness: roughness,
+        };
+    }
+    use {DecidedBy as B, Motion as M};
+    let (motion, by) = match (sign, k_chaos) {
+        (Some(Sign::Positive), Some(true)) => (M::Chaotic, B::LyapunovZeroOne),
+        (Some(Sign::Positive), None) => (M::Chaotic, B::Lyapunov),
+        (Some(Sign::NearZero), Some(false)) => (M::QuasiPeriodic, B::LyapunovZeroOne),
+        (Some(Sign::NearZero), None) => (M::QuasiPeriodic, B::Lyapunov),
+        (Some(Sign::Positive | Sign::NearZero), Some(_)) => (M::Undetermined, B::LyapunovVsZeroOne),
+        (Some(Sign::Negative), _) => (M::Undetermined, B::NegativeNoCurve),
+        (Some(Sign::Open) | None, Some(true)) => (M::Chaotic, B::ZeroOne),
+        (Some(Sign::Open), _) => (M::Undetermined, B::Open),
+        (None, Some(false)) => (M::QuasiPeriodic, B::ZeroOne),
+        (None, None) => (M::Undetermined, B::Nothing),
+    };
+    Verdict {
+        motion,
+        decided_by: by,
+        psi_cover: 0,
+        psi_roughness: roughness,
     }
 }

@@ -92,12 +92,12 @@ const ORDER_RATIO: f64 = 0.5;
 const DRIFT_RATIO: f64 = 0.25;
 
 /// Separated pieces of a Poincaré set (scaled samples, in visiting order) of class `motion`: k
-/// for period-k, the number of closed curves visited in turn for a quasi-periodic set, 0 for
-/// chaotic or failed.
+/// for period-k, the number of bands or curves visited in turn for a quasi-periodic or
+/// undetermined set, 0 for chaotic or failed.
 pub fn pieces<const D: usize>(samples: &[[f64; D]], motion: Motion) -> u32 {
     match motion {
         Motion::Periodic(k) => k,
-        Motion::QuasiPeriodic => torus_pieces(samples),
+        Motion::QuasiPeriodic | Motion::Undetermined => torus_pieces(samples),
         Motion::Chaotic | Motion::Failed | Motion::OutOfRange => 0,
     }
 }

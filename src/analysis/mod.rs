@@ -11,3 +11,4 @@ pub mod lyapunov;
 pub mod regimes;
 pub mod spectrum;
 pub mod summary;
+pub mod torus;

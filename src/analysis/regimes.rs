@@ -80,20 +80,27 @@ pub fn points_of(rows: &[Summary]) -> Vec<Point> {
 /// marks a jump: a saddle-node jump between coexisting branches, or the birth of a large torus.
 const JUMP_FACTOR: f64 = 10.0;
 
+/// The bifurcation between class `a` (the lower speed) and `b`, in the terms of a response on
+/// the forcing torus: a locked period-k response doubles (k → 2k), loses its lock to a 3-torus
+/// (a Neimark–Sacker bifurcation: the torus's own frequency is born), or gives way to chaos.
 fn kind(a: &Motion, b: &Motion, jump: bool) -> String {
     use Motion::*;
     let s = match (a, b) {
-        (Periodic(k), Periodic(m)) if *m == 2 * *k || *k == 2 * *m => "period-doubling",
-        (Periodic(_), Periodic(_)) => "periodic to periodic",
-        (Periodic(_), QuasiPeriodic) | (QuasiPeriodic, Periodic(_)) => {
-            "Neimark-Sacker (torus) bifurcation"
-        }
+        (Periodic(k), Periodic(m)) if *m == 2 * *k => "period doubling on the torus (k to 2k)",
+        (Periodic(k), Periodic(m)) if *k == 2 * *m => "period halving on the torus (2k to k)",
+        (Periodic(_), Periodic(_)) => "locked to locked (k changes)",
+        (Periodic(_), QuasiPeriodic) => "torus birth (Neimark-Sacker): locked to 3-torus",
+        (QuasiPeriodic, Periodic(_)) => "locking (Neimark-Sacker, reversed): 3-torus to locked",
         (OutOfRange, _) | (_, OutOfRange) => "edge of the model's range",
-        (_, Chaotic) | (Chaotic, _) => "onset/end of chaos",
         (Failed, _) | (_, Failed) => "failure boundary",
-        (QuasiPeriodic, QuasiPeriodic) => "torus to torus",
+        (Undetermined, _) | (_, Undetermined) => "class unresolved on one side",
+        (Periodic(_) | QuasiPeriodic, Chaotic) => "regular to chaotic",
+        (Chaotic, Periodic(_) | QuasiPeriodic) => "chaotic to regular",
+        (QuasiPeriodic, QuasiPeriodic) | (Chaotic, Chaotic) => "same class",
     };
-    if jump {
+    if jump && s == "same class" {
+        "amplitude jump within the class (saddle-node-like)".to_string()
+    } else if jump {
         format!("{s}, with an amplitude jump (saddle-node-like)")
     } else {
         s.to_string()
@@ -178,9 +185,9 @@ mod tests {
             (r[0].start_rad_s, r[0].end_rad_s, r[0].speeds),
             (1.0, 2.0, 2)
         );
-        assert!(t[0].kind.starts_with("period-doubling") && t[0].kind.contains("jump"));
+        assert!(t[0].kind.starts_with("period doubling") && t[0].kind.contains("jump"));
         assert_eq!((t[0].below_rad_s, t[0].above_rad_s), (2.0, 3.0));
-        assert!(t[1].kind.starts_with("Neimark"));
-        assert_eq!(t[2].kind, "onset/end of chaos");
+        assert!(t[1].kind.starts_with("torus birth"));
+        assert_eq!(t[2].kind, "regular to chaotic");
     }
 }

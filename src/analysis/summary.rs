@@ -1,10 +1,14 @@
 //! Per-instance analysis: the largest Lyapunov exponent on the run's own engine, the motion
 //! class, amplitude statistics and spectral lines, the rows of summary.csv.
 
-use super::classify::{Motion, Thresholds, classify, detect_period, lyapunov_open};
+use super::classify::{
+    DecidedBy, Evidence, K01_CHAOS, Motion, Psi, Sign, Thresholds, Verdict, classify,
+    detect_period, lyapunov_sign,
+};
 use super::indicators::{pieces, zero_one_k};
 use super::lyapunov::{Benettin, LyapunovEstimate};
 use super::spectrum::{amplitude_spectrum, dominant_lines};
+use super::torus::ball_pass_rotation;
 use crate::engine::backend::Engine;
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision};
@@ -129,6 +133,13 @@ pub struct Summary {
     /// Parameter cell (0 unless the ensemble varies model parameters).
     pub cell: u32,
     pub motion: Motion,
+    /// The tests that decided `motion` (or why none could).
+    pub decided_by: DecidedBy,
+    /// Times each locked curve covers the ball-pass phase (0 unless locked by the ψ-curve test).
+    pub psi_cover: u32,
+    /// Smallest roughness of the ψ-curve test: ≈ 0 curves over ψ, 0.2–0.7 a band or a cloud
+    /// (NaN where not run).
+    pub psi_roughness: f64,
     pub lyapunov: Option<LyapunovEstimate>,
     /// K of the 0–1 test on the scaled x_p stroboscopic sequence (≈ 1 chaos, ≈ 0 regular).
     pub k01: f64,
@@ -188,29 +199,15 @@ pub fn scaled(inst: &Instance, samples: &[State<f64>]) -> Vec<State<f64>> {
         .collect()
 }
 
-/// K above this says chaos (Gottwald & Melbourne's K is near 0 or near 1 in clear cases).
-pub const K01_CHAOS: f64 = 0.5;
-
-/// The class from λ1 and the 0–1 test's K: λ1 decides; where its verdict is still open after the
-/// longest run (positive, not by 3 standard errors), K decides. Returns the class and whether the
-/// two indicators agree.
-fn motion_of(
-    scaled: &[State<f64>],
-    lyap: Option<LyapunovEstimate>,
-    k01: f64,
-    th: &Thresholds,
-) -> (Motion, bool) {
-    let mut motion = classify(scaled, lyap, th);
-    if motion == Motion::QuasiPeriodic
-        && lyap.is_some_and(|l| lyapunov_open(&l, th))
-        && k01 > K01_CHAOS
-    {
-        motion = Motion::Chaotic;
-    }
-    let agree = !k01.is_finite()
-        || matches!(motion, Motion::Failed)
-        || (motion == Motion::Chaotic) == (k01 > K01_CHAOS);
-    (motion, agree)
+/// The verdict on one instance's scaled samples, and whether λ1 and the 0–1 test agree on
+/// chaos (true where either is missing).
+fn motion_of(scaled: &[State<f64>], ev: &Evidence, th: &Thresholds) -> (Verdict, bool) {
+    let v = classify(scaled, ev, th);
+    let lyap_chaos = ev.lyap.map(|l| lyapunov_sign(&l, th) == Sign::Positive);
+    let agree = !ev.k01.is_finite()
+        || matches!(v.motion, Motion::Failed)
+        || lyap_chaos.is_none_or(|c| c == (ev.k01 > K01_CHAOS));
+    (v, agree)
 }
 
 /// The summary row of one instance whose exponent is `lyap`; `more_xp` continues its scaled x_p
@@ -230,18 +227,29 @@ fn summarize(
         .take(MAX_K01_SAMPLES)
         .collect();
     let k01 = zero_one_k(&phi);
-    let (motion, indicators_agree) = if r.status.is_ok() && !in_model_range(inst, r, &MODEL_RANGE) {
-        (Motion::OutOfRange, true)
-    } else if r.status.is_ok() {
-        motion_of(
-            &sc,
-            if set.lyapunov_revs > 0 { lyap } else { None },
-            k01,
-            &set.thresholds,
-        )
-    } else {
-        (Motion::Failed, true)
+    let not_classified = |motion| Verdict {
+        motion,
+        decided_by: DecidedBy::NotClassified,
+        psi_cover: 0,
+        psi_roughness: f64::NAN,
     };
+    let (verdict, indicators_agree) = if r.status.is_ok() && !in_model_range(inst, r, &MODEL_RANGE)
+    {
+        (not_classified(Motion::OutOfRange), true)
+    } else if r.status.is_ok() {
+        let ev = Evidence {
+            lyap: if set.lyapunov_revs > 0 { lyap } else { None },
+            k01,
+            psi: Some(Psi {
+                rotation: ball_pass_rotation(inst.params.cage_ratio, inst.params.n_b),
+                observable: &phi,
+            }),
+        };
+        motion_of(&sc, &ev, &set.thresholds)
+    } else {
+        (not_classified(Motion::Failed), true)
+    };
+    let motion = verdict.motion;
     let xp: Vec<f64> = r.samples.iter().map(|s| s[XP]).collect();
     let (f, a) = amplitude_spectrum(&xp, 1.0);
     let mut lines = [(f64::NAN, f64::NAN); 2];
@@ -253,6 +261,9 @@ fn summarize(
         ic: inst.ic,
         cell: inst.cell,
         motion,
+        decided_by: verdict.decided_by,
+        psi_cover: verdict.psi_cover,
+        psi_roughness: verdict.psi_roughness,
         lyapunov: lyap,
         k01,
         indicators_agree,
@@ -283,7 +294,8 @@ pub const MAX_K01_SAMPLES: usize = 2000;
 
 /// λ1 of each instance `idx` (ok ones) from its final state, in rounds on `engine`: a first run of
 /// `set.lyapunov_revs`, then, for the instances that are not periodic and whose verdict is still
-/// open (`lyapunov_open`), runs doubled until decided or `set.max_revs`. Also returns the
+/// open (`lyapunov_open`) or positive against a regular 0–1 test, runs doubled until decided or
+/// `set.max_revs`. Also returns the
 /// reference trajectory's scaled x_p once per revolution: it continues the recorded samples on
 /// the attractor, so the 0–1 test gets a longer sequence at no cost.
 fn lyapunov_rounds(
@@ -339,9 +351,19 @@ fn lyapunov_rounds(
         if 2 * revs > set.max_revs {
             break;
         }
+        // Extended: an open λ1, and a positive one the 0–1 test does not (yet) bear out: both
+        // indicators get a longer record before the class can be "undetermined". K of the
+        // continuation alone decides this (it does not depend on the scale of x_p).
         let keep: Vec<bool> = live
             .iter()
-            .map(|&j| !periodic[j] && est[j].is_some_and(|l| lyapunov_open(&l, &set.thresholds)))
+            .map(|&j| {
+                !periodic[j]
+                    && est[j].is_some_and(|l| match lyapunov_sign(&l, &set.thresholds) {
+                        Sign::Open => true,
+                        Sign::Positive => zero_one_k(&xp[j]) <= K01_CHAOS,
+                        _ => false,
+                    })
+            })
             .collect();
         b.retain(&keep);
         live = live

@@ -13,7 +13,8 @@ use crate::model::equations::{Contact, STATE_COLUMNS, State};
 use std::path::{Path, PathBuf};
 
 pub const SUMMARY_HEADER: &str = "omega_rad_s,ic,motion,period,pieces,lyapunov_1_s,\
-    lyapunov_std_err_1_s,lyapunov_revs,zero_one_k,indicators_agree,x_p_min_m,x_p_max_m,x_p_mean_m,\
+    lyapunov_std_err_1_s,lyapunov_revs,zero_one_k,indicators_agree,decided_by,psi_cover,\
+    psi_roughness,x_p_min_m,x_p_max_m,x_p_mean_m,\
     y_p_min_m,y_p_max_m,y_p_mean_m,x_R_min_m,x_R_max_m,x_R_mean_m,y_R_min_m,y_R_max_m,y_R_mean_m,\
     f1_hz,a1_m,f2_hz,a2_m,strobe_f1_per_rev,strobe_a1_m,strobe_f2_per_rev,strobe_a2_m,attractor,\
     peak_force_R_N,peak_force_L_N,peak_ball_load_R_N,peak_ball_load_L_N,mean_loaded_balls_R,\
@@ -90,14 +91,17 @@ fn summary_line(r: &Summary, cols: &ParamColumns) -> String {
     let revs = r.lyapunov.map(|l| l.revs.to_string()).unwrap_or_default();
     let (m, k, p) = (r.motion.label(), r.motion.period(), r.pieces);
     let mut line = format!(
-        "{},{}{},{m},{k},{p},{},{},{revs},{},{}",
+        "{},{}{},{m},{k},{p},{},{},{revs},{},{},{},{},{}",
         r.omega,
         r.ic,
         cols.fields(r.cell),
         num(l),
         num(le),
         num(r.k01),
-        r.indicators_agree
+        r.indicators_agree,
+        r.decided_by.label(),
+        r.psi_cover,
+        num(r.psi_roughness)
     );
     for e in &r.extents {
         line += &format!(",{},{},{}", num(e.min), num(e.max), num(e.mean));

@@ -109,6 +109,7 @@ fn map_color(c: &MapCell) -> RGBColor {
         Motion::QuasiPeriodic if c.pieces > 1 => PIECES[(c.pieces as usize - 2) % PIECES.len()],
         Motion::QuasiPeriodic => RGBColor(255, 127, 14),
         Motion::Chaotic => RGBColor(214, 39, 40),
+        Motion::Undetermined => RGBColor(230, 230, 230),
         Motion::Failed => RGBColor(127, 127, 127),
         Motion::OutOfRange => RGBColor(0, 0, 0),
     }

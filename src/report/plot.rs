@@ -41,6 +41,8 @@ pub fn motion_color(label: &str) -> RGBColor {
         "period-1" => RGBColor(31, 119, 180),
         "quasi-periodic" => RGBColor(255, 127, 14),
         "chaotic" => RGBColor(214, 39, 40),
+        "undetermined" => RGBColor(190, 190, 190),
+        "outside-model-range" => RGBColor(0, 0, 0),
         "diverged/failed" => RGBColor(127, 127, 127),
         _ => RGBColor(44, 160, 44), // period-k, k > 1
     }

@@ -1,0 +1,309 @@
+//! Locking on the forcing torus: whether a stroboscopic sequence is a smooth function of the
+//! ball-pass phase, the test behind the "period-k" class of a rotor forced at two frequencies.
+//!
+//! The model is forced at ω (unbalance) and at N_b ω_c (ball passage, the varying compliance),
+//! whose ratio N_b ω_c/ω = N_b ρ_c is 3.0846 for the 6306 (401/130 with the races as printed:
+//! the forcing repeats only after 130 revolutions, longer than the features looked for here). A stroboscopic sample at
+//! t_n = 2πn/ω therefore carries a known ball-pass phase ψ_n = N_b(φ_c0 + 2π ρ_c n) mod 2π that
+//! advances by the same 2π·frac(N_b ρ_c) every revolution. A response locked to the forcing,
+//! x(t) = G(ωt/k, N_b ω_c t/m) with G smooth on the torus, gives k subsequences n ≡ j (mod k),
+//! each a smooth closed curve over a hidden phase θ that advances by (frac(k N_b ρ_c) + p)/m
+//! cycles a sample (the curve covers ψ m times, p picks the branch). A response with a
+//! frequency of its own (a 3-torus) fills a band over every such θ; chaos fills a cloud.
+//!
+//! The test: sort a subsequence by a candidate θ and predict each sample from its two
+//! neighbours along θ by linear interpolation. Along a smooth curve the prediction misses by
+//! O(Δθ²), far less than the neighbours differ from each other (O(Δθ)); across a band the
+//! neighbours are unrelated in the band's own direction and the miss is as large as their
+//! difference. The roughness, Σ|miss| / Σ|difference of the neighbours|, is near 0 for a curve
+//! and 0.2–0.7 for a band or a cloud; a subsequence is a curve where it is at most ROUGHNESS.
+//! Sums, not medians: a path that jumps between separate pieces now and then (the wrong k) puts
+//! each jump into both sums alike and so scores near 1/2, however rare the jumps.
+
+use crate::integrate::ensemble::Instance;
+use std::f64::consts::TAU;
+
+/// Most subsequences (the k of period-k) the curve test tries.
+pub const MAX_LOCK_K: usize = 16;
+/// Most times a locked curve may cover ψ (a response at N_b ω_c / m).
+pub const MAX_COVER: u32 = 2;
+/// Fewest samples a subsequence needs for its roughness to mean anything.
+pub const MIN_PER_CURVE: usize = 32;
+/// Largest roughness of a curve. On configs/paper-like.toml (1700–2500 rad/s at 10 rad/s, 400
+/// samples of x_p each, the long reference runs of docs/classification.md) every lock that a
+/// negative λ1 confirms scores ≤ 0.105, every 3-torus (λ1 ≈ 0, no lock) ≥ 0.20 and every
+/// chaotic set ≥ 0.36.
+pub const ROUGHNESS: f64 = 0.15;
+
+/// Ball-pass phase advance per revolution, cycles in [0, 1): frac(N_b ρ_c).
+pub fn ball_pass_rotation(cage_ratio: f64, n_b: u32) -> f64 {
+    (n_b as f64 * cage_ratio).rem_euclid(1.0)
+}
+
+/// ψ at the start of revolution `rev` of `inst` (rad in [0, 2π)): N_b times the cage phase,
+/// from the integer revolution count (crate::model::equations::cage_phase_at_rev).
+pub fn ball_pass_phase(inst: &Instance, rev: u64) -> f64 {
+    let p = &inst.params;
+    let cage = inst.cage_phase0 / TAU + (p.cage_ratio * rev as f64).rem_euclid(1.0);
+    TAU * (p.n_b as f64 * cage).rem_euclid(1.0)
+}
+
+/// A sequence found locked: k subsequences, each a curve covering ψ `cover` times on which the
+/// hidden phase advances by (frac(k N_b ρ_c) + branch)/cover a sample, the largest roughness
+/// among them `roughness`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lock {
+    pub k: u32,
+    pub cover: u32,
+    pub branch: u32,
+    pub roughness: f64,
+}
+
+impl Lock {
+    /// The period the stroboscopic map shows: the number of pieces visited in turn. A curve
+    /// covering ψ twice whose sheets swap at every sample (branch 1) looks like two curves
+    /// visited alternately, a period-2 in the paper's reading; one traversed slowly (branch 0)
+    /// like one curve. So k·cover/gcd(branch, cover).
+    pub fn period(&self) -> u32 {
+        let g = gcd(self.branch, self.cover);
+        self.k * self.cover / g
+    }
+}
+
+fn gcd(a: u32, b: u32) -> u32 {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+/// What the curve test found: the lock (smallest k, then smallest cover) if any, and the
+/// smallest worst-subsequence roughness over every (k, cover, branch) tried (NaN when none
+/// could be tried), which says how close to a curve the set came.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Locking {
+    pub lock: Option<Lock>,
+    pub best_roughness: f64,
+}
+
+/// The curve test on `samples` (scaled, in order, one per revolution) whose ball-pass phase
+/// advances by `rho` cycles a revolution.
+pub fn locking<const D: usize>(samples: &[[f64; D]], rho: f64) -> Locking {
+    let mut best = f64::NAN;
+    for k in 1..=MAX_LOCK_K.min(samples.len() / MIN_PER_CURVE) {
+        let step = (k as f64 * rho).rem_euclid(1.0);
+        for m in 1..=MAX_COVER {
+            for p in 0..m {
+                let theta = (step + p as f64) / m as f64;
+                let worst = (0..k)
+                    .map(|j| {
+                        let sub: Vec<&[f64; D]> = samples[j..].iter().step_by(k).collect();
+                        roughness(&sub, theta)
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                best = best.min(worst);
+                if std::env::var("TDBG").is_ok() {
+                    eprintln!("k {k} m {m} p {p} worst {worst}");
+                }
+                if worst <= ROUGHNESS {
+                    return Locking {
+                        lock: Some(Lock {
+                            k: k as u32,
+                            cover: m,
+                            branch: p,
+                            roughness: worst,
+                        }),
+                        best_roughness: worst,
+                    };
+                }
+            }
+        }
+    }
+    Locking {
+        lock: None,
+        best_roughness: best,
+    }
+}
+
+/// Σ|miss| / Σ|neighbour difference| of `sub` ordered (cyclically) by θ_i = frac(i·theta),
+/// where a sample's miss is its distance from the linear interpolation of its two neighbours at
+/// its θ: 0 for a smooth curve over θ (and for a set of one point), 0.2–0.7 for a band.
+///
+/// Samples at the same θ (a rational rotation repeats its phases: the 6306's N_b ρ_c is 401/130,
+/// so ψ repeats after 130 revolutions) count once in the interpolation, by their first
+/// occurrence; every later one adds its distance from that first one to the misses and the
+/// mean neighbour difference to the differences: nil for a locked response, which repeats
+/// exactly, and the band's own width for a 3-torus.
+pub fn roughness<const D: usize>(sub: &[&[f64; D]], theta: f64) -> f64 {
+    let mut order: Vec<(f64, usize)> = (0..sub.len())
+        .map(|i| ((i as f64 * theta).rem_euclid(1.0), i))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // Representatives (first at each θ) and the later samples at the same θ.
+    let mut reps: Vec<(f64, usize)> = Vec::new();
+    let mut repeats: Vec<(usize, usize)> = Vec::new();
+    for &(t, i) in &order {
+        match reps.last() {
+            Some(&(tr, r)) if t - tr < SAME_PHASE => repeats.push((r, i)),
+            _ => reps.push((t, i)),
+        }
+    }
+    let n = reps.len();
+    if n < 3 {
+        return f64::NAN;
+    }
+    let (mut miss, mut diff) = (0.0, 0.0);
+    for j in 0..n {
+        let (a, b) = (reps[(j + n - 1) % n], reps[(j + 1) % n]);
+        let (t, ta, tb) = (
+            reps[j].0,
+            a.0 - if j == 0 { 1.0 } else { 0.0 },
+            b.0 + if j == n - 1 { 1.0 } else { 0.0 },
+        );
+        let w = if tb > ta { (t - ta) / (tb - ta) } else { 0.5 };
+        let (xa, xb, x) = (sub[a.1], sub[b.1], sub[reps[j].1]);
+        let guess: [f64; D] = std::array::from_fn(|c| xa[c] + w * (xb[c] - xa[c]));
+        miss += distance(x, &guess);
+        diff += distance(xa, xb);
+    }
+    let mean_diff = diff / n as f64;
+    for &(r, i) in &repeats {
+        miss += distance(sub[r], sub[i]);
+        diff += mean_diff;
+    }
+    if diff > 0.0 { miss / diff } else { 0.0 }
+}
+
+/// Phases closer than this (cycles) are the same phase: far below the 1/N spacing of any
+/// record, far above the rounding of frac(i·θ) for i up to 10⁷ (~1e-9).
+const SAME_PHASE: f64 = 1e-7;
+
+fn distance<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    (0..D).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOLD: f64 = 0.618_033_988_749_895;
+
+    /// A smooth function of ψ plus `band` times an independent phase's cosine, in two
+    /// components; three subsequences (cos 2πn/3 added) when `k3`.
+    fn torus(n: usize, rho: f64, band: f64, k3: bool) -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|i| {
+                let psi = TAU * rho * i as f64;
+                // π/10 a sample: over 400 samples it drifts at least 1.5 cycles away from every
+                // candidate rotation the test tries (√2·0.37 would stay within 0.02 of k = 7,
+                // cover 2: a band no finite record tells from that lock).
+                let own = TAU * std::f64::consts::PI / 10.0 * i as f64;
+                let sub = if k3 {
+                    3.0 * (TAU * i as f64 / 3.0).cos()
+                } else {
+                    0.0
+                };
+                [
+                    psi.cos() + 0.3 * (2.0 * psi).sin() + band * own.cos() + sub,
+                    psi.sin() + band * own.sin(),
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_function_of_psi_is_locked_and_a_band_is_not() {
+        let one = locking(&torus(400, GOLD, 0.0, false), GOLD);
+        assert_eq!(one.lock.map(|l| (l.k, l.cover)), Some((1, 1)), "{one:?}");
+        assert!(one.best_roughness < 0.01, "{one:?}");
+        // With an own frequency of 30 % of the curve's size the set is a band at every k.
+        let band = locking(&torus(400, GOLD, 0.3, false), GOLD);
+        assert_eq!(band.lock, None, "{band:?}");
+        assert!(band.best_roughness > 0.2, "{band:?}");
+        // Three curves visited in turn: k = 3, not 1.
+        let three = locking(&torus(600, GOLD, 0.0, true), GOLD);
+        assert_eq!(
+            three.lock.map(|l| (l.k, l.cover)),
+            Some((3, 1)),
+            "{three:?}"
+        );
+        // A rational rotation (the 6306's 11/130 a revolution) repeats its phases after 130
+        // samples: the repeats of a curve coincide, those of a band do not.
+        let r = 11.0 / 130.0;
+        let rational = locking(&torus(400, r, 0.0, false), r);
+        assert_eq!(rational.lock.map(|l| l.k), Some(1), "{rational:?}");
+        let rational_band = locking(&torus(400, r, 0.3, false), r);
+        assert_eq!(rational_band.lock, None, "{rational_band:?}");
+        // The wrong rotation number sees a band: the test reads ψ, not the shape alone.
+        let wrong = locking(&torus(400, GOLD, 0.0, false), 0.2 * 2f64.sqrt());
+        assert_eq!(wrong.lock, None, "{wrong:?}");
+    }
+
+    #[test]
+    fn a_curve_covering_psi_twice_is_locked_with_cover_2() {
+        // x = F(ψ/2): a response at half the ball-pass frequency.
+        let s: Vec<[f64; 2]> = (0..400)
+            .map(|i| {
+                let half = TAU * GOLD * i as f64 / 2.0;
+                [half.cos(), (2.0 * half).sin() + 0.2 * half.sin()]
+            })
+            .collect();
+        let l = locking(&s, GOLD);
+        assert_eq!(l.lock.map(|l| (l.k, l.cover)), Some((1, 2)), "{l:?}");
+        // Its hidden phase advances by ρ/2 a sample: one curve, traversed slowly.
+        assert_eq!(l.lock.map(|l| l.period()), Some(1));
+        // With the sheets swapped at every sample (the phase advancing by (ρ + 1)/2) the map
+        // shows two curves visited alternately: period-2.
+        let swapped: Vec<[f64; 2]> = (0..400)
+            .map(|i| {
+                let half = TAU * (GOLD + 1.0) * i as f64 / 2.0;
+                [half.cos(), (2.0 * half).sin() + 0.2 * half.sin()]
+            })
+            .collect();
+        let l = locking(&swapped, GOLD).lock.expect("locked");
+        assert_eq!((l.k, l.cover, l.branch, l.period()), (1, 2, 1, 2));
+    }
+
+    #[test]
+    fn roughness_is_zero_on_a_curve_and_large_on_noise_and_on_jumps() {
+        let curve: Vec<[f64; 1]> = (0..200).map(|i| [(TAU * GOLD * i as f64).sin()]).collect();
+        let refs: Vec<&[f64; 1]> = curve.iter().collect();
+        let r = roughness(&refs, GOLD);
+        assert!(r < 0.01, "{r}");
+        // A deterministic scramble (Weyl sequence of an unrelated irrational): noise over θ.
+        let noise: Vec<[f64; 1]> = (0..200)
+            .map(|i| [(i as f64 * 3f64.sqrt() * 1000.0).fract()])
+            .collect();
+        let refs: Vec<&[f64; 1]> = noise.iter().collect();
+        let r = roughness(&refs, GOLD);
+        assert!(r > 0.3, "{r}");
+        // A curve with a rare jump to a far piece (one sample in 20) is not a curve.
+        let jumps: Vec<[f64; 1]> = (0..200)
+            .map(|i| [(TAU * GOLD * i as f64).sin() + if i % 20 == 0 { 50.0 } else { 0.0 }])
+            .collect();
+        let refs: Vec<&[f64; 1]> = jumps.iter().collect();
+        let r = roughness(&refs, GOLD);
+        assert!(r > ROUGHNESS, "{r}");
+        // One repeated point is a curve.
+        let point = [[1.0]; 30];
+        let refs: Vec<&[f64; 1]> = point.iter().collect();
+        assert_eq!(roughness(&refs, GOLD), 0.0);
+    }
+
+    #[test]
+    fn ball_pass_phase_advances_by_the_rotation_each_revolution() {
+        let cfg = crate::model::config::Config::preset();
+        let mut inst = Instance::new(&cfg, 2000.0, 0, [0.0; 12]);
+        inst.cage_phase0 = 1.0;
+        let rho = ball_pass_rotation(inst.params.cage_ratio, inst.params.n_b);
+        // MODEL.md: N_b ω_c / ω = 3.084615.
+        assert!((rho - 0.084_615).abs() < 1e-6, "{rho}");
+        for rev in [0u64, 1, 7, 1000, 123_456_789] {
+            let a = ball_pass_phase(&inst, rev);
+            let b = ball_pass_phase(&inst, rev + 1);
+            let step = ((b - a) / TAU).rem_euclid(1.0);
+            assert!((step - rho).abs() < 1e-6, "rev {rev}: {step}");
+            assert!((0.0..TAU).contains(&a));
+        }
+        // At rev 0 it is N_b times the cage phase.
+        let want = (8.0 * 1.0f64).rem_euclid(TAU);
+        assert!((ball_pass_phase(&inst, 0) - want).abs() < 1e-12);
+    }
+}
