@@ -576,3 +576,64 @@ fn van_der_pol_forced_on_a_torus_is_a_three_torus() {
         (Motion::QuasiPeriodic, DecidedBy::LyapunovZeroOne)
     );
 }
+
+#[test]
+fn lorenz_spectrum_is_0_906_0_minus_14_57() {
+    // Sprott (2001): 0.9056, 0, −14.5723; the sum is the trace, −(σ + 1 + β) = −13.667.
+    use gpusweep::analysis::lyapunov_spectrum::spectrum;
+    let f = |v: &[f64; 3]| {
+        [
+            10.0 * (v[1] - v[0]),
+            v[0] * (28.0 - v[2]) - v[1],
+            v[0] * v[1] - 8.0 / 3.0 * v[2],
+        ]
+    };
+    let jv = |s: &[f64; 3], d: &[f64; 3]| {
+        [
+            10.0 * (d[1] - d[0]),
+            (28.0 - s[2]) * d[0] - d[1] - s[0] * d[2],
+            s[1] * d[0] + s[0] * d[1] - 8.0 / 3.0 * d[2],
+        ]
+    };
+    let mut y = [1.0, 1.0, 1.0];
+    for _ in 0..100 {
+        lorenz_advance(&mut y);
+    }
+    let est = spectrum(y, 3, &[1.0; 3], 5000, |y, vs, _| {
+        let h = 0.005;
+        for _ in 0..200 {
+            // State and tangent vectors through the same RK4 stages.
+            let mut aug = [0.0; 12];
+            aug[..3].copy_from_slice(y);
+            for (i, v) in vs.iter().enumerate() {
+                aug[3 + 3 * i..6 + 3 * i].copy_from_slice(v);
+            }
+            aug = rk4_step(h, &aug, |_, a| {
+                let s = [a[0], a[1], a[2]];
+                let mut out = [0.0; 12];
+                out[..3].copy_from_slice(&f(&s));
+                for i in 0..3 {
+                    let d = [a[3 + 3 * i], a[4 + 3 * i], a[5 + 3 * i]];
+                    out[3 + 3 * i..6 + 3 * i].copy_from_slice(&jv(&s, &d));
+                }
+                out
+            });
+            y.copy_from_slice(&aug[..3]);
+            for (i, v) in vs.iter_mut().enumerate() {
+                v.copy_from_slice(&aug[3 + 3 * i..6 + 3 * i]);
+            }
+        }
+    })
+    .expect("finite");
+    println!(
+        "Lorenz spectrum: {:?} ± {:?} (published 0.9056, 0, −14.5723)",
+        est.per_rev, est.std_err
+    );
+    assert!((est.per_rev[0] - 0.9056).abs() < 0.02, "{est:?}");
+    assert!(est.per_rev[1].abs() < 0.01, "{est:?}");
+    assert!((est.per_rev[2] + 14.5723).abs() < 0.03, "{est:?}");
+    // RK4's one-step propagator has determinant e^{h·tr J} only to O((h·tr J)⁵/120) a step:
+    // 2.5e-6 per unit time here, measured 6e-6.
+    let sum: f64 = est.per_rev.iter().sum();
+    assert!((sum + 41.0 / 3.0).abs() < 2e-5, "sum {sum}");
+}

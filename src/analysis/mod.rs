@@ -8,6 +8,7 @@ pub mod coexistence;
 pub mod continuation;
 pub mod indicators;
 pub mod lyapunov;
+pub mod lyapunov_spectrum;
 pub mod regimes;
 pub mod spectrum;
 pub mod summary;

@@ -476,6 +476,10 @@ struct OrbitArgs {
     /// Revolutions sampled at every step for the time history, orbits and spectrum.
     #[arg(long, default_value_t = 128)]
     dense_revs: u64,
+    /// Also the leading K Lyapunov exponents (1..=12) from the variational equations, over
+    /// --lyapunov-max-revs revolutions (orbit.json's lyapunov_spectrum_1_s); 0 for none.
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    lyapunov_spectrum: usize,
     /// Output folder.
     #[arg(long, default_value = "out/orbit")]
     out: PathBuf,
@@ -573,6 +577,7 @@ fn orbit(a: OrbitArgs) -> Result<()> {
         dense_revs: a.dense_revs,
         lyapunov_revs,
         lyapunov_max_revs,
+        lyapunov_spectrum: a.lyapunov_spectrum,
         out: a.out,
         force: a.force,
     };
@@ -582,7 +587,18 @@ fn orbit(a: OrbitArgs) -> Result<()> {
             .lyapunov_1_s
             .map(|v| format!("{v:.2} 1/s"))
             .unwrap_or_else(|| "n/a".into());
-        eprintln!("gpusweep: {} rad/s: {} (λ1 {l})", r.omega_rad_s, r.motion);
+        eprintln!(
+            "gpusweep: {} rad/s: {} ({}; λ1 {l})",
+            r.omega_rad_s, r.motion, r.decided_by
+        );
+        if let (Some(sp), Some(se)) = (&r.lyapunov_spectrum_1_s, &r.lyapunov_spectrum_std_err_1_s) {
+            let terms: Vec<String> = sp
+                .iter()
+                .zip(se)
+                .map(|(l, e)| format!("{l:.2} ± {e:.2}"))
+                .collect();
+            eprintln!("gpusweep: Lyapunov spectrum (1/s): {}", terms.join(", "));
+        }
         for f in &r.files {
             eprintln!("  wrote {}", f.display());
         }

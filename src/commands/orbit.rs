@@ -2,8 +2,11 @@
 //! steady state, time history, phase portrait, journal and disk orbits, bearing contact forces,
 //! amplitude spectrum, and its motion class with the largest Lyapunov exponent (CPU, f64 RK4).
 
+use crate::analysis::lyapunov_spectrum::{MAX_EXPONENTS, model_spectrum};
 use crate::analysis::spectrum::{amplitude_spectrum, dominant_lines};
+use crate::analysis::summary::scale;
 use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk};
+use crate::analysis::torus::ball_pass_phase;
 use crate::engine::cpu::CpuEngine;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
@@ -28,6 +31,9 @@ pub struct OrbitSpec {
     pub lyapunov_revs: u32,
     /// Longest the Lyapunov run is extended to while its verdict is open.
     pub lyapunov_max_revs: u32,
+    /// Leading Lyapunov exponents from the variational equations (0: none; 1..=12), over
+    /// `lyapunov_max_revs` revolutions.
+    pub lyapunov_spectrum: usize,
     pub out: PathBuf,
     /// Replace another run's files in `out` (--force) instead of refusing the folder.
     pub force: bool,
@@ -48,6 +54,15 @@ impl OrbitSpec {
             ));
         }
         self.sched.check()?;
+        if self.lyapunov_spectrum > MAX_EXPONENTS {
+            return Err(Error::arg(
+                "--lyapunov-spectrum",
+                format!(
+                    "must be 0..={MAX_EXPONENTS} (the state's dimension), got {}",
+                    self.lyapunov_spectrum
+                ),
+            ));
+        }
         super::spec::check_lyapunov_revs(Some(self.lyapunov_revs), self.lyapunov_max_revs)?;
         if self.lyapunov_revs < 20 || !self.lyapunov_revs.is_multiple_of(10) {
             return Err(Error::arg(
@@ -68,8 +83,16 @@ pub struct OrbitRecord {
     pub omega_rad_s: f64,
     pub motion: String,
     pub period: u32,
+    /// The tests that decided the class (summary.csv's decided_by).
+    pub decided_by: String,
+    pub psi_cover: u32,
+    pub psi_roughness: Option<f64>,
     pub lyapunov_1_s: Option<f64>,
     pub lyapunov_std_err_1_s: Option<f64>,
+    /// The leading exponents from the variational equations, 1/s (with --lyapunov-spectrum).
+    pub lyapunov_spectrum_1_s: Option<Vec<f64>>,
+    pub lyapunov_spectrum_std_err_1_s: Option<Vec<f64>>,
+    pub lyapunov_spectrum_revs: Option<u32>,
     /// Strongest lines of the dense x_p spectrum: (frequency / (ω/2π), amplitude m).
     pub spectrum_lines: Vec<(f64, f64)>,
     pub ball_pass_per_rev: f64,
@@ -159,6 +182,10 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         .collect();
 
     let vc = cfg.bearing.n_b as f64 * cfg.cage_ratio();
+    let first_rev = sched.transient_revs;
+    let psi: Vec<f64> = (0..res.samples.len() as u64)
+        .map(|n| ball_pass_phase(&inst, first_rev + n))
+        .collect();
     let plots = OrbitPlots {
         omega: spec.omega,
         motion: summary.motion.label(),
@@ -168,15 +195,39 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         spectrum: fr.iter().zip(&amp).map(|(a, b)| (a / f_rev, *b)).collect(),
         ball_pass: vc,
         contacts: &contacts,
+        psi,
+        period: summary.motion.period(),
     };
     files.extend(write_orbit_plots(&spec.out, &plots)?);
     let (l, le) = summary.lyapunov_per_second();
+    let spectrum = match spec.lyapunov_spectrum {
+        0 => None,
+        k => model_spectrum(
+            &inst,
+            *res.samples.last().expect("samples"),
+            total,
+            k,
+            spec.lyapunov_max_revs,
+            sched.steps_per_rev,
+            &scale(&inst),
+        ),
+    };
+    let spectrum = spectrum.map(|s| s.per_second(period));
     let mut record = OrbitRecord {
         omega_rad_s: spec.omega,
         motion: summary.motion.label(),
         period: summary.motion.period(),
+        decided_by: summary.decided_by.label().into(),
+        psi_cover: summary.psi_cover,
+        psi_roughness: summary
+            .psi_roughness
+            .is_finite()
+            .then_some(summary.psi_roughness),
         lyapunov_1_s: summary.lyapunov.map(|_| l),
         lyapunov_std_err_1_s: summary.lyapunov.map(|_| le),
+        lyapunov_spectrum_revs: spectrum.as_ref().map(|_| spec.lyapunov_max_revs),
+        lyapunov_spectrum_std_err_1_s: spectrum.as_ref().map(|s| s.1.clone()),
+        lyapunov_spectrum_1_s: spectrum.map(|s| s.0),
         spectrum_lines: lines,
         ball_pass_per_rev: vc,
         loads: res.loads,

@@ -251,6 +251,58 @@ pub fn deriv<T: Real>(
     [vxr, vyr, vxp, vyp, vxl, vyl, axr, ayr, axp, ayp, axl, ayl]
 }
 
+/// The contact stiffness of each bearing whose journal is at `xy`: the 2×2 matrix
+/// K = −∂f/∂(x, y) = (3/2) k_b Σ_i [δ_i]₊^½ (cos θ_i, sin θ_i)ᵀ(cos θ_i, sin θ_i), N/m, as
+/// (K_xx, K_xy, K_yy). The analytic Jacobian of the Hertz law of `contacts` (continuous: the
+/// stiffness of a ball rises from 0 at contact onset).
+pub fn contact_stiffness<const J: usize>(
+    c: &Consts<f64>,
+    balls: &Balls<f64>,
+    cc: f64,
+    cs: f64,
+    xy: [(f64, f64); J],
+) -> [(f64, f64, f64); J] {
+    let mut k = [(0.0, 0.0, 0.0); J];
+    for i in 0..balls.n {
+        let (ci, si) = ball_direction(balls, i, cc, cs);
+        for j in 0..J {
+            let d = penetration(c.gamma, xy[j], ci, si);
+            let w = 1.5 * c.k_b * d.sqrt();
+            k[j].0 += w * ci * ci;
+            k[j].1 += w * ci * si;
+            k[j].2 += w * si * si;
+        }
+    }
+    k
+}
+
+/// The variational equations of `deriv`: J(s)·v, the rate of change of a perturbation `v` of
+/// the state `s` (same units as the state: m, m/s), with the contact stiffness of `s`.
+pub fn tangent(
+    c: &Consts<f64>,
+    balls: &Balls<f64>,
+    ph: &Phase<f64>,
+    s: &State<f64>,
+    v: &State<f64>,
+) -> State<f64> {
+    let [kr, kl] = contact_stiffness(c, balls, ph.cc, ph.cs, journals(s));
+    let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *v;
+    let axr = (-(kr.0 * xr + kr.1 * yr) - c.c_b * vxr - c.k * (xr - xp)) * c.inv_m_r;
+    let ayr = (-(kr.1 * xr + kr.2 * yr) - c.c_b * vyr - c.k * (yr - yp)) * c.inv_m_r;
+    let axp = -(c.c_p * vxp + c.k * ((xp - xr) + (xp - xl))) * c.inv_m_p;
+    let ayp = -(c.c_p * vyp + c.k * ((yp - yr) + (yp - yl))) * c.inv_m_p;
+    let axl = (-(kl.0 * xl + kl.1 * yl) - c.c_b * vxl - c.k * (xl - xp)) * c.inv_m_l;
+    let ayl = (-(kl.1 * xl + kl.2 * yl) - c.c_b * vyl - c.k * (yl - yp)) * c.inv_m_l;
+    [vxr, vyr, vxp, vyp, vxl, vyl, axr, ayr, axp, ayp, axl, ayl]
+}
+
+/// The trace of the variational equations' matrix, 1/s: only the dampers contribute (the
+/// stiffness terms sit off the diagonal, position rows map to velocities), so it is the same at
+/// every state, and the sum of all 12 Lyapunov exponents equals it exactly.
+pub fn jacobian_trace(p: &ModelParams) -> f64 {
+    -2.0 * (p.c_b / p.m_r + p.c_p / p.m_p + p.c_b / p.m_l)
+}
+
 /// Phase at an arbitrary time, for continuous-time (adaptive) integration within one revolution:
 /// `tau` is the time since the revolution began (s), `cage0` the cage phase then (rad).
 pub fn phase_at(omega: f64, cage_ratio: f64, cage0: f64, tau: f64) -> Phase<f64> {
@@ -320,6 +372,55 @@ pub fn contact_phase_derivative(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tangent_is_the_derivative_of_deriv() {
+        // Central differences of deriv along each unit perturbation, at a state with balls in
+        // contact in both bearings: the analytic Jacobian agrees to the differences' own error.
+        let p = Config::preset().params();
+        let c = Consts::<f64>::new(&p, 2000.0);
+        let balls = Balls::<f64>::new(p.n_b);
+        let (cs, cc) = 0.3f64.sin_cos();
+        let ph = Phase {
+            fc: 0.8,
+            fs: 0.6,
+            cc,
+            cs,
+        };
+        let s = sample_state();
+        let [kr, kl] = contact_stiffness(&c, &balls, cc, cs, journals(&s));
+        assert!(kr.0 > 0.0 && kl.0 > 0.0, "both bearings in contact");
+        for dir in 0..DIM {
+            let mut v = [0.0; DIM];
+            v[dir] = 1.0;
+            let jv = tangent(&c, &balls, &ph, &s, &v);
+            let h = if dir < 6 { 1e-10 } else { 1e-6 };
+            let (mut a, mut b) = (s, s);
+            a[dir] += h;
+            b[dir] -= h;
+            let (fa, fb) = (deriv(&c, &balls, &ph, &a), deriv(&c, &balls, &ph, &b));
+            for r in 0..DIM {
+                let fd = (fa[r] - fb[r]) / (2.0 * h);
+                let tol = 1e-6 * fd.abs().max(jv[r].abs()) + 1e-9;
+                assert!(
+                    (fd - jv[r]).abs() < tol.max(1e-3),
+                    "∂f{r}/∂s{dir}: {fd} vs {}",
+                    jv[r]
+                );
+            }
+        }
+        let trace: f64 = (0..DIM)
+            .map(|d| {
+                let mut v = [0.0; DIM];
+                v[d] = 1.0;
+                tangent(&c, &balls, &ph, &s, &v)[d]
+            })
+            .sum();
+        assert!(
+            (trace - jacobian_trace(&p)).abs() < 1e-9 * trace.abs(),
+            "{trace}"
+        );
+    }
 
     fn sample_state() -> State<f64> {
         [

@@ -285,9 +285,60 @@ pub struct OrbitPlots<'a> {
     /// Bearing contacts (right, left) at every step end of the dense window: `contacts[k]` at
     /// `times[k + 1]`.
     pub contacts: &'a [[Contact<f64>; 2]],
+    /// Ball-pass phase ψ of each sample, rad (analysis::torus::ball_pass_phase).
+    pub psi: Vec<f64>,
+    /// The class's period k (0 unless locked): the double section colours samples n mod k.
+    pub period: u32,
 }
 
-/// time_history, phase_portrait, orbits, poincare_map, contact_force and spectrum, as SVG and PNG.
+/// Colours of the subsequences n mod k in the double section.
+const SUBSEQUENCE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// The double section: each stroboscopic sample's x_p against its ball-pass phase ψ. A response
+/// locked to the forcing torus draws k curves over ψ (one colour per subsequence n mod k), a
+/// 3-torus a band, chaos a cloud.
+fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
+    let k = (p.period as usize).clamp(1, SUBSEQUENCE.len());
+    let series: Vec<Series> = (0..k)
+        .map(|j| Series {
+            label: if k > 1 {
+                format!("n mod {k} = {j}")
+            } else {
+                String::new()
+            },
+            color: SUBSEQUENCE[j],
+            points: p
+                .samples
+                .iter()
+                .zip(&p.psi)
+                .enumerate()
+                .filter(|(n, _)| n % k == j)
+                .map(|(_, (s, psi))| (psi / std::f64::consts::TAU, s[XP] * 1e6))
+                .collect(),
+        })
+        .collect();
+    chart_svg(
+        &title,
+        "ball-pass phase ψ / 2π",
+        "x_p (μm)",
+        &series,
+        (900, 600),
+        Style::Points(2),
+        &[],
+    )
+}
+
+/// time_history, phase_portrait, orbits, poincare_map, contact_force, spectrum and
+/// double_section, as SVG and PNG.
 pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     let um = 1e6;
     let title = |what: &str| format!("{what} at ω = {} rad/s ({})", p.omega, p.motion);
@@ -429,5 +480,7 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
         &markers,
     )?;
     files.extend(write_svg_png(dir, "spectrum", &svg)?);
+    let ds = double_section(p, title("Double section: x_p against the ball-pass phase"))?;
+    files.extend(write_svg_png(dir, "double_section", &ds)?);
     Ok(files)
 }

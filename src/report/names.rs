@@ -40,6 +40,7 @@ pub const PLOTS: &[&str] = &[
     "poincare_map",
     "contact_force",
     "spectrum",
+    "double_section",
     "map_motion",
     "map_lyapunov",
     "map_amplitude",
