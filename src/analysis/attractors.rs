@@ -196,8 +196,12 @@ impl Grouper {
         let Thinned { pts, rep, ext } = t;
         let tol = self.tol;
         let cen = |p: &[Vec<f64>], c: usize| p.iter().map(|x| x[c]).sum::<f64>() / p.len() as f64;
+        // An undetermined set is the same attractor as a classified one it lies on: the class
+        // was left open for it (a short or borderline run), not found to differ.
+        let compatible =
+            |a: Motion| a == m || a == Motion::Undetermined || m == Motion::Undetermined;
         let found = self.reps.iter().position(|r| {
-            r.motion == m && !r.pts.is_empty() && {
+            compatible(r.motion) && !r.pts.is_empty() && {
                 let t = (tol.rel_tol * r.ext.max(ext)).max(tol.abs_tol);
                 // Cheap rejections first: extents and centroids.
                 (r.ext - ext).abs() <= t
@@ -211,6 +215,10 @@ impl Grouper {
             Some(k) => {
                 let r = &mut self.reps[k];
                 r.members.push(i);
+                // The attractor takes the class its classified members show.
+                if r.motion == Motion::Undetermined {
+                    r.motion = m;
+                }
                 if r.pts.len() < REP_POINTS {
                     let room = REP_POINTS - r.pts.len();
                     r.pts.extend(pts.into_iter().take(room));
@@ -381,6 +389,19 @@ mod tests {
         assert_eq!(lab[3], 0);
         assert_eq!(lab[2], 1);
         assert_eq!(lab[0], 2);
+        // An undetermined set on the same circle joins it (first or later), and the attractor
+        // keeps the class of its classified members; a chaotic one on it does not.
+        let u = Motion::Undetermined;
+        let sets: Vec<&[[f64; 2]]> = vec![&a, &b, &a, &b];
+        let (lab, att) = group(
+            &sets,
+            &[u, q, Motion::Chaotic, u],
+            2,
+            GroupTol::default(),
+        );
+        assert_eq!((lab[0], lab[1], lab[3]), (lab[1], lab[1], lab[1]));
+        assert_ne!(lab[2], lab[1]);
+        assert_eq!(att[lab[1]].motion, q);
     }
 
     #[test]
