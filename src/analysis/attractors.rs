@@ -393,12 +393,7 @@ mod tests {
         // keeps the class of its classified members; a chaotic one on it does not.
         let u = Motion::Undetermined;
         let sets: Vec<&[[f64; 2]]> = vec![&a, &b, &a, &b];
-        let (lab, att) = group(
-            &sets,
-            &[u, q, Motion::Chaotic, u],
-            2,
-            GroupTol::default(),
-        );
+        let (lab, att) = group(&sets, &[u, q, Motion::Chaotic, u], 2, GroupTol::default());
         assert_eq!((lab[0], lab[1], lab[3]), (lab[1], lab[1], lab[1]));
         assert_ne!(lab[2], lab[1]);
         assert_eq!(att[lab[1]].motion, q);

@@ -1075,6 +1075,28 @@ fn finish_pass(
                 MODEL_RANGE.displacement_m * 1e3
             );
         }
+        let mut why: Vec<(&'static str, usize)> = Vec::new();
+        for r in g
+            .summaries
+            .iter()
+            .filter(|r| r.motion == Motion::Undetermined)
+        {
+            let l = r.decided_by.label();
+            match why.iter_mut().find(|(k, _)| *k == l) {
+                Some((_, n)) => *n += 1,
+                None => why.push((l, 1)),
+            }
+        }
+        if !why.is_empty() {
+            let total: usize = why.iter().map(|w| w.1).sum();
+            let list: Vec<String> = why.iter().map(|(k, n)| format!("{n} {k}")).collect();
+            c += &format!(
+                " {total} of {} instances are undetermined: their tests disagree or stay within \
+                    their errors after the longest run ({}; decided_by in summary.csv).",
+                g.summaries.len(),
+                list.join(", ")
+            );
+        }
         c
     });
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
