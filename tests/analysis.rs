@@ -637,3 +637,42 @@ fn lorenz_spectrum_is_0_906_0_minus_14_57() {
     let sum: f64 = est.per_rev.iter().sum();
     assert!((sum + 41.0 / 3.0).abs() < 2e-5, "sum {sum}");
 }
+
+#[test]
+fn a_response_still_settling_is_classified_by_what_it_settles_to() {
+    // A curve over ψ plus a decaying transient of its own frequency (e-fold every 40 samples),
+    // as a lock with λ1 of a few 1/s leaves after a short transient: rough over the whole
+    // record, a curve over its later half. The class is the lock it settles to, period-1.
+    use gpusweep::analysis::torus::locking;
+    let rho = 11.0 / 130.0;
+    let x: Vec<f64> = (0..400)
+        .map(|n| {
+            let psi = TAU * rho * n as f64;
+            psi.cos()
+                + 0.2 * (2.0 * psi).sin()
+                + 0.3 * (-(n as f64) / 40.0).exp() * (TAU * 0.37 * n as f64).cos()
+        })
+        .collect();
+    let whole: Vec<[f64; 1]> = x.iter().map(|&v| [v]).collect();
+    let w = locking(&whole, rho);
+    assert_ne!(w.lock.map(|l| l.period()), Some(1), "{w:?}");
+    let s: Vec<[f64; 2]> = x.iter().map(|&v| [v, 0.0]).collect();
+    let ev = Evidence {
+        lyap: Some(LyapunovEstimate {
+            per_rev: -0.1,
+            std_err: 0.005,
+            revs: 200,
+        }),
+        k01: 0.02,
+        psi: Some(Psi {
+            rotation: rho,
+            observable: &x,
+        }),
+    };
+    let v = classify(&s, &ev, &th());
+    assert_eq!(
+        (v.motion, v.decided_by),
+        (Motion::Periodic(1), DecidedBy::CurveLyapunov),
+        "{v:?}"
+    );
+}

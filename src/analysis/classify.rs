@@ -24,7 +24,7 @@
 //! with K chaotic, or K chaotic while λ1 is open); undetermined (every other combination).
 
 use super::lyapunov::LyapunovEstimate;
-use super::torus::locking;
+use super::torus::{Locking, locking};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Motion {
@@ -225,6 +225,25 @@ pub struct Verdict {
     pub psi_roughness: f64,
 }
 
+/// The ψ-curve test on the whole observable and on its later half: a response still settling
+/// (λ1 of a few 1/s leaves nanometres of transient after 500 revolutions) is rough over the
+/// whole record, and splitting it into subsequences lowers the roughness that the drift adds
+/// (coarser neighbours, same drift), which the whole-record test can mistake for a lock at a
+/// larger k. Where the later half locks at a smaller k than the whole (or the whole not at
+/// all), the later half is what the response settles to. (Default preset, 1955 rad/s: the whole
+/// 400 samples lock at k = 2 with roughness 0.147, the later half at k = 1 with 0.04; after
+/// 3000 transient revolutions the whole locks at k = 1 with 0.006.)
+fn settled_locking(observable: &[f64], rotation: f64) -> Locking {
+    let seq: Vec<[f64; 1]> = observable.iter().map(|&v| [v]).collect();
+    let whole = locking(&seq, rotation);
+    let late = locking(&seq[seq.len() / 2..], rotation);
+    match (whole.lock, late.lock) {
+        (None, Some(_)) => late,
+        (Some(w), Some(l)) if l.period() < w.period() => late,
+        _ => whole,
+    }
+}
+
 /// Classifies one instance from its scaled `samples` and `ev` (see the module's docs for the
 /// rules).
 pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresholds) -> Verdict {
@@ -241,10 +260,7 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
         return verdict(Motion::Periodic(k), DecidedBy::Repeat);
     }
     let sign = ev.lyap.map(|l| lyapunov_sign(&l, th));
-    let locking = ev.psi.map(|p| {
-        let seq: Vec<[f64; 1]> = p.observable.iter().map(|&v| [v]).collect();
-        locking(&seq, p.rotation)
-    });
+    let locking = ev.psi.map(|p| settled_locking(p.observable, p.rotation));
     let roughness = locking.map_or(f64::NAN, |l| l.best_roughness);
     let k_chaos = ev.k01.is_finite().then_some(ev.k01 > K01_CHAOS);
     if let Some(lock) = locking.and_then(|l| l.lock) {

@@ -88,6 +88,7 @@ fn kind(a: &Motion, b: &Motion, jump: bool) -> String {
     let s = match (a, b) {
         (Periodic(k), Periodic(m)) if *m == 2 * *k => "period doubling on the torus (k to 2k)",
         (Periodic(k), Periodic(m)) if *k == 2 * *m => "period halving on the torus (2k to k)",
+        (Periodic(k), Periodic(m)) if k == m => "same class",
         (Periodic(_), Periodic(_)) => "locked to locked (k changes)",
         (Periodic(_), QuasiPeriodic) => "torus birth (Neimark-Sacker): locked to 3-torus",
         (QuasiPeriodic, Periodic(_)) => "locking (Neimark-Sacker, reversed): 3-torus to locked",
