@@ -231,6 +231,16 @@ mod tests {
         assert_eq!(rational.lock.map(|l| l.k), Some(1), "{rational:?}");
         let rational_band = locking(&torus(400, r, 0.3, false), r);
         assert_eq!(rational_band.lock, None, "{rational_band:?}");
+        // Two curves visited alternately repeat exactly after 130 samples too; counted once,
+        // the repeats cannot pass the pair off as one smooth curve (period-2, not period-1).
+        let two: Vec<[f64; 1]> = (0..400)
+            .map(|i| {
+                let psi = TAU * r * i as f64;
+                [psi.cos() + 3.0 * if i % 2 == 0 { 1.0 } else { -1.0 }]
+            })
+            .collect();
+        let l = locking(&two, r).lock.expect("locked");
+        assert_eq!(l.period(), 2, "{l:?}");
         // The wrong rotation number sees a band: the test reads ψ, not the shape alone.
         let wrong = locking(&torus(400, GOLD, 0.0, false), 0.2 * 2f64.sqrt());
         assert_eq!(wrong.lock, None, "{wrong:?}");
