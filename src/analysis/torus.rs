@@ -291,6 +291,10 @@ mod tests {
         let refs: Vec<&[f64; 1]> = jumps.iter().collect();
         let r = roughness(&refs, GOLD);
         assert!(r > ROUGHNESS, "{r}");
+        // Fewer than three distinct phases cannot show a curve or a band.
+        let few = [[0.0], [1.0]];
+        let refs: Vec<&[f64; 1]> = few.iter().collect();
+        assert!(roughness(&refs, GOLD).is_nan());
         // One repeated point is a curve.
         let point = [[1.0]; 30];
         let refs: Vec<&[f64; 1]> = point.iter().collect();
