@@ -2,7 +2,8 @@
 //! the single-speed plots of `orbit`, each written as SVG and PNG.
 
 use super::plot::{
-    Series, Style, chart_svg, draw_legend, motion_color, scatter_svg, svg_to_png, write_svg_png,
+    CATEGORICAL, Series, Style, chart_svg, draw_legend, motion_color, scatter_svg, svg_to_png,
+    write_svg_png,
 };
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::summary::Line;
@@ -291,23 +292,11 @@ pub struct OrbitPlots<'a> {
     pub period: u32,
 }
 
-/// Colours of the subsequences n mod k in the double section.
-const SUBSEQUENCE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-];
-
 /// The double section: each stroboscopic sample's x_p against its ball-pass phase ψ. A response
 /// locked to the forcing torus draws k curves over ψ (one colour per subsequence n mod k), a
 /// 3-torus a band, chaos a cloud.
 fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
-    let k = (p.period as usize).clamp(1, SUBSEQUENCE.len());
+    let k = (p.period as usize).clamp(1, CATEGORICAL.len());
     let series: Vec<Series> = (0..k)
         .map(|j| Series {
             label: if k > 1 {
@@ -315,7 +304,7 @@ fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
             } else {
                 String::new()
             },
-            color: SUBSEQUENCE[j],
+            color: CATEGORICAL[j],
             points: p
                 .samples
                 .iter()

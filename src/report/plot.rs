@@ -17,6 +17,19 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+/// A categorical palette of eight colours: attractor ids, and the subsequences of the double
+/// section.
+pub const CATEGORICAL: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
 /// The colour of a motion class label in every plot.
 pub fn motion_color(label: &str) -> RGBColor {
     // Attractor labels "A<id> <class>": a fixed palette by id.
@@ -25,17 +38,7 @@ pub fn motion_color(label: &str) -> RGBColor {
         .and_then(|r| r.split(' ').next())
         .and_then(|d| d.parse::<usize>().ok())
     {
-        const P: [RGBColor; 8] = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-            RGBColor(148, 103, 189),
-            RGBColor(255, 127, 14),
-            RGBColor(140, 86, 75),
-            RGBColor(227, 119, 194),
-            RGBColor(23, 190, 207),
-        ];
-        return P[id % P.len()];
+        return CATEGORICAL[id % CATEGORICAL.len()];
     }
     match label {
         "period-1" => RGBColor(31, 119, 180),
