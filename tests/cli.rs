@@ -54,6 +54,8 @@ fn small_sweep_writes_complete_files() {
             "attractors.csv",
             "bifurcation.png",
             "bifurcation.svg",
+            "double_sections.png",
+            "double_sections.svg",
             "index.html",
             "poincare.csv",
             "regimes.csv",
@@ -82,7 +84,16 @@ fn small_sweep_writes_complete_files() {
             refs += 1;
         }
     }
-    assert!(refs >= 8, "only {refs} references");
+    assert!(refs >= 10, "only {refs} references");
+    // One regime (whatever its class) over the three speeds: one double-section panel, at the
+    // kept speed nearest its middle.
+    let regimes = std::fs::read_to_string(out.join("regimes.csv")).unwrap();
+    let sections = std::fs::read_to_string(out.join("double_sections.svg")).unwrap();
+    let panels = sections.matches(" rad/s, ").count();
+    assert_eq!(panels, regimes.lines().count() - 1, "{regimes}");
+    if panels == 1 {
+        assert!(sections.contains("ω = 2005 rad/s"), "the middle speed");
+    }
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut lines = summary.lines();
     assert_eq!(lines.next().unwrap(), gpusweep::report::csv::SUMMARY_HEADER);

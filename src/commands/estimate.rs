@@ -8,6 +8,7 @@ use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, Precision};
 use crate::model::equations::DIM;
+use crate::report::figures::{MAX_SECTION_PANELS, SECTION_SAMPLES};
 use std::path::Path;
 
 /// Bytes of poincare.csv per sample row, measured on the main sweep (95 MB for 320 200 rows in
@@ -25,6 +26,11 @@ const ANALYSED_ROWS: u64 = 750;
 const SVG_POINT: u64 = 85;
 const SVG_MOST: u64 = 7_500_000;
 const WATERFALL_SPEED: u64 = 9_500;
+/// Double sections: SVG and PNG bytes per drawn point (paper-like at 10 rad/s: 12 panels of
+/// 400 points in 470 kB), and MessagePack bytes per kept point in the checkpoint (a kept speed
+/// at most every speed, where the class changes at each).
+const SECTION_POINT: u64 = 100;
+const SECTION_KEPT_POINT: u64 = 10;
 
 /// Instance-steps per second per CPU thread, from docs/PERFORMANCE.md (2 threads: SIMD RK4 15.2
 /// M/s in f64 and 30.7 M/s in f32; lavapipe 11.4 and 17.4 M/s).
@@ -107,6 +113,7 @@ pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64) -> Est
 fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bool) -> Estimate {
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
+    let section_points = record.min(SECTION_SAMPLES as u64);
     let analysed = spec.lyapunov_revs.is_some();
     let chunk = spec
         .chunk
@@ -177,7 +184,8 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         if sweep_outputs {
             output += PAGE_FILES
                 + (n * record * SVG_POINT).min(SVG_MOST)
-                + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED;
+                + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED
+                + (MAX_SECTION_PANELS as u64).min(n) * section_points * SECTION_POINT;
         }
     }
     // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
@@ -187,7 +195,13 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     } else {
         0
     };
+    let kept_sections = if analysed && sweep_outputs {
+        spec.speeds.count as u64 * section_points * SECTION_KEPT_POINT
+    } else {
+        0
+    };
     let checkpoint = part_samples
+        + kept_sections
         + if analysed {
             n * if sweep_outputs || spec.map {
                 1000

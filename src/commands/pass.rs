@@ -12,6 +12,7 @@ use crate::analysis::regimes::{Regime, Transition, points_of, regimes};
 use crate::analysis::summary::{
     self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, MODEL_RANGE, Summary, WATERFALL_SPEEDS,
 };
+use crate::analysis::torus::ball_pass_phase;
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
@@ -20,7 +21,10 @@ use crate::integrate::reference::Tolerances;
 use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::columnar::{self, Format, SamplesParquet};
-use crate::report::figures::{DiagramPoint, write_bifurcation, write_waterfall_plot};
+use crate::report::figures::{
+    DiagramPoint, SECTION_SAMPLES, SectionData, write_bifurcation, write_double_sections,
+    write_waterfall_plot,
+};
 use crate::report::pages::{Report, write_regimes_md, write_report};
 use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
@@ -320,14 +324,24 @@ impl<'a> Pass<'a> {
         ));
         for (k, (r, res)) in rows.iter().zip(results).enumerate() {
             let idx = start + k as u64;
-            if idx.is_multiple_of(self.per_speed)
-                && (idx / self.per_speed).is_multiple_of(self.stride)
-                && res.status.is_ok()
-            {
+            let first_of_speed = idx.is_multiple_of(self.per_speed);
+            let pick = first_of_speed && (idx / self.per_speed).is_multiple_of(self.stride);
+            if pick && res.status.is_ok() {
                 picks.push((
                     insts[k].clone(),
                     *res.samples.last().expect("ok has samples"),
                 ));
+            }
+            // A double section where the class changes from the previous speed (a regime's
+            // first) and at the waterfall's speeds (inside long regimes), so that every regime
+            // wider than the stride has one near its middle.
+            if first_of_speed && !self.spec.map {
+                let changed = g.last_motion != Some(r.motion);
+                g.last_motion = Some(r.motion);
+                if (changed || pick) && res.status.is_ok() && !res.samples.is_empty() {
+                    g.sections
+                        .push(section_of(&insts[k], r, &res.samples, sched.transient_revs));
+                }
             }
             let label = if self.n_ic > 1 {
                 format!("A{} {}", r.attractor, r.motion.label())
@@ -360,6 +374,13 @@ pub struct PartData {
     stats: StepStats,
     failures: Vec<Failure>,
     samples: u64,
+    /// Double sections of instance 0 at some speeds, for the report (`Pass::analyze` says
+    /// which); empty in a checkpoint written before they were kept.
+    #[serde(default)]
+    sections: Vec<SectionData>,
+    /// The class of the last speed analysed (not saved: each part starts afresh).
+    #[serde(skip)]
+    last_motion: Option<Motion>,
 }
 
 impl PartData {
@@ -372,6 +393,7 @@ impl PartData {
         self.stats += d.stats;
         self.failures.extend(d.failures);
         self.samples += d.samples;
+        self.sections.extend(d.sections);
     }
 }
 
@@ -1031,7 +1053,15 @@ fn write_analysis(
     files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
     let (reg, tr) = regimes(&points_of(&g.summaries));
     files.push(csv::write_regimes(out, &reg)?);
-    files.push(write_regimes_md(out, context, &reg, &tr)?);
+    let sections = write_double_sections(out, &reg, &g.sections)?;
+    files.push(write_regimes_md(
+        out,
+        context,
+        &reg,
+        &tr,
+        !sections.is_empty(),
+    )?);
+    files.extend(sections);
     files.extend(write_bifurcation(out, &g.diagram, pass.spec.diagram)?);
     files.push(csv::write_waterfall(out, &g.waterfall)?);
     files.extend(write_waterfall_plot(
@@ -1170,6 +1200,25 @@ impl Pass<'_> {
             shards: Vec::new(),
             computed_by: Vec::new(),
         }
+    }
+}
+
+/// The double section of `inst`'s record `samples` (the first at revolution `first_rev`).
+fn section_of(inst: &Instance, r: &Summary, samples: &[State<f64>], first_rev: u64) -> SectionData {
+    let skip = samples.len().saturating_sub(SECTION_SAMPLES);
+    SectionData {
+        omega: r.omega,
+        motion: r.motion.label(),
+        period: r.motion.period(),
+        points: samples
+            .iter()
+            .enumerate()
+            .skip(skip)
+            .map(|(n, s)| {
+                let psi = ball_pass_phase(inst, first_rev + n as u64) / std::f64::consts::TAU;
+                (psi as f32, (s[eq::XP] * 1e6) as f32)
+            })
+            .collect(),
     }
 }
 

@@ -2,10 +2,11 @@
 //! the single-speed plots of `orbit`, each written as SVG and PNG.
 
 use super::plot::{
-    CATEGORICAL, Series, Style, chart_svg, draw_legend, motion_color, scatter_svg, svg_to_png,
-    write_svg_png,
+    CATEGORICAL, Panel, Series, Style, chart_svg, draw_legend, motion_color, panels_svg,
+    scatter_svg, svg_to_png, write_svg_png,
 };
 use crate::analysis::coexistence::AttractorRow;
+use crate::analysis::regimes::Regime;
 use crate::analysis::summary::Line;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::Axis;
@@ -296,8 +297,31 @@ pub struct OrbitPlots<'a> {
 /// locked to the forcing torus draws k curves over ψ (one colour per subsequence n mod k), a
 /// 3-torus a band, chaos a cloud.
 fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
-    let k = (p.period as usize).clamp(1, CATEGORICAL.len());
-    let series: Vec<Series> = (0..k)
+    let points: Vec<(f64, f64)> = p
+        .samples
+        .iter()
+        .zip(&p.psi)
+        .map(|(s, psi)| (psi / std::f64::consts::TAU, s[XP] * 1e6))
+        .collect();
+    chart_svg(
+        &title,
+        PSI_AXIS,
+        "x_p (μm)",
+        &section_series(&points, p.period),
+        (900, 600),
+        Style::Points(2),
+        &[],
+    )
+}
+
+const PSI_AXIS: &str = "ball-pass phase ψ / 2π";
+
+/// A double section's points (ψ/2π, x_p in μm), in sample order, as one series per
+/// subsequence n mod k (k the period, 0 or 1 for one series; more than the palette's colours
+/// are drawn in one).
+fn section_series(points: &[(f64, f64)], period: u32) -> Vec<Series> {
+    let k = (period as usize).clamp(1, CATEGORICAL.len());
+    (0..k)
         .map(|j| Series {
             label: if k > 1 {
                 format!("n mod {k} = {j}")
@@ -305,25 +329,88 @@ fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
                 String::new()
             },
             color: CATEGORICAL[j],
-            points: p
-                .samples
+            points: points
                 .iter()
-                .zip(&p.psi)
                 .enumerate()
                 .filter(|(n, _)| n % k == j)
-                .map(|(_, (s, psi))| (psi / std::f64::consts::TAU, s[XP] * 1e6))
+                .map(|(_, p)| *p)
                 .collect(),
         })
+        .collect()
+}
+
+/// One speed's double section kept for the sweep report: instance 0 of the speed (IC 0, cell
+/// 0), its class, and its samples as (ψ/2π, x_p in μm), single precision (a picture).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SectionData {
+    pub omega: f64,
+    pub motion: String,
+    pub period: u32,
+    pub points: Vec<(f32, f32)>,
+}
+
+/// Most samples a kept double section holds (the last ones of the record).
+pub const SECTION_SAMPLES: usize = 1000;
+
+/// Most panels of the sweep's double sections.
+pub const MAX_SECTION_PANELS: usize = 12;
+
+/// The kept section of each regime that lies nearest the middle of its speed range, for the
+/// `MAX_SECTION_PANELS` regimes of most speeds (in speed order); regimes with no kept section
+/// inside them have no panel.
+pub fn regime_sections<'a>(regimes: &[Regime], kept: &'a [SectionData]) -> Vec<&'a SectionData> {
+    let mut chosen: Vec<(&Regime, &SectionData)> = regimes
+        .iter()
+        .filter_map(|r| {
+            let mid = 0.5 * (r.start_rad_s + r.end_rad_s);
+            kept.iter()
+                .filter(|s| {
+                    s.motion == r.motion && s.omega >= r.start_rad_s && s.omega <= r.end_rad_s
+                })
+                .min_by(|a, b| (a.omega - mid).abs().total_cmp(&(b.omega - mid).abs()))
+                .map(|s| (r, s))
+        })
         .collect();
-    chart_svg(
-        &title,
-        "ball-pass phase ψ / 2π",
+    chosen.sort_by_key(|c| std::cmp::Reverse(c.0.speeds));
+    chosen.truncate(MAX_SECTION_PANELS);
+    chosen.sort_by(|a, b| a.1.omega.total_cmp(&b.1.omega));
+    chosen.into_iter().map(|c| c.1).collect()
+}
+
+/// double_sections: one double-section panel per regime (`regime_sections`), as SVG and PNG;
+/// nothing when no regime has a kept section.
+pub fn write_double_sections(
+    dir: &Path,
+    regimes: &[Regime],
+    kept: &[SectionData],
+) -> Result<Vec<PathBuf>> {
+    let panels: Vec<Panel> = regime_sections(regimes, kept)
+        .into_iter()
+        .map(|s| {
+            let points: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .map(|&(a, b)| (a as f64, b as f64))
+                .collect();
+            Panel {
+                title: format!("ω = {} rad/s, {}", s.omega, s.motion),
+                series: section_series(&points, s.period),
+            }
+        })
+        .collect();
+    if panels.is_empty() {
+        return Ok(Vec::new());
+    }
+    let svg = panels_svg(
+        "Double sections: x_p against the ball-pass phase, one speed per regime",
+        PSI_AXIS,
         "x_p (μm)",
-        &series,
-        (900, 600),
-        Style::Points(2),
-        &[],
-    )
+        &panels,
+        3,
+        (520, 380),
+        2,
+    )?;
+    write_svg_png(dir, "double_sections", &svg)
 }
 
 /// time_history, phase_portrait, orbits, poincare_map, contact_force, spectrum and
@@ -472,4 +559,86 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     let ds = double_section(p, title("Double section: x_p against the ball-pass phase"))?;
     files.extend(write_svg_png(dir, "double_section", &ds)?);
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn regime(start: f64, end: f64, motion: &str, speeds: usize) -> Regime {
+        Regime {
+            start_rad_s: start,
+            end_rad_s: end,
+            motion: motion.into(),
+            speeds,
+            xp_extent_min_m: 0.0,
+            xp_extent_max_m: 0.0,
+            lyapunov_min_1_s: 0.0,
+            lyapunov_max_1_s: 0.0,
+        }
+    }
+
+    fn kept(omega: f64, motion: &str) -> SectionData {
+        SectionData {
+            omega,
+            motion: motion.into(),
+            period: 1,
+            points: vec![(0.5, 1.0)],
+        }
+    }
+
+    #[test]
+    fn each_regime_shows_its_kept_section_nearest_its_middle() {
+        let regimes = [
+            regime(1700.0, 1750.0, "period-1", 6),
+            regime(1760.0, 1760.0, "chaotic", 1),
+            regime(1770.0, 1900.0, "quasi-periodic", 14),
+        ];
+        let sections = [
+            kept(1700.0, "period-1"),
+            kept(1720.0, "period-1"),
+            kept(1740.0, "period-1"),
+            // Inside the chaotic regime's range but of another class (another IC's regime
+            // boundary falls elsewhere): not its picture.
+            kept(1760.0, "period-1"),
+            kept(1770.0, "quasi-periodic"),
+            kept(1800.0, "quasi-periodic"),
+        ];
+        let got: Vec<f64> = regime_sections(&regimes, &sections)
+            .iter()
+            .map(|s| s.omega)
+            .collect();
+        assert_eq!(got, [1720.0, 1800.0]);
+    }
+
+    #[test]
+    fn the_widest_regimes_keep_their_panels_in_speed_order() {
+        let n = MAX_SECTION_PANELS + 3;
+        // Regime i spans i + 1 speeds: the three narrowest (i = 0, 1, 2) lose their panels.
+        let regimes: Vec<Regime> = (0..n)
+            .map(|i| regime(100.0 * i as f64, 100.0 * i as f64 + 50.0, "chaotic", i + 1))
+            .collect();
+        let sections: Vec<SectionData> = (0..n)
+            .rev()
+            .map(|i| kept(100.0 * i as f64 + 20.0, "chaotic"))
+            .collect();
+        let got: Vec<f64> = regime_sections(&regimes, &sections)
+            .iter()
+            .map(|s| s.omega)
+            .collect();
+        let want: Vec<f64> = (3..n).map(|i| 100.0 * i as f64 + 20.0).collect();
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn a_locked_section_is_split_into_its_subsequences() {
+        let points: Vec<(f64, f64)> = (0..10).map(|n| (n as f64 / 10.0, n as f64)).collect();
+        let s = section_series(&points, 3);
+        assert_eq!(s.len(), 3);
+        assert_eq!(s[1].label, "n mod 3 = 1");
+        assert_eq!(s[1].points, [(0.1, 1.0), (0.4, 4.0), (0.7, 7.0)]);
+        let one = section_series(&points, 0);
+        assert_eq!((one.len(), one[0].points.len()), (1, 10));
+        assert!(one[0].label.is_empty());
+    }
 }

@@ -41,6 +41,7 @@ pub const PLOTS: &[&str] = &[
     "contact_force",
     "spectrum",
     "double_section",
+    "double_sections",
     "map_motion",
     "map_lyapunov",
     "map_amplitude",

@@ -15,6 +15,7 @@ pub fn write_regimes_md(
     context: &str,
     regimes: &[Regime],
     transitions: &[Transition],
+    double_sections: bool,
 ) -> Result<PathBuf> {
     let mut md = String::from("# Regimes of x_p over speed\n\n");
     md += context;
@@ -22,6 +23,9 @@ pub fn write_regimes_md(
     md += &regime_table(regimes, "extent of the x_p Poincaré set (μm)").markdown();
     md += "\n![Bifurcation diagram of x_p](bifurcation.png)\n\n![Waterfall of x_p \
         spectra](waterfall.png)\n";
+    if double_sections {
+        md += "\n![Double sections, one speed per regime](double_sections.png)\n";
+    }
     md += "\n## Bifurcations (located between neighbouring grid speeds)\n\n";
     md += &transition_table(transitions).markdown();
     md += "\n## What the paper reports (section 3, e = 0.03 mm)\n\n";
@@ -92,6 +96,7 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
     for (stem, title) in [
         ("bifurcation", "Bifurcation diagram"),
         ("waterfall", "Waterfall"),
+        ("double_sections", "Double sections, one speed per regime"),
     ] {
         if names.iter().any(|n| n == &format!("{stem}.png")) {
             h += &format!(

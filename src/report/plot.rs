@@ -107,65 +107,129 @@ pub fn chart_svg(
     style: Style,
     markers: &[(f64, String)],
 ) -> Result<String> {
-    let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
-    let (y0, y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(err)?;
-        for (x, label) in markers.iter().filter(|m| m.0 >= x0 && m.0 <= x1) {
-            let c = RGBColor(120, 120, 120);
-            chart
-                .draw_series(LineSeries::new([(*x, y0), (*x, y1)], c.stroke_width(1)))
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    label.clone(),
-                    (*x, y1 - (y1 - y0) * 0.04),
-                    ("sans-serif", 14).into_font().color(&c),
-                )))
-                .map_err(err)?;
-        }
-        for s in series.iter().filter(|s| !s.points.is_empty()) {
-            let c = s.color;
-            let drawn = match style {
-                Style::Points(r) => chart
-                    .draw_series(
-                        s.points
-                            .iter()
-                            .map(|&(x, y)| Circle::new((x, y), r, c.filled())),
-                    )
-                    .map_err(err)?,
-                Style::Lines => chart
-                    .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(1)))
-                    .map_err(err)?,
+        let labels = Labels {
+            title,
+            title_size: 22,
+            x: x_label,
+            y: y_label,
+        };
+        draw_chart(&root, &labels, series, style, markers)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// One panel of a grid: its title and series.
+pub struct Panel {
+    pub title: String,
+    pub series: Vec<Series>,
+}
+
+/// Panels of point series in a grid of `cols` columns, each `panel` pixels, under one title,
+/// as an SVG document (each panel scaled to its own data).
+pub fn panels_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    panels: &[Panel],
+    cols: usize,
+    panel: (u32, u32),
+    point: u32,
+) -> Result<String> {
+    let cols = cols.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    let size = (panel.0 * cols as u32, panel.1 * rows as u32 + 40);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let body = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+        for (area, p) in body.split_evenly((rows, cols)).iter().zip(panels) {
+            let labels = Labels {
+                title: &p.title,
+                title_size: 16,
+                x: x_label,
+                y: y_label,
             };
-            if !s.label.is_empty() {
-                drawn
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
-            }
-        }
-        if series.iter().any(|s| !s.label.is_empty()) {
-            draw_legend(&mut chart, 0.85)?;
+            draw_chart(area, &labels, &p.series, Style::Points(point), &[])?;
         }
         root.present().map_err(err)?;
     }
     Ok(svg)
+}
+
+/// A chart's title (and its font size) and axis descriptions.
+struct Labels<'a> {
+    title: &'a str,
+    title_size: u32,
+    x: &'a str,
+    y: &'a str,
+}
+
+fn draw_chart<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    labels: &Labels,
+    series: &[Series],
+    style: Style,
+    markers: &[(f64, String)],
+) -> Result<()> {
+    let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+    let (y0, y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+    let mut chart = ChartBuilder::on(area)
+        .caption(labels.title, ("sans-serif", labels.title_size))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(labels.x)
+        .y_desc(labels.y)
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(err)?;
+    for (x, label) in markers.iter().filter(|m| m.0 >= x0 && m.0 <= x1) {
+        let c = RGBColor(120, 120, 120);
+        chart
+            .draw_series(LineSeries::new([(*x, y0), (*x, y1)], c.stroke_width(1)))
+            .map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (*x, y1 - (y1 - y0) * 0.04),
+                ("sans-serif", 14).into_font().color(&c),
+            )))
+            .map_err(err)?;
+    }
+    for s in series.iter().filter(|s| !s.points.is_empty()) {
+        let c = s.color;
+        let drawn = match style {
+            Style::Points(r) => chart
+                .draw_series(
+                    s.points
+                        .iter()
+                        .map(|&(x, y)| Circle::new((x, y), r, c.filled())),
+                )
+                .map_err(err)?,
+            Style::Lines => chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(1)))
+                .map_err(err)?,
+        };
+        if !s.label.is_empty() {
+            drawn
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
+        }
+    }
+    if series.iter().any(|s| !s.label.is_empty()) {
+        draw_legend(&mut chart, 0.85)?;
+    }
+    Ok(())
 }
 
 /// The legend box, upper left on every plot, over a white background of `opacity`.
