@@ -1,5 +1,6 @@
 //! Throughput benchmark: instance-steps per second of every integration path on a speed
-//! ensemble. Run with `cargo bench --bench throughput` (add `-- --gpu-only` or `-- --cpu-only`).
+//! ensemble. Run with `cargo bench --bench throughput` (add `-- --gpu-only` or `-- --cpu-only`;
+//! `-- --spectrum N` times the kernel's Lyapunov spectrum against its two-trajectory λ1).
 
 use gpusweep::integrate::ensemble::{Instance, Schedule};
 use gpusweep::integrate::fixed;
@@ -40,6 +41,11 @@ fn main() {
         let n: usize = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(512);
         let backend = args.get(i + 2).map(|s| s.as_str()).unwrap_or("cpu");
         basin_bench(n, backend);
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--spectrum") {
+        let n: usize = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(256);
+        spectrum_bench(n);
         return;
     }
     let cpu = !args.iter().any(|a| a == "--gpu-only");
@@ -240,4 +246,72 @@ fn basin_bench(n: usize, backend: &str) {
         r.uncertainty_exponent
     );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The kernel's spectrum mode for K = 1, 3 and 12 against the kernel's Benettin pair (λ1 alone)
+/// over the same 100 revolutions of an n-instance ensemble (default preset, 1700-2500 rad/s,
+/// from a settled state), f32 and f64, each the best of 3; the ratios are what a spectrum costs.
+fn spectrum_bench(n: usize) {
+    use gpusweep::analysis::summary::scale;
+    use gpusweep::engine::backend::Engine;
+    use gpusweep::engine::gpu::device::Gpu;
+    use gpusweep::engine::gpu::engine::GpuEngine;
+    use gpusweep::integrate::ensemble::Precision;
+    use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
+    let cfg = Config::preset();
+    let insts = ensemble(&cfg, n);
+    let settle = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 200,
+        record_revs: 1,
+    };
+    let starts: Vec<[f64; 12]> = fixed::run::<f64>(&insts, settle, &AtomicU64::new(0))
+        .iter()
+        .map(|r| r.samples[0])
+        .collect();
+    let scales: Vec<[f64; 12]> = insts.iter().map(scale).collect();
+    let (rev0, revs) = (settle.total_revs(), 100u32);
+    for precision in [Precision::F32, Precision::F64] {
+        let Ok(g) = Gpu::open(precision == Precision::F64) else {
+            println!("spectrum {precision:?}: skipped (no adapter)");
+            continue;
+        };
+        println!("gpu adapter: {}", g.describe());
+        let mut e = GpuEngine::new(g, precision, settle, "bench".into()).expect("pipeline");
+        let round = Round {
+            first: 0,
+            periods: revs,
+            per_block: revs / BLOCKS as u32,
+            block0: 0,
+            n_blocks: BLOCKS as u32,
+        };
+        let pair = best(3, || {
+            let mut batch: Vec<[f64; 12]> = starts.iter().chain(&starts).copied().collect();
+            for (i, s) in batch[n..].iter_mut().enumerate() {
+                s[2] += 1e-6 * scales[i][2];
+            }
+            let (mut blocks, mut ok) = (vec![[0.0; BLOCKS]; n], vec![true; n]);
+            let mut pairs = Pairs {
+                batch: &mut batch,
+                scales: &scales,
+                d0: 1e-6,
+                blocks: &mut blocks,
+                ok: &mut ok,
+            };
+            let mut xp = vec![Vec::new(); n];
+            e.benettin_round(&insts, &mut pairs, rev0, round, &mut xp, 0)
+                .expect("pairs");
+        });
+        println!("spectrum {precision:?} {n} instances x {revs} revs: λ1 pair {pair:.3} s");
+        for k in [1, 3, 12] {
+            let t = best(3, || {
+                e.lyapunov_spectrum(&insts, &starts, rev0, k, revs, &scales)
+                    .expect("spectrum");
+            });
+            println!(
+                "spectrum {precision:?} K = {k:2}: {t:.3} s, {:.2}x the λ1 pair",
+                t / pair
+            );
+        }
+    }
 }

@@ -1,6 +1,8 @@
 // Fixed-step RK4 of the bearing–rotor model, one invocation per instance, with the stroboscopic
 // (once-per-revolution) samples captured on the device; in Benettin mode (PAIRS) each invocation
-// also carries its instance's perturbed copy and renormalises it once a revolution.
+// also carries its instance's perturbed copy and renormalises it once a revolution; in spectrum
+// mode (TANGENT) it carries K tangent vectors, advanced by the variational equations through the
+// same RK4 stages, and re-orthonormalises them once a revolution (modified Gram-Schmidt).
 //
 // The host prepends a prelude that defines `real` (f32 or f64), the workgroup size WORKGROUP
 // (engine::gpu::kernel::WORKGROUP, which the host's dispatch grid uses too), the RK4 tableau
@@ -9,8 +11,8 @@
 // pipeline's ball count N_BALLS with the ball directions BALL_COS and BALL_SIN
 // (model::equations::Balls, rounded from f64): constants, so the driver unrolls the ball loop
 // and folds the directions into it. The arithmetic mirrors src/model/equations.rs::deriv and
-// src/integrate/fixed.rs::integrate_rev operation for operation; that CPU code is this kernel's
-// twin in tests. No transcendental function is called: every phase comes from host-computed
+// src/integrate/fixed.rs::integrate_rev operation for operation, and the spectrum mode mirrors
+// src/integrate/tangent.rs; that CPU code is this kernel's twin in tests. No transcendental function is called: every phase comes from host-computed
 // f64 tables (lavapipe's f64 sin/cos are garbage), and no time is accumulated.
 
 struct Control {
@@ -40,7 +42,8 @@ struct Control {
     round_rev0: u32,
     per_block: u32,
     n_blocks: u32,
-    _pad0: u32,
+    // TANGENT: tangent vectors per instance, K.
+    n_tangents: u32,
 };
 
 // One instance's inputs: its step, phases and every model constant (a mirror of model::Consts),
@@ -59,8 +62,9 @@ struct Instance {
     c_b: real,
     k_b: real,        // N/m^1.5
     g: real,          // m/s²
-    // Benettin pairs only: the scales of displacements (m) and velocities (m/s) that make a
-    // separation dimensionless, and the scaled separation d0 kept after each renormalisation.
+    // Benettin pairs and spectra only: the scales of displacements (m) and velocities (m/s)
+    // that make a separation (a tangent vector) dimensionless, and for pairs the scaled
+    // separation d0 kept after each renormalisation.
     scale_x: real,
     scale_v: real,
     d0: real,
@@ -99,7 +103,13 @@ struct Loads {
 @group(0) @binding(7) var<storage, read> revs: array<real>;
 // PAIRS: per instance and block, the product of the period stretches d/d0 as (m, e), the
 // product being m·2^(32e): no logarithm on the device (see integrate::pairs::log_of_product).
+// TANGENT: per instance, exponent j and block b, the product of that revolution's |R_jj| as
+// (m, e), at slot (idx·K + j)·BLOCKS + b.
 @group(0) @binding(8) var<storage, read_write> blocks: array<real>;
+// TANGENT: the K tangent vectors of each instance (m, m/s), vector j of instance idx at
+// (idx·K + j)·12, in state order; between revolutions they are orthogonal in scaled
+// coordinates.
+@group(0) @binding(9) var<storage, read_write> tangents: array<real>;
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
@@ -111,6 +121,10 @@ override PAIRS: bool = false;
 // l − step_begin of all instances, then the next), for the spectra; no stroboscopic samples, no
 // loads.
 override DENSE: bool = false;
+// Spectrum mode: instance idx integrates its state and its ctl.n_tangents tangent vectors;
+// after every period the vectors are re-orthonormalised and each |R_jj| multiplied into its
+// block; no samples, no loads.
+override TANGENT: bool = false;
 const TWO32: f32 = 4294967296.0;
 
 // The 12-state lives in three vec4s so that no function-local array is indexed: lavapipe (and
@@ -187,13 +201,18 @@ fn deriv(s: S12, fc: real, fs: real, cc: real, cs: real, p: Instance) -> S12 {
     return S12(vec4<real>(vxr, vyr, vxp, vyp), vec4<real>(vxl, vyl, axr, ayr), vec4<real>(axp, ayp, axl, ayl));
 }
 
-// Stage derivative at half step q of the revolution whose cage orientation is (rc, rs).
-fn stage(y: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
+// The cage orientation (cos, sin) at half step q of the revolution whose cage orientation is
+// (rc, rs) at its start.
+fn cage_at(q: u32, rc: real, rs: real) -> vec2<real> {
     let bc = tables[ctl.off_cage_cos + q];
     let bs = tables[ctl.off_cage_sin + q];
-    let cc = rc * bc - rs * bs;
-    let cs = rs * bc + rc * bs;
-    return deriv(y, tables[ctl.off_force_cos + q], tables[ctl.off_force_sin + q], cc, cs, p);
+    return vec2<real>(rc * bc - rs * bs, rs * bc + rc * bs);
+}
+
+// Stage derivative at half step q of the revolution whose cage orientation is (rc, rs).
+fn stage(y: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
+    let c = cage_at(q, rc, rs);
+    return deriv(y, tables[ctl.off_force_cos + q], tables[ctl.off_force_sin + q], c.x, c.y, p);
 }
 
 // y + (h·a)·k, element-wise in the CPU twin's order: y[i] + h * a * k[i].
@@ -219,19 +238,158 @@ fn sane(v: vec4<real>) -> bool {
     return all(abs(vec4<f32>(v)) < vec4<f32>(DIVERGED));
 }
 
+// y + h·(B0 k1 + B1 k2 + B2 k3 + B3 k4), the RK4 update.
+fn combine(y: S12, h: real, k1: S12, k2: S12, k3: S12, k4: S12) -> S12 {
+    return S12(
+        y.a + h * (RK4_B0 * k1.a + RK4_B1 * k2.a + RK4_B2 * k3.a + RK4_B3 * k4.a),
+        y.b + h * (RK4_B0 * k1.b + RK4_B1 * k2.b + RK4_B2 * k3.b + RK4_B3 * k4.b),
+        y.c + h * (RK4_B0 * k1.c + RK4_B1 * k2.c + RK4_B2 * k3.c + RK4_B3 * k4.c),
+    );
+}
+
+// One RK4 step and the states at its stages 2-4 (stage 1 is the step's start), which the
+// tangent vectors' step evaluates the contact stiffness at; a caller that uses only `next` has
+// the rest compiled away.
+struct Step {
+    next: S12,
+    y2: S12,
+    y3: S12,
+    y4: S12,
+};
+
 // One RK4 step from s: step j of its revolution (q = 2j), cage orientation (rc, rs) at the
 // revolution's start.
-fn rk4(s: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
+fn rk4_step(s: S12, q: u32, rc: real, rs: real, p: Instance) -> Step {
     let h = p.h;
     let k1 = stage(s, q + RK4_Q0, rc, rs, p);
-    let k2 = stage(axpy(s, h, RK4_A0, k1), q + RK4_Q1, rc, rs, p);
-    let k3 = stage(axpy(s, h, RK4_A1, k2), q + RK4_Q2, rc, rs, p);
-    let k4 = stage(axpy(s, h, RK4_A2, k3), q + RK4_Q3, rc, rs, p);
+    let y2 = axpy(s, h, RK4_A0, k1);
+    let k2 = stage(y2, q + RK4_Q1, rc, rs, p);
+    let y3 = axpy(s, h, RK4_A1, k2);
+    let k3 = stage(y3, q + RK4_Q2, rc, rs, p);
+    let y4 = axpy(s, h, RK4_A2, k3);
+    let k4 = stage(y4, q + RK4_Q3, rc, rs, p);
+    return Step(combine(s, h, k1, k2, k3, k4), y2, y3, y4);
+}
+
+fn rk4(s: S12, q: u32, rc: real, rs: real, p: Instance) -> S12 {
+    return rk4_step(s, q, rc, rs, p).next;
+}
+
+// The contact stiffness of both bearings at state y, cage orientation c: per bearing
+// (∂²/∂x², ∂²/∂x∂y, ∂²/∂y²) of the contact potential, N/m (model::equations::contact_stiffness,
+// twin integrate::tangent::stiffness).
+struct Stiffness {
+    r: vec3<real>,
+    l: vec3<real>,
+};
+
+fn stiffness(y: S12, c: vec2<real>, p: Instance) -> Stiffness {
+    var k = Stiffness(vec3<real>(real(0.0)), vec3<real>(real(0.0)));
+    for (var i = 0u; i < N_BALLS; i++) {
+        let cb = BALL_COS[i];
+        let sb = BALL_SIN[i];
+        let ci = c.x * cb - c.y * sb;
+        let si = c.y * cb + c.x * sb;
+        let dr = max(y.a.x * ci + y.a.y * si - p.gamma, real(0.0));
+        let wr = real(1.5) * p.k_b * sqrt(dr);
+        k.r += vec3<real>(wr * ci * ci, wr * ci * si, wr * si * si);
+        let dl = max(y.b.x * ci + y.b.y * si - p.gamma, real(0.0));
+        let wl = real(1.5) * p.k_b * sqrt(dl);
+        k.l += vec3<real>(wl * ci * ci, wl * ci * si, wl * si * si);
+    }
+    return k;
+}
+
+// The variational equations J·v at a state of contact stiffness k (model::equations::tangent).
+fn tangent(v: S12, k: Stiffness, p: Instance) -> S12 {
+    let xr = v.a.x;
+    let yr = v.a.y;
+    let xp = v.a.z;
+    let yp = v.a.w;
+    let xl = v.b.x;
+    let yl = v.b.y;
+    let vxr = v.b.z;
+    let vyr = v.b.w;
+    let vxp = v.c.x;
+    let vyp = v.c.y;
+    let vxl = v.c.z;
+    let vyl = v.c.w;
+    let kk = p.k;
+    let axr = (-(k.r.x * xr + k.r.y * yr) - p.c_b * vxr - kk * (xr - xp)) * p.inv_m_r;
+    let ayr = (-(k.r.y * xr + k.r.z * yr) - p.c_b * vyr - kk * (yr - yp)) * p.inv_m_r;
+    let axp = -(p.c_p * vxp + kk * ((xp - xr) + (xp - xl))) * p.inv_m_p;
+    let ayp = -(p.c_p * vyp + kk * ((yp - yr) + (yp - yl))) * p.inv_m_p;
+    let axl = (-(k.l.x * xl + k.l.y * yl) - p.c_b * vxl - kk * (xl - xp)) * p.inv_m_l;
+    let ayl = (-(k.l.y * xl + k.l.z * yl) - p.c_b * vyl - kk * (yl - yp)) * p.inv_m_l;
+    return S12(vec4<real>(vxr, vyr, vxp, vyp), vec4<real>(vxl, vyl, axr, ayr), vec4<real>(axp, ayp, axl, ayl));
+}
+
+fn load_tangent(at: u32) -> S12 {
+    let b = at * 12u;
     return S12(
-        s.a + h * (RK4_B0 * k1.a + RK4_B1 * k2.a + RK4_B2 * k3.a + RK4_B3 * k4.a),
-        s.b + h * (RK4_B0 * k1.b + RK4_B1 * k2.b + RK4_B2 * k3.b + RK4_B3 * k4.b),
-        s.c + h * (RK4_B0 * k1.c + RK4_B1 * k2.c + RK4_B2 * k3.c + RK4_B3 * k4.c),
+        vec4<real>(tangents[b], tangents[b + 1u], tangents[b + 2u], tangents[b + 3u]),
+        vec4<real>(tangents[b + 4u], tangents[b + 5u], tangents[b + 6u], tangents[b + 7u]),
+        vec4<real>(tangents[b + 8u], tangents[b + 9u], tangents[b + 10u], tangents[b + 11u]),
     );
+}
+
+fn store_tangent(at: u32, v: S12) {
+    let b = at * 12u;
+    for (var c = 0u; c < 4u; c++) {
+        tangents[b + c] = v.a[c];
+        tangents[b + 4u + c] = v.b[c];
+        tangents[b + 8u + c] = v.c[c];
+    }
+}
+
+// Moves instance idx's tangent vectors through the RK4 step that took state s to st.next (step
+// j of its revolution, q = 2j): the variational equations are linear in v, so each stage needs
+// only the contact stiffness at that stage's state, computed once for all K vectors.
+fn tangent_step(idx: u32, s: S12, st: Step, q: u32, rc: real, rs: real, p: Instance) {
+    let h = p.h;
+    let k1 = stiffness(s, cage_at(q + RK4_Q0, rc, rs), p);
+    let k2 = stiffness(st.y2, cage_at(q + RK4_Q1, rc, rs), p);
+    let k3 = stiffness(st.y3, cage_at(q + RK4_Q2, rc, rs), p);
+    let k4 = stiffness(st.y4, cage_at(q + RK4_Q3, rc, rs), p);
+    for (var j = 0u; j < ctl.n_tangents; j++) {
+        let at = idx * ctl.n_tangents + j;
+        let v = load_tangent(at);
+        let t1 = tangent(v, k1, p);
+        let t2 = tangent(axpy(v, h, RK4_A0, t1), k2, p);
+        let t3 = tangent(axpy(v, h, RK4_A1, t2), k3, p);
+        let t4 = tangent(axpy(v, h, RK4_A2, t3), k4, p);
+        store_tangent(at, combine(v, h, t1, t2, t3, t4));
+    }
+}
+
+// Re-orthonormalises instance idx's tangent vectors by modified Gram-Schmidt in scaled
+// coordinates (the R of a QR factorisation, column by column) and multiplies each |R_jj| into
+// block b of exponent j; false if a vector collapsed or blew up (NaN included).
+fn orthonormalise(idx: u32, b: u32, p: Instance) -> bool {
+    let n = ctl.n_tangents;
+    let vx = vec4<real>(p.scale_x, p.scale_x, p.scale_v, p.scale_v);
+    // Pass 1: vector j becomes q_j, scaled.
+    for (var j = 0u; j < n; j++) {
+        let u = load_tangent(idx * n + j);
+        var w = S12(u.a / p.scale_x, u.b / vx, u.c / p.scale_v);
+        for (var i = 0u; i < j; i++) {
+            let qi = load_tangent(idx * n + i);
+            let d = dot(qi.a, w.a) + dot(qi.b, w.b) + dot(qi.c, w.c);
+            w = S12(w.a - d * qi.a, w.b - d * qi.b, w.c - d * qi.c);
+        }
+        let r = sqrt(dot(w.a, w.a) + dot(w.b, w.b) + dot(w.c, w.c));
+        if (!(r > real(0.0) && r < real(1.0e30))) {
+            return false;
+        }
+        stretch((idx * n + j) * BLOCKS + b, r);
+        store_tangent(idx * n + j, S12(w.a / r, w.b / r, w.c / r));
+    }
+    // Pass 2: back to state units.
+    for (var j = 0u; j < n; j++) {
+        let q = load_tangent(idx * n + j);
+        store_tangent(idx * n + j, S12(q.a * p.scale_x, q.b * vx, q.c * p.scale_v));
+    }
+    return true;
 }
 
 fn load_state(i: u32) -> S12 {
@@ -302,7 +460,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if (DENSE) {
             samples[(l - ctl.step_begin) * ctl.n_instances + idx] = s.a.z;
         }
-        s = rk4(s, q, rc, rs, inst);
+        if (TANGENT) {
+            let st = rk4_step(s, q, rc, rs, inst);
+            if (bad == 0u) {
+                tangent_step(idx, s, st, q, rc, rs, inst);
+            }
+            s = st.next;
+        } else {
+            s = rk4(s, q, rc, rs, inst);
+        }
         if (PAIRS) {
             t = rk4(t, q, rc, rs, inst);
         }
@@ -327,8 +493,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                     t = S12(s.a + (t.a - s.a) * f, s.b + (t.b - s.b) * f, s.c + (t.c - s.c) * f);
                 }
             }
+            if (TANGENT && bad == 0u) {
+                let b = min((rev - ctl.round_rev0) / ctl.per_block, ctl.n_blocks - 1u);
+                if (!orthonormalise(idx, b, inst)) {
+                    bad = rev + 1u;
+                }
+            }
         }
-        if (!PAIRS && !DENSE && rev >= ctl.transient_revs) {
+        if (!PAIRS && !DENSE && !TANGENT && rev >= ctl.transient_revs) {
             // Loads at the step's end, cage at half step q + 2 of this revolution.
             let bc = tables[ctl.off_cage_cos + q + 2u];
             let bs = tables[ctl.off_cage_sin + q + 2u];
@@ -351,7 +523,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             ld.unloaded_l += select(0u, 1u, lf.loaded == 0u);
         }
     }
-    if (!PAIRS && !DENSE) {
+    if (!PAIRS && !DENSE && !TANGENT) {
         loads[idx] = ld;
     }
     if (ctl.ends_run == 1u) {

@@ -874,3 +874,210 @@ fn dense_window_in_the_kernel_matches_the_cpu_window() {
         }
     }
 }
+
+/// A paper-like instance at `omega` after 500 revolutions (f64 RK4, 256 steps): its state, and
+/// the revolution it is at.
+fn settled_paper_like(omega: f64) -> (Instance, [f64; DIM], u64) {
+    let cfg = Config::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper-like.toml"),
+    )
+    .unwrap();
+    let inst = Instance::new(&cfg, omega, 0, [0.0; DIM]);
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 500,
+        record_revs: 1,
+    };
+    let r = fixed::run_scalar::<f64>(&inst, sched);
+    (inst, r.samples[0], sched.total_revs())
+}
+
+/// Instances, their settled states and scales, and the revolution they are at.
+type Cells = (Vec<Instance>, Vec<[f64; DIM]>, Vec<[f64; DIM]>, u64);
+
+/// The spectrum kernel's inputs for a locked paper-like cell (2060 rad/s, λ1 ≈ −13 1/s) and a
+/// chaotic one (2120 rad/s, λ1 ≈ +12 1/s).
+fn spectrum_cells() -> Cells {
+    let cells: Vec<_> = [2060.0, 2120.0].map(settled_paper_like).into();
+    let insts: Vec<Instance> = cells.iter().map(|c| c.0.clone()).collect();
+    let starts = cells.iter().map(|c| c.1).collect();
+    let scales = insts
+        .iter()
+        .map(gpusweep::analysis::summary::scale)
+        .collect();
+    (insts, starts, scales, cells[0].2)
+}
+
+fn spectrum_engine(g: Gpu, p: Precision) -> GpuEngine {
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 0,
+        record_revs: 1,
+    };
+    GpuEngine::new(g, p, sched, "test".into()).unwrap()
+}
+
+#[test]
+fn spectrum_kernel_matches_its_cpu_twin() {
+    use gpusweep::integrate::tangent::twin_spectrum;
+    // K = 3 over 40 revolutions, the kernel's spectrum mode against its CPU twin in the same
+    // precision, per revolution. Measured on lavapipe: f64 within 1.5e-14, f32 within 2.6e-6
+    // (rounding differs where the driver fuses or reorders the sums of dot products).
+    let (insts, starts, scales, rev0) = spectrum_cells();
+    for (p, need, bound) in [(Precision::F32, false, 1e-5), (Precision::F64, true, 1e-12)] {
+        let Some(g) = gpu(need) else { continue };
+        let e = spectrum_engine(g, p);
+        let gpu = e
+            .lyapunov_spectrum(&insts, &starts, rev0, 3, 40, &scales)
+            .unwrap();
+        for (i, inst) in insts.iter().enumerate() {
+            let twin = match p {
+                Precision::F32 => {
+                    twin_spectrum::<f32>(inst, &starts[i], rev0, 3, 40, 256, &scales[i])
+                }
+                Precision::F64 => {
+                    twin_spectrum::<f64>(inst, &starts[i], rev0, 3, 40, 256, &scales[i])
+                }
+            }
+            .expect("finite");
+            let g = gpu[i].as_ref().expect("finite");
+            let worst = (0..3)
+                .map(|j| (g.per_rev[j] - twin.per_rev[j]).abs())
+                .fold(0.0, f64::max);
+            println!(
+                "{p:?} {} rad/s: kernel {:?}, twin {:?}, worst {worst:.2e}",
+                inst.omega, g.per_rev, twin.per_rev
+            );
+            assert!(worst < bound, "{p:?} {}: {worst}", inst.omega);
+            assert_eq!(g.revs, 40);
+        }
+    }
+}
+
+#[test]
+fn gpu_spectrum_agrees_with_the_cpu_reference() {
+    use gpusweep::analysis::lyapunov_spectrum::model_spectrum;
+    use gpusweep::model::equations::jacobian_trace;
+    // All 12 exponents over 400 revolutions, the kernel (modified Gram-Schmidt, f32 or f64)
+    // against the f64 CPU reference (Householder QR). Measured on lavapipe, in 1/s: f64 within
+    // 1.3e-11 at the locked cell and 1.8e-4 at the chaotic one (whose orbits part by rounding
+    // growing as e^(λ1 t)); f32 within 6.1e-3 at the locked cell, and at the chaotic one, where
+    // the f32 orbit is another orbit on the attractor after 400 revolutions, within 1.6
+    // combined standard errors. Every path's sum is the damping trace to 2e-7 of it.
+    let (insts, starts, scales, rev0) = spectrum_cells();
+    let cpu: Vec<_> = insts
+        .iter()
+        .enumerate()
+        .map(|(i, inst)| {
+            model_spectrum(inst, starts[i], rev0, 12, 400, 256, &scales[i]).expect("finite")
+        })
+        .collect();
+    for (p, need) in [(Precision::F32, false), (Precision::F64, true)] {
+        let Some(g) = gpu(need) else { continue };
+        let e = spectrum_engine(g, p);
+        let gpu = e
+            .lyapunov_spectrum(&insts, &starts, rev0, 12, 400, &scales)
+            .unwrap();
+        for (i, inst) in insts.iter().enumerate() {
+            let period = std::f64::consts::TAU / inst.omega;
+            let (l, le) = cpu[i].per_second(period);
+            let (gl, ge) = gpu[i].as_ref().expect("finite").per_second(period);
+            let trace = jacobian_trace(&inst.params);
+            let sum: f64 = gl.iter().sum();
+            println!(
+                "{p:?} {} rad/s: cpu {l:.3?}\n  gpu {gl:.3?}; sum {sum:.6} trace {trace:.6}",
+                inst.omega
+            );
+            assert!((sum - trace).abs() < 1e-6 * trace.abs(), "{sum} vs {trace}");
+            let locked = i == 0;
+            for j in 0..12 {
+                let d = (l[j] - gl[j]).abs();
+                let bound = match (p, locked) {
+                    (Precision::F64, true) => 1e-8,
+                    (Precision::F64, false) => 1e-2,
+                    (Precision::F32, true) => 0.05,
+                    (Precision::F32, false) => 3.0 * (le[j] * le[j] + ge[j] * ge[j]).sqrt(),
+                };
+                assert!(
+                    d < bound,
+                    "{p:?} {} λ{}: {} vs {}",
+                    inst.omega,
+                    j + 1,
+                    l[j],
+                    gl[j]
+                );
+            }
+            // The locked cell's λ1 is negative on every path, the chaotic cell's positive.
+            assert_eq!(gl[0] > 0.0, !locked, "{p:?} {}: λ1 {}", inst.omega, gl[0]);
+        }
+    }
+}
+
+#[test]
+fn orbit_spectrum_on_the_gpu_matches_the_cpu_one() {
+    // `orbit --spectrum-backend gpu` against the CPU default on one locked cell, end to end:
+    // f64 (lavapipe) within 1e-8 1/s, an f32-only adapter within 0.05 1/s (the bounds of
+    // gpu_spectrum_agrees_with_the_cpu_reference).
+    if !common::have_adapter("orbit --spectrum-backend gpu") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper-like.toml");
+    let mut got = Vec::new();
+    for b in ["cpu", "gpu"] {
+        let out = dir.path().join(b);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+            .args([
+                "orbit",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--speed",
+                "2060",
+            ])
+            .args([
+                "--transient-revs",
+                "300",
+                "--record-revs",
+                "100",
+                "--dense-revs",
+                "4",
+            ])
+            .args(["--lyapunov-revs", "200", "--lyapunov-max-revs", "200"])
+            .args([
+                "--lyapunov-spectrum",
+                "3",
+                "--spectrum-backend",
+                b,
+                "--quiet",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("orbit.json")).unwrap())
+                .unwrap();
+        let l: Vec<f64> = j["lyapunov_spectrum_1_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        got.push((l, j["lyapunov_spectrum_by"].as_str().unwrap().to_string()));
+    }
+    let (cpu, gpu) = (&got[0], &got[1]);
+    assert!(
+        cpu.1.starts_with("cpu f64") && gpu.1.starts_with("gpu "),
+        "{got:?}"
+    );
+    let bound = if gpu.1.starts_with("gpu f64") {
+        1e-8
+    } else {
+        0.05
+    };
+    for (a, b) in cpu.0.iter().zip(&gpu.0) {
+        assert!((a - b).abs() < bound, "{got:?}");
+    }
+    assert!(cpu.0[0] < 0.0, "the cell is locked: {got:?}");
+}

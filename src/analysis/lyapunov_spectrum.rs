@@ -73,6 +73,14 @@ pub fn spectrum<const D: usize>(
             *v = std::array::from_fn(|c| q[(c, j)] * scale[c]);
         }
     }
+    Some(estimate_from_blocks(&blocks, periods))
+}
+
+/// The exponents and their standard errors per period from each exponent's Σ ln |R_jj| per
+/// block over `periods` periods (period n in block min(n / per_block, BLOCKS − 1), per_block =
+/// max(periods / BLOCKS, 1)): the mean over all periods, the error from the block means.
+pub fn estimate_from_blocks(blocks: &[[f64; BLOCKS]], periods: u32) -> SpectrumEstimate {
+    let per_block = (periods / BLOCKS as u32).max(1);
     let counted = (periods as usize).div_ceil(per_block as usize).min(BLOCKS);
     let sizes: Vec<f64> = (0..counted)
         .map(|b| {
@@ -83,8 +91,8 @@ pub fn spectrum<const D: usize>(
             }
         })
         .collect();
-    let (mut per_rev, mut std_err) = (Vec::with_capacity(k), Vec::with_capacity(k));
-    for b in &blocks {
+    let (mut per_rev, mut std_err) = (Vec::with_capacity(blocks.len()), Vec::new());
+    for b in blocks {
         let mean = b[..counted].iter().sum::<f64>() / periods as f64;
         let means: Vec<f64> = (0..counted).map(|i| b[i] / sizes[i]).collect();
         let var = if counted > 1 {
@@ -95,11 +103,11 @@ pub fn spectrum<const D: usize>(
         per_rev.push(mean);
         std_err.push((var / counted as f64).sqrt());
     }
-    Some(SpectrumEstimate {
+    SpectrumEstimate {
         per_rev,
         std_err,
         revs: periods,
-    })
+    }
 }
 
 /// One revolution of the model and its tangent vectors: f64 RK4 with the fixed path's phase

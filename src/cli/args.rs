@@ -5,7 +5,9 @@ use super::values::{
     parse_axis, parse_devices, parse_ic, parse_ics, parse_params, parse_shard, parse_speeds,
     shard_from_slurm,
 };
-use crate::cli::choices::{BackendArg, ContinuationArg, FormatArg, MethodArg, PrecisionArg};
+use crate::cli::choices::{
+    BackendArg, ContinuationArg, FormatArg, MethodArg, PrecisionArg, SpectrumBackendArg,
+};
 use crate::commands::basin::{BasinSpec, run_basin};
 use crate::commands::map::run_map;
 use crate::commands::merge::run_merge;
@@ -480,6 +482,9 @@ struct OrbitArgs {
     /// --lyapunov-max-revs revolutions (orbit.json's lyapunov_spectrum_1_s); 0 for none.
     #[arg(long, default_value_t = 0, value_name = "K")]
     lyapunov_spectrum: usize,
+    /// Where the spectrum is computed.
+    #[arg(long, value_enum, default_value_t = SpectrumBackendArg::Cpu)]
+    spectrum_backend: SpectrumBackendArg,
     /// Output folder.
     #[arg(long, default_value = "out/orbit")]
     out: PathBuf,
@@ -578,6 +583,7 @@ fn orbit(a: OrbitArgs) -> Result<()> {
         lyapunov_revs,
         lyapunov_max_revs,
         lyapunov_spectrum: a.lyapunov_spectrum,
+        spectrum_backend: a.spectrum_backend.into(),
         out: a.out,
         force: a.force,
     };
@@ -597,7 +603,11 @@ fn orbit(a: OrbitArgs) -> Result<()> {
                 .zip(se)
                 .map(|(l, e)| format!("{l:.2} ± {e:.2}"))
                 .collect();
-            eprintln!("gpusweep: Lyapunov spectrum (1/s): {}", terms.join(", "));
+            eprintln!(
+                "gpusweep: Lyapunov spectrum (1/s): {} ({})",
+                terms.join(", "),
+                r.lyapunov_spectrum_by.as_deref().unwrap_or("")
+            );
         }
         for f in &r.files {
             eprintln!("  wrote {}", f.display());

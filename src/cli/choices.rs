@@ -1,6 +1,7 @@
 //! The command line's choice lists: clap's `ValueEnum` types, each mapped to the library enum it
 //! selects, so that clap stays in this layer (tests/layers.rs checks it).
 
+use crate::commands::orbit::SpectrumBackend;
 use crate::commands::spec::Continuation;
 use crate::engine::backend::{BackendChoice, Method};
 use crate::integrate::ensemble::Precision;
@@ -61,6 +62,17 @@ choice! {
 }
 
 choice! {
+    /// `orbit --spectrum-backend`.
+    SpectrumBackendArg => SpectrumBackend {
+        /// f64 RK4 with a Householder QR each revolution (nalgebra): the reference.
+        Cpu,
+        /// The GPU kernel's spectrum mode (modified Gram-Schmidt), f64 where the adapter has
+        /// SHADER_F64, else f32.
+        Gpu,
+    }
+}
+
+choice! {
     /// `--continuation`.
     ContinuationArg => Continuation { Up, Down, Both }
 }
@@ -87,5 +99,6 @@ mod tests {
         same_names::<BackendArg, BackendChoice>();
         same_names::<FormatArg, Format>();
         same_names::<ContinuationArg, Continuation>();
+        same_names::<SpectrumBackendArg, SpectrumBackend>();
     }
 }

@@ -1,13 +1,16 @@
 //! `gpusweep orbit`: one instance in detail — its Poincaré map, a densely sampled window of the
 //! steady state, time history, phase portrait, journal and disk orbits, bearing contact forces,
-//! amplitude spectrum, and its motion class with the largest Lyapunov exponent (CPU, f64 RK4).
+//! amplitude spectrum, and its motion class with the largest Lyapunov exponent (CPU, f64 RK4); with
+//! --lyapunov-spectrum the leading exponents, on the CPU or in the GPU kernel.
 
-use crate::analysis::lyapunov_spectrum::{MAX_EXPONENTS, model_spectrum};
+use crate::analysis::lyapunov_spectrum::{MAX_EXPONENTS, SpectrumEstimate, model_spectrum};
 use crate::analysis::spectrum::{amplitude_spectrum, dominant_lines};
 use crate::analysis::summary::scale;
 use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk};
 use crate::analysis::torus::ball_pass_phase;
 use crate::engine::cpu::CpuEngine;
+use crate::engine::gpu::device::Gpu;
+use crate::engine::gpu::engine::GpuEngine;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
 use crate::integrate::fixed;
@@ -19,6 +22,16 @@ use crate::report::samples::PoincareWriter;
 use crate::report::{atomic, csv};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
+
+/// Where `orbit` computes the Lyapunov spectrum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpectrumBackend {
+    /// analysis::lyapunov_spectrum::model_spectrum: f64, Householder QR.
+    Cpu,
+    /// The kernel's spectrum mode (GpuEngine::lyapunov_spectrum), f64 where the adapter offers
+    /// it, else f32.
+    Gpu,
+}
 
 #[derive(Clone, Debug)]
 pub struct OrbitSpec {
@@ -34,6 +47,7 @@ pub struct OrbitSpec {
     /// Leading Lyapunov exponents from the variational equations (0: none; 1..=12), over
     /// `lyapunov_max_revs` revolutions.
     pub lyapunov_spectrum: usize,
+    pub spectrum_backend: SpectrumBackend,
     pub out: PathBuf,
     /// Replace another run's files in `out` (--force) instead of refusing the folder.
     pub force: bool,
@@ -93,6 +107,8 @@ pub struct OrbitRecord {
     pub lyapunov_spectrum_1_s: Option<Vec<f64>>,
     pub lyapunov_spectrum_std_err_1_s: Option<Vec<f64>>,
     pub lyapunov_spectrum_revs: Option<u32>,
+    /// Where and how the spectrum was computed (backend, precision, adapter).
+    pub lyapunov_spectrum_by: Option<String>,
     /// Strongest lines of the dense x_p spectrum: (frequency / (ω/2π), amplitude m).
     pub spectrum_lines: Vec<(f64, f64)>,
     pub ball_pass_per_rev: f64,
@@ -200,17 +216,25 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     };
     files.extend(write_orbit_plots(&spec.out, &plots)?);
     let (l, le) = summary.lyapunov_per_second();
-    let spectrum = match spec.lyapunov_spectrum {
-        0 => None,
-        k => model_spectrum(
-            &inst,
-            *res.samples.last().expect("samples"),
-            total,
-            k,
-            spec.lyapunov_max_revs,
-            sched.steps_per_rev,
-            &scale(&inst),
+    let start = *res.samples.last().expect("samples");
+    let (spectrum, spectrum_by) = match (spec.lyapunov_spectrum, spec.spectrum_backend) {
+        (0, _) => (None, None),
+        (k, SpectrumBackend::Cpu) => (
+            model_spectrum(
+                &inst,
+                start,
+                total,
+                k,
+                spec.lyapunov_max_revs,
+                sched.steps_per_rev,
+                &scale(&inst),
+            ),
+            Some("cpu f64, Householder QR".to_string()),
         ),
+        (k, SpectrumBackend::Gpu) => {
+            let (s, by) = gpu_spectrum(&inst, start, total, k, spec.lyapunov_max_revs, sched)?;
+            (s, Some(by))
+        }
     };
     let spectrum = spectrum.map(|s| s.per_second(period));
     let mut record = OrbitRecord {
@@ -226,6 +250,7 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         lyapunov_1_s: summary.lyapunov.map(|_| l),
         lyapunov_std_err_1_s: summary.lyapunov.map(|_| le),
         lyapunov_spectrum_revs: spectrum.as_ref().map(|_| spec.lyapunov_max_revs),
+        lyapunov_spectrum_by: spectrum_by,
         lyapunov_spectrum_std_err_1_s: spectrum.as_ref().map(|s| s.1.clone()),
         lyapunov_spectrum_1_s: spectrum.map(|s| s.0),
         spectrum_lines: lines,
@@ -239,4 +264,36 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     record.files.push(spec.out.join("orbit.json"));
     atomic::write_json(&spec.out, "orbit.json", &record)?;
     Ok(record)
+}
+/// The spectrum in the GPU kernel: f64 where the adapter has SHADER_F64, else f32; also says
+/// which (for orbit.json).
+fn gpu_spectrum(
+    inst: &Instance,
+    start: State<f64>,
+    rev0: u64,
+    k: usize,
+    revs: u32,
+    sched: Schedule,
+) -> Result<(Option<SpectrumEstimate>, String)> {
+    let gpu = Gpu::open(false).map_err(|e| Error::Gpu(format!("--spectrum-backend gpu: {e}")))?;
+    let precision = if gpu.has_f64 {
+        Precision::F64
+    } else {
+        Precision::F32
+    };
+    let by = format!(
+        "gpu {}, modified Gram-Schmidt, on {}",
+        if gpu.has_f64 { "f64" } else { "f32" },
+        gpu.describe()
+    );
+    let engine = GpuEngine::new(gpu, precision, sched, "orbit --spectrum-backend gpu".into())?;
+    let mut out = engine.lyapunov_spectrum(
+        std::slice::from_ref(inst),
+        &[start],
+        rev0,
+        k,
+        revs,
+        &[scale(inst)],
+    )?;
+    Ok((out.pop().flatten(), by))
 }

@@ -255,19 +255,21 @@ pub fn deriv<T: Real>(
 /// K = −∂f/∂(x, y) = (3/2) k_b Σ_i [δ_i]₊^½ (cos θ_i, sin θ_i)ᵀ(cos θ_i, sin θ_i), N/m, as
 /// (K_xx, K_xy, K_yy). The analytic Jacobian of the Hertz law of `contacts` (continuous: the
 /// stiffness of a ball rises from 0 at contact onset).
-pub fn contact_stiffness<const J: usize>(
-    c: &Consts<f64>,
-    balls: &Balls<f64>,
-    cc: f64,
-    cs: f64,
-    xy: [(f64, f64); J],
-) -> [(f64, f64, f64); J] {
-    let mut k = [(0.0, 0.0, 0.0); J];
+pub fn contact_stiffness<T: Real, const J: usize>(
+    c: &Consts<T>,
+    balls: &Balls<T::Elem>,
+    cc: T,
+    cs: T,
+    xy: [(T, T); J],
+) -> [Stiffness<T>; J] {
+    let zero = T::splat(<T::Elem as Scalar>::zero());
+    let mut k = [(zero, zero, zero); J];
+    let three_halves = T::splat(<T::Elem as Scalar>::from_f64(1.5));
     for i in 0..balls.n {
         let (ci, si) = ball_direction(balls, i, cc, cs);
         for j in 0..J {
             let d = penetration(c.gamma, xy[j], ci, si);
-            let w = 1.5 * c.k_b * d.sqrt();
+            let w = three_halves * c.k_b * d.sqrt();
             k[j].0 += w * ci * ci;
             k[j].1 += w * ci * si;
             k[j].2 += w * si * si;
@@ -276,16 +278,24 @@ pub fn contact_stiffness<const J: usize>(
     k
 }
 
+/// A bearing's contact stiffness (K_xx, K_xy, K_yy), N/m.
+pub type Stiffness<T> = (T, T, T);
+
 /// The variational equations of `deriv`: J(s)·v, the rate of change of a perturbation `v` of
 /// the state `s` (same units as the state: m, m/s), with the contact stiffness of `s`.
-pub fn tangent(
-    c: &Consts<f64>,
-    balls: &Balls<f64>,
-    ph: &Phase<f64>,
-    s: &State<f64>,
-    v: &State<f64>,
-) -> State<f64> {
-    let [kr, kl] = contact_stiffness(c, balls, ph.cc, ph.cs, journals(s));
+pub fn tangent<T: Real>(
+    c: &Consts<T>,
+    balls: &Balls<T::Elem>,
+    ph: &Phase<T>,
+    s: &State<T>,
+    v: &State<T>,
+) -> State<T> {
+    tangent_with(c, contact_stiffness(c, balls, ph.cc, ph.cs, journals(s)), v)
+}
+
+/// J·v for the contact stiffness `[right, left]` of the state (`contact_stiffness`): the
+/// variational equations are linear in v, and the stiffness is all they take from the state.
+pub fn tangent_with<T: Real>(c: &Consts<T>, [kr, kl]: [Stiffness<T>; 2], v: &State<T>) -> State<T> {
     let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *v;
     let axr = (-(kr.0 * xr + kr.1 * yr) - c.c_b * vxr - c.k * (xr - xp)) * c.inv_m_r;
     let ayr = (-(kr.1 * xr + kr.2 * yr) - c.c_b * vyr - c.k * (yr - yp)) * c.inv_m_r;

@@ -4,6 +4,7 @@
 
 use super::device::Gpu;
 use super::kernel::{Control, GpuInstance, GpuLoads, GpuReal, shader_source};
+use crate::analysis::lyapunov_spectrum::{SpectrumEstimate, estimate_from_blocks};
 use crate::engine::backend::{BackendInfo, Engine, Pending};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
@@ -150,6 +151,14 @@ enum Mode<'a> {
         scales: &'a [State<f64>],
         d0: f64,
     },
+    /// The state and `k` tangent vectors from revolution `rev0` on (the spectrum), the vectors
+    /// made dimensionless by `scales`, `per_block` periods per block.
+    Tangent {
+        k: u32,
+        rev0: u64,
+        per_block: u32,
+        scales: &'a [State<f64>],
+    },
 }
 
 /// The device buffers of one window of instances, bound to the kernel in binding order.
@@ -164,7 +173,10 @@ struct Buffers {
     control: wgpu::Buffer,
     /// The cage phase at each revolution start of the current dispatch.
     revs: wgpu::Buffer,
-    /// Benettin pairs: the block products (a placeholder otherwise).
+    /// Spectrum mode: the tangent vectors (a placeholder otherwise); only the kernel reads
+    /// them, and the bind group keeps them alive.
+    _tangents: wgpu::Buffer,
+    /// Benettin pairs and spectra: the block products (a placeholder otherwise).
     blocks: wgpu::Buffer,
     bind: wgpu::BindGroup,
     /// Timestamps before and after each dispatch, where they resolve to, and the two staging
@@ -195,12 +207,19 @@ impl Buffers {
             .enumerate()
             .map(|(i, inst)| {
                 let mut g = gpu_instance(&KernelInputs::new(inst, engine.sched.steps_per_rev));
-                if let Mode::Pairs { scales, d0, .. } = mode {
-                    (g.scale_x, g.scale_v, g.d0) = (
-                        E::from_f64(scales[i][0]),
-                        E::from_f64(scales[i][DIM - 1]),
-                        E::from_f64(d0),
-                    );
+                match mode {
+                    Mode::Pairs { scales, d0, .. } => {
+                        (g.scale_x, g.scale_v, g.d0) = (
+                            E::from_f64(scales[i][0]),
+                            E::from_f64(scales[i][DIM - 1]),
+                            E::from_f64(d0),
+                        );
+                    }
+                    Mode::Tangent { scales, .. } => {
+                        (g.scale_x, g.scale_v) =
+                            (E::from_f64(scales[i][0]), E::from_f64(scales[i][DIM - 1]));
+                    }
+                    _ => {}
                 }
                 g
             })
@@ -214,13 +233,32 @@ impl Buffers {
         let status = gpu.storage("status", bytemuck::cast_slice(&vec![0u32; n]), copy);
         let loads = gpu.storage("loads", &vec![0u8; n * size_of::<GpuLoads<E>>()], copy);
         // Each block's product starts at 1 = 1·2^0.
-        let block_init: Vec<E> = match mode {
-            Mode::Pairs { .. } => (0..n * BLOCKS)
+        let slots = match mode {
+            Mode::Pairs { .. } => n * BLOCKS,
+            Mode::Tangent { k, .. } => n * k as usize * BLOCKS,
+            _ => 0,
+        };
+        let block_init: Vec<E> = if slots > 0 {
+            (0..slots)
                 .flat_map(|_| [E::from_f64(1.0), E::zero()])
-                .collect(),
-            _ => vec![E::zero(); 2],
+                .collect()
+        } else {
+            vec![E::zero(); 2]
         };
         let blocks = gpu.storage("blocks", bytemuck::cast_slice(&block_init), copy);
+        // The tangent vectors start along the first k axes, each of its component's scale (as
+        // analysis::lyapunov_spectrum::spectrum starts them).
+        let tangent_init: Vec<E> = match mode {
+            Mode::Tangent { k, scales, .. } => (0..n)
+                .flat_map(|i| {
+                    (0..k as usize).flat_map(move |j| {
+                        (0..DIM).map(move |c| E::from_f64(if c == j { scales[i][c] } else { 0.0 }))
+                    })
+                })
+                .collect(),
+            _ => vec![E::zero(); 4],
+        };
+        let tangents = gpu.storage("tangents", bytemuck::cast_slice(&tangent_init), copy);
         let buffer = |label, size, usage| {
             gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -251,6 +289,7 @@ impl Buffers {
         let layout = pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = [
             &control, &b_tables, &b_inst, &state, &samples, &status, &loads, &revs, &blocks,
+            &tangents,
         ]
         .iter()
         .enumerate()
@@ -284,6 +323,7 @@ impl Buffers {
             loads,
             control,
             revs,
+            _tangents: tangents,
             blocks,
             bind,
             timer,
@@ -400,19 +440,24 @@ impl GpuEngine {
     /// The kernel's pipeline for `n_balls` balls in `mode` (recording, dense or Benettin pairs:
     /// pipeline constants, so each compiles only its own work), built on first use.
     fn pipeline(&self, n_balls: u32, mode: Mode) -> Result<wgpu::ComputePipeline> {
-        let (pairs, dense) = (
+        let (pairs, dense, tangent) = (
             matches!(mode, Mode::Pairs { .. }),
             matches!(mode, Mode::Dense),
+            matches!(mode, Mode::Tangent { .. }),
         );
-        let key = (n_balls, u8::from(pairs) + 2 * u8::from(dense));
+        let key = (
+            n_balls,
+            u8::from(pairs) + 2 * u8::from(dense) + 4 * u8::from(tangent),
+        );
         if let Some((_, p)) = self.pipelines.borrow().iter().find(|(k, _)| *k == key) {
             return Ok(p.clone());
         }
         let label = format!(
-            "rk4 {:?} N_b={n_balls}{}{}",
+            "rk4 {:?} N_b={n_balls}{}{}{}",
             self.precision,
             if pairs { " pairs" } else { "" },
-            if dense { " dense" } else { "" }
+            if dense { " dense" } else { "" },
+            if tangent { " tangent" } else { "" }
         );
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let source = match self.precision {
@@ -422,7 +467,11 @@ impl GpuEngine {
         let p = self.gpu.pipeline(
             &label,
             &source,
-            &[("PAIRS", flag(pairs)), ("DENSE", flag(dense))],
+            &[
+                ("PAIRS", flag(pairs)),
+                ("DENSE", flag(dense)),
+                ("TANGENT", flag(tangent)),
+            ],
         )?;
         self.pipelines.borrow_mut().push((key, p.clone()));
         Ok(p)
@@ -466,7 +515,11 @@ impl GpuEngine {
                     revolution x balls) must stay below 2^32",
             ));
         }
-        let window = self.window_steps(n, tables.n_balls);
+        let k = match mode {
+            Mode::Tangent { k, .. } => k,
+            _ => 0,
+        };
+        let window = self.window_steps_for(n, tables.n_balls, k, sched.steps_per_rev);
         // Resident: every sample of the record window stays on the device; otherwise the slots of
         // one window, read back after it.
         let resident = matches!(mode, Mode::Resident);
@@ -559,13 +612,26 @@ impl GpuEngine {
     /// CPU_DRIVER_LOOP_BUDGET. Any choice gives the same numbers: the state stays on the device
     /// between dispatches and each step's phases come from its revolution and step index.
     pub fn window_steps(&self, n: usize, n_balls: u32) -> u64 {
+        self.window_steps_for(n, n_balls, 0, self.sched.steps_per_rev)
+    }
+
+    /// `window_steps` for `k` tangent vectors (spectrum mode) at `steps_per_rev`: a step then
+    /// also evaluates the stiffness four times (N_b each) and runs 5 iterations per vector,
+    /// and a revolution's Gram-Schmidt K² + 8K more.
+    pub fn window_steps_for(&self, n: usize, n_balls: u32, k: u32, steps_per_rev: u32) -> u64 {
         if let Some(w) = self.dispatch_steps {
             return w as u64;
         }
         let mut cap = MAX_STEPS_PER_INVOCATION;
         let mut per_dispatch = self.steps_per_dispatch;
         if self.gpu.info.device_type == wgpu::DeviceType::Cpu {
-            cap = cap.min(CPU_DRIVER_LOOP_BUDGET / (5 * n_balls as u64 + 2));
+            let (nb, k) = (n_balls as u64, k as u64);
+            let per_step = if k == 0 {
+                5 * nb + 2
+            } else {
+                8 * nb + 5 * k + 2 + (k * k + 8 * k).div_ceil(steps_per_rev.max(1) as u64)
+            };
+            cap = cap.min(CPU_DRIVER_LOOP_BUDGET / per_step);
             // A CPU driver takes about 10⁷ instance-steps a second: dispatches of a few tenths
             // of a second let a stop request be seen within a second.
             per_dispatch = per_dispatch.min(CPU_DRIVER_DISPATCH);
@@ -602,6 +668,9 @@ impl GpuEngine {
                 round.per_block,
                 round.n_blocks,
             ),
+            Mode::Tangent {
+                rev0, per_block, ..
+            } => (rev0 as u32, per_block, BLOCKS as u32),
             _ => (0, 1, 1),
         };
         let ctl = Control {
@@ -625,7 +694,10 @@ impl GpuEngine {
             round_rev0,
             per_block,
             n_blocks,
-            _pad: 0,
+            n_tangents: match mode {
+                Mode::Tangent { k, .. } => k,
+                _ => 0,
+            },
         };
         let gpu = &self.gpu;
         gpu.queue
@@ -700,7 +772,7 @@ impl GpuEngine {
     fn finish<E: GpuReal>(&self, bufs: &Buffers, n: usize, mode: Mode) -> Result<Finished<E>> {
         let n_states = match mode {
             Mode::Pairs { .. } => 2 * n,
-            Mode::Advance | Mode::Dense => n,
+            Mode::Advance | Mode::Dense | Mode::Tangent { .. } => n,
             // Its samples end with the final states.
             Mode::Resident => 0,
         };
@@ -714,14 +786,20 @@ impl GpuEngine {
             .collect();
         let status: Vec<u32> =
             bytemuck::cast_slice(&self.gpu.read_back(&bufs.status, n as u64 * 4)?).to_vec();
-        let blocks = match mode {
-            Mode::Pairs { .. } => bytemuck::cast_slice(
+        let slots = match mode {
+            Mode::Pairs { .. } => n * BLOCKS,
+            Mode::Tangent { k, .. } => n * k as usize * BLOCKS,
+            _ => 0,
+        };
+        let blocks = if slots > 0 {
+            bytemuck::cast_slice(
                 &self
                     .gpu
-                    .read_back(&bufs.blocks, (n * BLOCKS * 2 * size_of::<E>()) as u64)?,
+                    .read_back(&bufs.blocks, (slots * 2 * size_of::<E>()) as u64)?,
             )
-            .to_vec(),
-            _ => Vec::new(),
+            .to_vec()
+        } else {
+            Vec::new()
         };
         self.counts.borrow_mut().runs += 1;
         if status.contains(&CUT_SHORT) {
@@ -842,6 +920,112 @@ impl GpuEngine {
             }
         }
         Ok(())
+    }
+}
+
+impl GpuEngine {
+    /// The leading `k` Lyapunov exponents of each instance over `revs` revolutions from
+    /// `starts` (the states at the start of revolution `rev0`, on the attractor), in the
+    /// kernel's spectrum mode at this engine's precision and step: the GPU side of
+    /// analysis::lyapunov_spectrum::model_spectrum (twin integrate::tangent::twin_spectrum).
+    /// `scales` makes the tangent vectors dimensionless (one displacement scale and one
+    /// velocity scale per instance). None for an instance whose state or vectors blew up.
+    pub fn lyapunov_spectrum(
+        &self,
+        insts: &[Instance],
+        starts: &[State<f64>],
+        rev0: u64,
+        k: usize,
+        revs: u32,
+        scales: &[State<f64>],
+    ) -> Result<Vec<Option<SpectrumEstimate>>> {
+        if !(1..=DIM).contains(&k) {
+            return Err(Error::arg(
+                "--lyapunov-spectrum",
+                format!("asks for {k} exponents; the state has 1 to {DIM}"),
+            ));
+        }
+        let two_scales = scales
+            .iter()
+            .all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
+        if !two_scales || revs == 0 || rev0 + revs as u64 >= u32::MAX as u64 {
+            return Err(Error::Gpu(
+                "a spectrum on the GPU needs one displacement scale and one velocity scale per \
+                    instance, and 1 to 2^32 - 1 revolutions in all"
+                    .into(),
+            ));
+        }
+        let mut out = Vec::with_capacity(insts.len());
+        for g in table_groups(insts) {
+            out.extend(match self.precision {
+                Precision::F32 => self.spectrum_typed::<f32>(
+                    &insts[g.clone()],
+                    &starts[g.clone()],
+                    rev0,
+                    k,
+                    revs,
+                    &scales[g.clone()],
+                )?,
+                Precision::F64 => self.spectrum_typed::<f64>(
+                    &insts[g.clone()],
+                    &starts[g.clone()],
+                    rev0,
+                    k,
+                    revs,
+                    &scales[g.clone()],
+                )?,
+            });
+        }
+        Ok(out)
+    }
+
+    fn spectrum_typed<E: GpuReal>(
+        &self,
+        insts: &[Instance],
+        starts: &[State<f64>],
+        rev0: u64,
+        k: usize,
+        revs: u32,
+        scales: &[State<f64>],
+    ) -> Result<Vec<Option<SpectrumEstimate>>> {
+        let total = rev0 + revs as u64;
+        // No samples: the sampling starts after the run's end.
+        let sched = Schedule {
+            transient_revs: total + 1,
+            record_revs: revs,
+            ..self.sched
+        };
+        let mode = Mode::Tangent {
+            k: k as u32,
+            rev0,
+            per_block: (revs / BLOCKS as u32).max(1),
+            scales,
+        };
+        let (f, _) = self.run_window::<E>(
+            insts,
+            starts,
+            rev0,
+            total,
+            sched,
+            mode,
+            &AtomicU64::new(0),
+            &mut |_, _| {},
+        )?;
+        Ok((0..insts.len())
+            .map(|i| {
+                (f.status[i] == 0).then(|| {
+                    let blocks: Vec<[f64; BLOCKS]> = (0..k)
+                        .map(|j| {
+                            std::array::from_fn(|b| {
+                                let at = 2 * ((i * k + j) * BLOCKS + b);
+                                log_of_product(f.blocks[at].to_f64(), f.blocks[at + 1].to_f64())
+                            })
+                        })
+                        .collect();
+                    estimate_from_blocks(&blocks, revs)
+                })
+            })
+            .collect())
     }
 }
 

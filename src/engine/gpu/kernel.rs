@@ -42,7 +42,8 @@ pub struct Control {
     pub round_rev0: u32,
     pub per_block: u32,
     pub n_blocks: u32,
-    pub _pad: u32,
+    /// Spectrum mode: tangent vectors per instance (K).
+    pub n_tangents: u32,
 }
 
 /// Per-instance inputs (WGSL `Instance`): step h in s, unbalance acceleration e·ω² in m/s²,
