@@ -15,29 +15,10 @@ use crate::integrate::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
 use crate::model::equations::{self as eq, Balls, DIM, Phase, State};
 use nalgebra::DMatrix;
 
+pub use crate::integrate::tangent::{SpectrumEstimate, estimate_from_blocks};
+
 /// Most exponents asked for: the state's dimension.
 pub const MAX_EXPONENTS: usize = DIM;
-
-/// The leading exponents of one run.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct SpectrumEstimate {
-    /// λ_1 ≥ λ_2 ≥ … per forcing period, dimensionless.
-    pub per_rev: Vec<f64>,
-    /// Standard error of each, from BLOCKS block means.
-    pub std_err: Vec<f64>,
-    /// Forcing periods the estimate rests on.
-    pub revs: u32,
-}
-
-impl SpectrumEstimate {
-    /// The exponents and their standard errors in 1/s for a forcing period of `period_s`.
-    pub fn per_second(&self, period_s: f64) -> (Vec<f64>, Vec<f64>) {
-        (
-            self.per_rev.iter().map(|l| l / period_s).collect(),
-            self.std_err.iter().map(|e| e / period_s).collect(),
-        )
-    }
-}
 
 /// The spectrum of a D-dimensional system over `periods` periods from `y` (on the attractor
 /// already): `advance(y, vs, n)` moves the state and the K = `vs.len()` tangent vectors through
@@ -74,40 +55,6 @@ pub fn spectrum<const D: usize>(
         }
     }
     Some(estimate_from_blocks(&blocks, periods))
-}
-
-/// The exponents and their standard errors per period from each exponent's Σ ln |R_jj| per
-/// block over `periods` periods (period n in block min(n / per_block, BLOCKS − 1), per_block =
-/// max(periods / BLOCKS, 1)): the mean over all periods, the error from the block means.
-pub fn estimate_from_blocks(blocks: &[[f64; BLOCKS]], periods: u32) -> SpectrumEstimate {
-    let per_block = (periods / BLOCKS as u32).max(1);
-    let counted = (periods as usize).div_ceil(per_block as usize).min(BLOCKS);
-    let sizes: Vec<f64> = (0..counted)
-        .map(|b| {
-            if b + 1 < counted {
-                per_block as f64
-            } else {
-                (periods - b as u32 * per_block) as f64
-            }
-        })
-        .collect();
-    let (mut per_rev, mut std_err) = (Vec::with_capacity(blocks.len()), Vec::new());
-    for b in blocks {
-        let mean = b[..counted].iter().sum::<f64>() / periods as f64;
-        let means: Vec<f64> = (0..counted).map(|i| b[i] / sizes[i]).collect();
-        let var = if counted > 1 {
-            means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (counted - 1) as f64
-        } else {
-            0.0
-        };
-        per_rev.push(mean);
-        std_err.push((var / counted as f64).sqrt());
-    }
-    SpectrumEstimate {
-        per_rev,
-        std_err,
-        revs: periods,
-    }
 }
 
 /// One revolution of the model and its tangent vectors: f64 RK4 with the fixed path's phase

@@ -5,15 +5,71 @@
 //!
 //! The f64 reference spectrum (analysis::lyapunov_spectrum, a Householder QR through nalgebra)
 //! is the yardstick; this twin is what the kernel's numbers are compared with operation for
-//! operation.
+//! operation. Both, and the GPU engine, turn block sums into exponents here
+//! (`estimate_from_blocks`).
 
 use super::fixed::{KernelInputs, PhaseTable, rev_cage, rotate};
 use super::pairs::{BLOCKS, log_of_product};
 use super::rk4::{RK4_A, RK4_B, RK4_C_HALF_STEPS};
-use crate::analysis::lyapunov_spectrum::{SpectrumEstimate, estimate_from_blocks};
 use crate::integrate::ensemble::Instance;
 use crate::model::equations::{self as eq, Balls, DIM, Phase, State};
 use crate::model::real::Scalar;
+
+/// The leading exponents of one run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SpectrumEstimate {
+    /// λ_1, λ_2, … per forcing period, dimensionless, in the order of the QR's columns: λ_1
+    /// the largest, neighbours that lie within their errors of each other possibly swapped.
+    pub per_rev: Vec<f64>,
+    /// Standard error of each, from BLOCKS block means.
+    pub std_err: Vec<f64>,
+    /// Forcing periods the estimate rests on.
+    pub revs: u32,
+}
+
+impl SpectrumEstimate {
+    /// The exponents and their standard errors in 1/s for a forcing period of `period_s`.
+    pub fn per_second(&self, period_s: f64) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.per_rev.iter().map(|l| l / period_s).collect(),
+            self.std_err.iter().map(|e| e / period_s).collect(),
+        )
+    }
+}
+
+/// The exponents and their standard errors per period from each exponent's Σ ln |R_jj| per
+/// block over `periods` periods (period n in block min(n / per_block, BLOCKS − 1), per_block =
+/// max(periods / BLOCKS, 1)): the mean over all periods, the error from the block means.
+pub fn estimate_from_blocks(blocks: &[[f64; BLOCKS]], periods: u32) -> SpectrumEstimate {
+    let per_block = (periods / BLOCKS as u32).max(1);
+    let counted = (periods as usize).div_ceil(per_block as usize).min(BLOCKS);
+    let sizes: Vec<f64> = (0..counted)
+        .map(|b| {
+            if b + 1 < counted {
+                per_block as f64
+            } else {
+                (periods - b as u32 * per_block) as f64
+            }
+        })
+        .collect();
+    let (mut per_rev, mut std_err) = (Vec::with_capacity(blocks.len()), Vec::new());
+    for b in blocks {
+        let mean = b[..counted].iter().sum::<f64>() / periods as f64;
+        let means: Vec<f64> = (0..counted).map(|i| b[i] / sizes[i]).collect();
+        let var = if counted > 1 {
+            means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (counted - 1) as f64
+        } else {
+            0.0
+        };
+        per_rev.push(mean);
+        std_err.push((var / counted as f64).sqrt());
+    }
+    SpectrumEstimate {
+        per_rev,
+        std_err,
+        revs: periods,
+    }
+}
 
 /// 2^32, the rescaling step of a block product.
 const TWO32: f64 = 4_294_967_296.0;
@@ -195,4 +251,28 @@ pub fn twin_spectrum<E: Scalar>(
         t.revolution(rev0 + n as u64, ((n / per_block) as usize).min(BLOCKS - 1));
     }
     t.ok.then(|| estimate_from_blocks(&t.log_blocks(), revs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rescaled_product_in_f32_keeps_the_sum_of_logs() {
+        // 3000 stretches of e^±0.7 would leave f32's range (e^±88) without the 2^±32 steps.
+        for r in [0.7f64.exp(), (-0.7f64).exp()] {
+            let (mut m, mut e) = (1.0f32, 0.0f32);
+            for _ in 0..3000 {
+                stretch(&mut m, &mut e, r as f32);
+                assert!((2f32.powi(-32)..=2f32.powi(32)).contains(&m), "{m}");
+            }
+            let want = 3000.0 * r.ln();
+            let got = log_of_product(m as f64, e as f64);
+            assert!((got - want).abs() < 1e-3 * want.abs(), "{got} vs {want}");
+            assert_eq!(
+                e.abs(),
+                (2100.0 / (32.0 * std::f64::consts::LN_2)).floor() as f32
+            );
+        }
+    }
 }

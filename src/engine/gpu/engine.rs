@@ -4,7 +4,6 @@
 
 use super::device::Gpu;
 use super::kernel::{Control, GpuInstance, GpuLoads, GpuReal, shader_source};
-use crate::analysis::lyapunov_spectrum::{SpectrumEstimate, estimate_from_blocks};
 use crate::engine::backend::{BackendInfo, Engine, Pending};
 use crate::error::{Error, Result};
 use crate::integrate::dop853::StepStats;
@@ -14,6 +13,7 @@ use crate::integrate::ensemble::{
 use crate::integrate::fixed::{KernelInputs, PhaseTable, rev_cage};
 use crate::integrate::loads::LoadTotals;
 use crate::integrate::pairs::{BLOCKS, Pairs, Round, log_of_product};
+use crate::integrate::tangent::{SpectrumEstimate, estimate_from_blocks};
 use crate::model::config::ModelParams;
 use crate::model::equations::{DIM, State, XP};
 use rayon::prelude::*;
