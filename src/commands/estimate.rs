@@ -50,8 +50,9 @@ const BASE_MEMORY: u64 = 9_000_000;
 /// and their bookkeeping).
 const HOST_RECORD: u64 = 224;
 /// What a CPU Vulkan driver adds (its device memory is host memory; llvmpipe compiles the
-/// pipelines): 92 MB peak for a 21-instance sweep on lavapipe without analysis.
-const CPU_DRIVER_MEMORY: u64 = 86_000_000;
+/// pipelines): 96 MB peak for a 21-instance sweep on lavapipe without analysis (92 MB before the
+/// kernel gained its spectrum mode, which every pipeline compiles beside its own).
+const CPU_DRIVER_MEMORY: u64 = 91_000_000;
 /// What listing the Vulkan adapters leaves loaded when the run then uses the CPU (`--backend
 /// auto`): 75 MB peak for the one-instance sweep that peaks at 7.7 MB with `--backend cpu`.
 const DRIVER_PROBE_MEMORY: u64 = 70_000_000;
