@@ -1,6 +1,7 @@
 //! The figures: bifurcation diagram, waterfall of spectra, continuation overlay, basin map, and
 //! the single-speed plots of `orbit`, each written as SVG and PNG.
 
+use super::palette::sort_classes;
 use super::plot::{
     CATEGORICAL, Panel, Series, Style, chart_svg, draw_legend, motion_color, panels_svg,
     scatter_svg, svg_to_png, write_svg_png,
@@ -54,6 +55,7 @@ pub fn write_bifurcation(
     let mut labels: Vec<String> = points.iter().map(|p| p.2.clone()).collect();
     labels.sort();
     labels.dedup();
+    sort_classes(&mut labels, |l| l);
     let series: Vec<Series> = labels
         .iter()
         .map(|l| Series {

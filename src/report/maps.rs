@@ -67,52 +67,7 @@ pub fn map_label(c: &MapCell) -> String {
 }
 
 fn map_color(c: &MapCell) -> RGBColor {
-    // Greens and teals for period-k, purples and pinks for k-piece tori: one colour per k up to
-    // MAX_PIECES, so that no two classes on one map share a colour.
-    const PERIODIC: [RGBColor; 15] = [
-        RGBColor(44, 160, 44),
-        RGBColor(23, 190, 207),
-        RGBColor(188, 189, 34),
-        RGBColor(152, 223, 138),
-        RGBColor(0, 109, 44),
-        RGBColor(158, 218, 229),
-        RGBColor(127, 127, 0),
-        RGBColor(65, 171, 93),
-        RGBColor(0, 128, 128),
-        RGBColor(199, 233, 192),
-        RGBColor(35, 139, 69),
-        RGBColor(102, 194, 164),
-        RGBColor(0, 68, 27),
-        RGBColor(173, 221, 142),
-        RGBColor(49, 163, 84),
-    ];
-    const PIECES: [RGBColor; 15] = [
-        RGBColor(148, 103, 189),
-        RGBColor(197, 176, 213),
-        RGBColor(247, 182, 210),
-        RGBColor(106, 61, 154),
-        RGBColor(227, 119, 194),
-        RGBColor(140, 86, 75),
-        RGBColor(196, 156, 148),
-        RGBColor(84, 39, 143),
-        RGBColor(218, 112, 214),
-        RGBColor(63, 0, 125),
-        RGBColor(188, 128, 189),
-        RGBColor(128, 0, 128),
-        RGBColor(231, 41, 138),
-        RGBColor(158, 154, 200),
-        RGBColor(201, 148, 199),
-    ];
-    match c.motion {
-        Motion::Periodic(1) => RGBColor(31, 119, 180),
-        Motion::Periodic(k) => PERIODIC[(k as usize - 2) % PERIODIC.len()],
-        Motion::QuasiPeriodic if c.pieces > 1 => PIECES[(c.pieces as usize - 2) % PIECES.len()],
-        Motion::QuasiPeriodic => RGBColor(255, 127, 14),
-        Motion::Chaotic => RGBColor(214, 39, 40),
-        Motion::Undetermined => RGBColor(230, 230, 230),
-        Motion::Failed => RGBColor(127, 127, 127),
-        Motion::OutOfRange => RGBColor(0, 0, 0),
-    }
+    super::palette::class_color(&map_label(c))
 }
 
 /// Colour scale levels of the continuous maps (cells of one level merge into one rectangle).
@@ -193,7 +148,7 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
             labels.push((l, map_color(c)));
         }
     }
-    labels.sort_by(|a, b| a.0.cmp(&b.0));
+    super::palette::sort_classes(&mut labels, |l| &l.0);
     files.extend(write_heatmap(
         dir,
         "map_motion",

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod maps;
 pub mod names;
 pub mod pages;
+pub mod palette;
 pub mod parts;
 pub mod plot;
 pub mod samples;

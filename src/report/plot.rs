@@ -17,38 +17,11 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-/// A categorical palette of eight colours: attractor ids, and the subsequences of the double
-/// section.
-pub const CATEGORICAL: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-];
+pub use super::palette::CATEGORICAL;
 
-/// The colour of a motion class label in every plot.
+/// The colour of a motion class label in every plot (report::palette).
 pub fn motion_color(label: &str) -> RGBColor {
-    // Attractor labels "A<id> <class>": a fixed palette by id.
-    if let Some(id) = label
-        .strip_prefix('A')
-        .and_then(|r| r.split(' ').next())
-        .and_then(|d| d.parse::<usize>().ok())
-    {
-        return CATEGORICAL[id % CATEGORICAL.len()];
-    }
-    match label {
-        "period-1" => RGBColor(31, 119, 180),
-        "quasi-periodic" => RGBColor(255, 127, 14),
-        "chaotic" => RGBColor(214, 39, 40),
-        "undetermined" => RGBColor(190, 190, 190),
-        "outside-model-range" => RGBColor(0, 0, 0),
-        "diverged/failed" => RGBColor(127, 127, 127),
-        _ => RGBColor(44, 160, 44), // period-k, k > 1
-    }
+    super::palette::class_color(label)
 }
 
 fn err<E: std::fmt::Debug>(e: E) -> Error {
