@@ -85,6 +85,12 @@ fn small_sweep_writes_complete_files() {
         }
     }
     assert!(refs >= 10, "only {refs} references");
+    // The report says how it was made: the command, the configuration, and the paper beside it.
+    assert!(html.contains("Command: <code>") && html.contains("--speeds 2000:2010:5"));
+    assert!(html.contains("Configuration: the embedded preset (configs/jis6306.toml), unchanged."));
+    assert!(html.contains("What the paper reports"));
+    let md = std::fs::read_to_string(out.join("regimes.md")).unwrap();
+    assert!(md.contains("Configuration: the embedded preset") && md.contains("| k (pieces) |"));
     // One regime (whatever its class) over the three speeds: one double-section panel, at the
     // kept speed nearest its middle.
     let regimes = std::fs::read_to_string(out.join("regimes.csv")).unwrap();

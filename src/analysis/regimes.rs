@@ -22,6 +22,8 @@ pub struct Regime {
     pub start_rad_s: f64,
     pub end_rad_s: f64,
     pub motion: String,
+    /// k of a locked class (its pieces in the Poincaré map), 0 otherwise.
+    pub period: u32,
     pub speeds: usize,
     pub xp_extent_min_m: f64,
     pub xp_extent_max_m: f64,
@@ -139,6 +141,7 @@ pub fn regimes(points: &[Point]) -> (Vec<Regime>, Vec<Transition>) {
                     start_rad_s: p.omega,
                     end_rad_s: p.omega,
                     motion: label,
+                    period: p.motion.period(),
                     speeds: 1,
                     xp_extent_min_m: p.xp_extent,
                     xp_extent_max_m: p.xp_extent,

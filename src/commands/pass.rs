@@ -25,7 +25,9 @@ use crate::report::figures::{
     DiagramPoint, SECTION_SAMPLES, SectionData, write_bifurcation, write_double_sections,
     write_waterfall_plot,
 };
-use crate::report::pages::{Report, write_regimes_md, write_report};
+use crate::report::pages::{
+    Report, config_differences, config_sentence, write_regimes_md, write_report,
+};
 use crate::report::parts::{Checkpoint, Header, Part, SamplesWriter, Shard};
 use crate::report::{atomic, csv, samples::PoincareWriter};
 use serde::{Deserialize, Serialize};
@@ -523,6 +525,15 @@ const SHARD_RECORD: &str = "shard.json";
 
 /// The command line as a shell would read it back, with --resume added.
 fn resume_command(command: &[String]) -> String {
+    let mut words = command.to_vec();
+    if !command.iter().any(|a| a == "--resume") {
+        words.push("--resume".into());
+    }
+    shell_words(&words)
+}
+
+/// The command line as a shell would read it back.
+pub fn shell_words(command: &[String]) -> String {
     let quote = |a: &String| {
         if a.chars()
             .all(|c| c.is_ascii_alphanumeric() || "-_=:.,/+@".contains(c))
@@ -532,11 +543,7 @@ fn resume_command(command: &[String]) -> String {
             format!("'{}'", a.replace('\'', "'\\''"))
         }
     };
-    let mut words: Vec<String> = command.iter().map(quote).collect();
-    if !command.iter().any(|a| a == "--resume") {
-        words.push("--resume".into());
-    }
-    words.join(" ")
+    command.iter().map(quote).collect::<Vec<_>>().join(" ")
 }
 
 /// Runs one pass of `spec` on `engine` and writes its files into `spec.out`. With a direction,
@@ -1129,8 +1136,16 @@ fn finish_pass(
         }
         c
     });
+    let command_line = shell_words(&command);
+    let config = config_differences(pass.cfg);
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
-        Some(c) => write_analysis(pass, &g, c, &mut files)?,
+        Some(c) => {
+            let md = format!(
+                "{c}\n\nCommand: `{command_line}`\n\nConfiguration: {}",
+                config_sentence(&config)
+            );
+            write_analysis(pass, &g, &md, &mut files)?
+        }
         None => (Vec::new(), Vec::new()),
     };
     let mut record = pass.record(info, command, started);
@@ -1148,6 +1163,8 @@ fn finish_pass(
     if let Some(context) = context.as_ref().filter(|_| !spec.map) {
         let report = Report {
             context,
+            command: &command_line,
+            config: &config,
             regimes: &record.regimes,
             transitions: &record.bifurcations,
             attractors: &g.attractors,

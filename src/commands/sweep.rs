@@ -9,7 +9,7 @@ use crate::engine::backend::Engine;
 use crate::engine::select::select_engines;
 use crate::error::Result;
 use crate::model::config::Config;
-use crate::report::pages::{Report, write_report};
+use crate::report::pages::{Report, config_differences, write_report};
 
 /// Runs the sweep and writes its files into `spec.out`; with continuation, one complete set per
 /// direction in `spec.out/up` and `spec.out/down`, and the jumps beside them.
@@ -49,8 +49,12 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         }
         let context = out.context.clone().unwrap_or_default();
         let r = out.record.clone();
+        let command = super::pass::shell_words(&r.command);
+        let config = config_differences(cfg);
         let report = Report {
             context: &context,
+            command: &command,
+            config: &config,
             regimes: &r.regimes,
             transitions: &r.bifurcations,
             attractors: &out.attractors,

@@ -216,23 +216,24 @@ pub fn write_basin_grid(
 }
 
 fn regime_line(r: &Regime) -> String {
-    let (a, b, m, n, lo, hi) = (
+    let (a, b, m, k, n, lo, hi) = (
         r.start_rad_s,
         r.end_rad_s,
         &r.motion,
+        r.period,
         r.speeds,
         r.xp_extent_min_m,
         r.xp_extent_max_m,
     );
     format!(
-        "{a},{b},{m},{n},{lo:e},{hi:e},{},{}",
+        "{a},{b},{m},{k},{n},{lo:e},{hi:e},{},{}",
         num(r.lyapunov_min_1_s),
         num(r.lyapunov_max_1_s)
     )
 }
 
 pub fn write_regimes(dir: &Path, regimes: &[Regime]) -> Result<PathBuf> {
-    let header = "start_rad_s,end_rad_s,motion,speeds,x_p_extent_min_m,x_p_extent_max_m,\
+    let header = "start_rad_s,end_rad_s,motion,period,speeds,x_p_extent_min_m,x_p_extent_max_m,\
         lyapunov_min_1_s,lyapunov_max_1_s";
     write_csv(dir, "regimes.csv", header, regimes.iter().map(regime_line))
 }

@@ -572,6 +572,7 @@ mod tests {
             start_rad_s: start,
             end_rad_s: end,
             motion: motion.into(),
+            period: 0,
             speeds,
             xp_extent_min_m: 0.0,
             xp_extent_max_m: 0.0,

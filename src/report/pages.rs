@@ -7,6 +7,7 @@ use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::continuation::ChainJump;
 use crate::analysis::regimes::{Regime, Transition};
 use crate::error::Result;
+use crate::model::config::Config;
 use std::path::{Path, PathBuf};
 
 /// regimes.md: the run's description, the regime and bifurcation tables and the paper's findings.
@@ -63,6 +64,10 @@ pub fn write_continuation_md(dir: &Path, jumps: &[ChainJump]) -> Result<PathBuf>
 pub struct Report<'a> {
     /// The run description at the head of the page.
     pub context: &'a str,
+    /// The command line, as a shell reads it.
+    pub command: &'a str,
+    /// How the configuration differs from the embedded preset (`config_differences`).
+    pub config: &'a [String],
     pub regimes: &'a [Regime],
     pub transitions: &'a [Transition],
     pub attractors: &'a [AttractorRow],
@@ -80,6 +85,105 @@ const HEAD: &str = concat!(
     "img{max-width:100%}</style></head><body>\n<h1>gpusweep report</h1>\n",
 );
 
+/// One configuration value a report names: its TOML path, a reader's name for it, the display
+/// unit and the factor from SI to it.
+const CONFIG_FIELDS: &[(&str, &str, &str, f64)] = &[
+    ("bearing.gamma", "radial clearance γ", "μm", 1e6),
+    ("bearing.k_b", "Hertz contact stiffness k_b", "N/m^1.5", 1.0),
+    ("bearing.n_b", "balls N_b", "", 1.0),
+    ("bearing.r_o", "outer race radius R_o", "mm", 1e3),
+    ("bearing.r_i", "inner race radius R_i", "mm", 1e3),
+    ("bearing.r_b", "ball radius r_b", "mm", 1e3),
+    ("rotor.m_p", "disk mass m_p", "kg", 1.0),
+    ("rotor.m_l", "left journal mass m_L", "kg", 1.0),
+    ("rotor.m_r", "right journal mass m_R", "kg", 1.0),
+    ("rotor.k", "shaft stiffness k", "MN/m", 1e-6),
+    ("rotor.c_p", "disk damping c_p", "N·s/m", 1.0),
+    ("rotor.c_b", "bearing damping c_b", "N·s/m", 1.0),
+    ("rotor.e", "mass eccentricity e", "mm", 1e3),
+    ("environment.g", "gravity g", "m/s²", 1.0),
+];
+
+/// How `cfg` differs from the embedded preset, one phrase per value ("radial clearance γ =
+/// 10 μm (preset 20 μm)"), in display units; a value without a display name by its TOML path.
+pub fn config_differences(cfg: &Config) -> Vec<String> {
+    let (a, b) = (
+        serde_json::to_value(cfg).expect("a config serialises"),
+        serde_json::to_value(Config::preset()).expect("the preset serialises"),
+    );
+    let mut out = Vec::new();
+    let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
+        return out;
+    };
+    for (section, fields) in a {
+        let (Some(fields), Some(preset)) = (
+            fields.as_object(),
+            b.get(section).and_then(|v| v.as_object()),
+        ) else {
+            continue;
+        };
+        for (name, v) in fields {
+            if preset.get(name) == Some(v) {
+                continue;
+            }
+            let path = format!("{section}.{name}");
+            let shown = |x: Option<&serde_json::Value>, f: f64, unit: &str| match x
+                .and_then(|x| x.as_f64())
+            {
+                Some(x) => format!(
+                    "{}{}{unit}",
+                    display_number(x * f),
+                    if unit.is_empty() { "" } else { " " }
+                ),
+                None => "?".into(),
+            };
+            out.push(match CONFIG_FIELDS.iter().find(|f| f.0 == path) {
+                Some((_, what, unit, f)) => format!(
+                    "{what} = {} (preset {})",
+                    shown(Some(v), *f, unit),
+                    shown(preset.get(name), *f, unit)
+                ),
+                None => format!(
+                    "{path} = {v} (preset {})",
+                    preset.get(name).map(|p| p.to_string()).unwrap_or_default()
+                ),
+            });
+        }
+    }
+    out
+}
+
+/// A number as a reader writes it: up to six significant digits, no trailing zeros, no
+/// exponent between 1e-4 and 1e9.
+pub fn display_number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if !(1e-4..1e9).contains(&a) {
+        return format!("{x:.5e}").replace("e", "×10^");
+    }
+    let digits = (5 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// The configuration as one sentence: the preset's name, or what differs from it.
+pub fn config_sentence(differences: &[String]) -> String {
+    if differences.is_empty() {
+        "the embedded preset (configs/jis6306.toml), unchanged.".into()
+    } else {
+        format!(
+            "the embedded preset (configs/jis6306.toml) with {}.",
+            differences.join(", ")
+        )
+    }
+}
+
 /// index.html: self-contained apart from the files it names, which sit beside it.
 pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
     let names: Vec<String> = r
@@ -93,6 +197,11 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
         .collect();
     let mut h = String::from(HEAD);
     h += &format!("<p>{}</p>\n", html_escape(r.context));
+    h += &format!(
+        "<p>Command: <code>{}</code></p>\n<p>Configuration: {}</p>\n",
+        html_escape(r.command),
+        html_escape(&config_sentence(r.config))
+    );
     for (stem, title) in [
         ("bifurcation", "Bifurcation diagram"),
         ("waterfall", "Waterfall"),
@@ -109,6 +218,8 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
     h += &regime_table(r.regimes, "x_p set extent (μm)").html();
     h += "<h2>Bifurcations</h2>\n";
     h += &transition_table(r.transitions).html();
+    h += "<h2>What the paper reports (section 3, e = 0.03 mm)</h2>\n";
+    h += &paper_table().html();
     let coexisting = coexisting_table(r.attractors);
     if !coexisting.rows.is_empty() {
         h += "<h2>Coexisting attractors</h2>\n";
@@ -168,4 +279,52 @@ pub fn write_map_report(dir: &Path, context: &str, files: &[PathBuf]) -> Result<
     }
     h += "</ul>\n</body></html>\n";
     write_bytes(dir, "index.html", h.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_configuration_is_told_as_its_differences_from_the_preset() {
+        assert!(config_differences(&Config::preset()).is_empty());
+        assert_eq!(
+            config_sentence(&[]),
+            "the embedded preset (configs/jis6306.toml), unchanged."
+        );
+        let cfg = Config::from_overrides(
+            "test",
+            "[bearing]\ngamma = 1e-5\n[rotor]\nc_b = 459.2\ne = 5e-5\n",
+        )
+        .unwrap();
+        let d = config_differences(&cfg);
+        let p = Config::preset();
+        assert_eq!(
+            d,
+            [
+                format!(
+                    "radial clearance γ = 10 μm (preset {} μm)",
+                    display_number(p.bearing.gamma * 1e6)
+                ),
+                format!(
+                    "bearing damping c_b = 459.2 N·s/m (preset {} N·s/m)",
+                    display_number(p.rotor.c_b)
+                ),
+                format!(
+                    "mass eccentricity e = 0.05 mm (preset {} mm)",
+                    display_number(p.rotor.e * 1e3)
+                ),
+            ]
+        );
+    }
+
+    #[test]
+    fn numbers_read_as_a_person_writes_them() {
+        assert_eq!(display_number(1e-5 * 1e6), "10");
+        assert_eq!(display_number(459.2), "459.2");
+        assert_eq!(display_number(-0.03), "-0.03");
+        assert_eq!(display_number(3.6e7), "36000000");
+        assert_eq!(display_number(2.5e-6), "2.50000×10^-6");
+        assert_eq!(display_number(0.0), "0");
+    }
 }

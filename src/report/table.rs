@@ -63,6 +63,7 @@ pub fn regime_table(regimes: &[Regime], extent_header: &str) -> Table {
     let mut t = Table::new(&[
         "speeds (rad/s)",
         "motion",
+        "k (pieces)",
         "grid points",
         extent_header,
         "λ1 (1/s)",
@@ -71,6 +72,11 @@ pub fn regime_table(regimes: &[Regime], extent_header: &str) -> Table {
         t.push(vec![
             format!("{}–{}", r.start_rad_s, r.end_rad_s),
             r.motion.clone(),
+            if r.period > 0 {
+                r.period.to_string()
+            } else {
+                "–".to_string()
+            },
             r.speeds.to_string(),
             format!(
                 "{:.4}–{:.4}",
