@@ -823,3 +823,73 @@ fn a_run_that_cannot_fit_is_refused_before_it_starts() {
         "{written} bytes estimated with {free} free: {estimate}"
     );
 }
+
+#[test]
+fn a_log_without_a_terminal_gets_progress_lines() {
+    // stderr is a pipe here, as in a Slurm log: plain lines, each within 80 columns, the
+    // percentages rising to 100; --quiet prints none.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |quiet: bool| {
+        let out = dir.path().join(if quiet { "q" } else { "o" });
+        let mut args = vec![
+            "--speeds",
+            "2000:2040:1",
+            "--transient-revs",
+            "200",
+            "--record-revs",
+            "20",
+            "--lyapunov-revs",
+            "20",
+            "--lyapunov-max-revs",
+            "20",
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let (ok, err) = gpusweep(&args);
+        assert!(ok, "{err}");
+        err.lines()
+            .filter(|l| l.contains("% of "))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    let lines = run(false);
+    assert!(!lines.is_empty());
+    let percents: Vec<f64> = lines
+        .iter()
+        .map(|l| {
+            assert!(l.chars().count() <= 80, "{l}");
+            l["gpusweep:".len()..]
+                .trim_start()
+                .split(' ')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    assert!(percents.windows(2).all(|w| w[0] <= w[1]), "{lines:?}");
+    assert_eq!(*percents.last().unwrap(), 100.0, "{lines:?}");
+    assert!(lines.last().unwrap().contains("ETA 0:00:00"), "{lines:?}");
+    assert!(run(true).is_empty());
+}
+
+#[test]
+fn preset_prints_the_embedded_configuration_a_config_file_can_start_from() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+        .arg("preset")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("paper, Table 1"), "the sources are printed");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("preset.toml");
+    std::fs::write(&path, &text).unwrap();
+    let cfg = gpusweep::model::config::Config::load(&path).unwrap();
+    assert_eq!(cfg, gpusweep::model::config::Config::preset());
+}

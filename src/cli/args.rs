@@ -56,6 +56,9 @@ enum Command {
     /// Combine the folders of a run's shards (each run with --shard I/N) into exactly the
     /// files the whole run writes; run.json lists the shards.
     Merge(MergeArgs),
+    /// Print the embedded default configuration (configs/jis6306.toml, SI units, the source of
+    /// every value in its comments) on stdout: a starting point for --config.
+    Preset,
 }
 
 #[derive(Args, Debug)]
@@ -639,6 +642,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Basin(a)) => basin(a),
         Some(Command::Map(a)) => map(a),
         Some(Command::Merge(a)) => merge(a),
+        Some(Command::Preset) => {
+            print!("{}", crate::model::config::DEFAULT_TOML);
+            Ok(())
+        }
         None => sweep(cli.sweep),
     }
 }

@@ -532,6 +532,40 @@ fn resume_command(command: &[String]) -> String {
     shell_words(&words)
 }
 
+/// Options that say only where or how a run ran, not what it computes: the pages' command
+/// leaves them out, so that a resumed, re-chunked, sharded or Parquet run writes the pages of the
+/// plain run. The first group takes a value.
+const HOW_IT_RAN: [&[&str]; 2] = [
+    &[
+        "--out",
+        "--shard",
+        "--chunk",
+        "--format",
+        "--devices",
+        "--dispatch-steps",
+    ],
+    &["--resume", "--force", "--quiet"],
+];
+
+/// The command that reproduces the run's results, for the pages: the user's command (a shard's,
+/// for merged shards) as `gpusweep …` without the options of HOW_IT_RAN.
+pub fn reproduce_command(command: &[String], shards: &[ShardRecord]) -> String {
+    let command = shards.first().map_or(command, |s| &s.command[..]);
+    let mut words = vec!["gpusweep".to_string()];
+    let mut args = command.iter().skip(1);
+    while let Some(a) = args.next() {
+        let name = a.split('=').next().unwrap_or(a);
+        if HOW_IT_RAN[0].contains(&name) {
+            if !a.contains('=') {
+                args.next();
+            }
+        } else if !HOW_IT_RAN[1].contains(&a.as_str()) {
+            words.push(a.clone());
+        }
+    }
+    shell_words(&words)
+}
+
 /// The command line as a shell would read it back.
 pub fn shell_words(command: &[String]) -> String {
     let quote = |a: &String| {
@@ -1136,7 +1170,7 @@ fn finish_pass(
         }
         c
     });
-    let command_line = shell_words(&command);
+    let command_line = reproduce_command(&command, &shards);
     let config = config_differences(pass.cfg);
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
         Some(c) => {
@@ -1242,6 +1276,35 @@ fn section_of(inst: &Instance, r: &Summary, samples: &[State<f64>], first_rev: u
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pages_command_leaves_out_how_the_run_ran() {
+        let argv = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
+        let whole = argv("./target/release/gpusweep --speeds 1:2:1 --out o --quiet --chunk 4");
+        let cut = argv("gpusweep --resume --speeds 1:2:1 --out=p --format parquet --force");
+        let want = "gpusweep --speeds 1:2:1";
+        assert_eq!(reproduce_command(&whole, &[]), want);
+        assert_eq!(reproduce_command(&cut, &[]), want);
+        // Merged shards: a shard's command, without its --shard.
+        let shard = ShardRecord {
+            shard: Shard { index: 1, count: 3 },
+            folder: "s1".into(),
+            command: argv(
+                "gpusweep --speeds 1:2:1 --shard 1/3 --out s1 --ic 0,0,1e-6,0,0,0,0,0,0,0,0,0",
+            ),
+            backend: BackendInfo::cpu("avx2", "test"),
+            wall_time_s: 1.0,
+        };
+        assert_eq!(
+            reproduce_command(&argv("gpusweep merge s0 s1 s2 --out m"), &[shard]),
+            "gpusweep --speeds 1:2:1 --ic 0,0,1e-6,0,0,0,0,0,0,0,0,0"
+        );
+        // A value with spaces is quoted as a shell reads it back.
+        assert_eq!(
+            reproduce_command(&["g".into(), "--config".into(), "my cfg.toml".into()], &[]),
+            "gpusweep --config 'my cfg.toml'"
+        );
+    }
 
     #[test]
     fn the_report_names_the_initial_condition_and_cell_its_regimes_follow() {

@@ -49,7 +49,7 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         }
         let context = out.context.clone().unwrap_or_default();
         let r = out.record.clone();
-        let command = super::pass::shell_words(&r.command);
+        let command = super::pass::reproduce_command(&r.command, &r.shards);
         let config = config_differences(cfg);
         let report = Report {
             context: &context,
