@@ -1,7 +1,6 @@
 //! The `gpusweep` binary: parses the command line (`gpusweep::cli`), runs it, and turns an error
 //! into `gpusweep: <what went wrong>` and a non-zero exit.
 
-use clap::Parser;
 use gpusweep::cli::args::{Cli, run};
 use std::process::ExitCode;
 
@@ -13,7 +12,7 @@ fn main() -> ExitCode {
         // SAFETY: first statement of main, before any other thread exists.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
     }
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::try_parse_with_defaults() {
         Ok(c) => c,
         Err(e) => {
             use clap::error::ErrorKind;

@@ -893,3 +893,55 @@ fn preset_prints_the_embedded_configuration_a_config_file_can_start_from() {
     let cfg = gpusweep::model::config::Config::load(&path).unwrap();
     assert_eq!(cfg, gpusweep::model::config::Config::preset());
 }
+
+#[test]
+fn each_command_shows_its_own_defaults() {
+    let help = |cmd: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+            .args(cmd)
+            .arg("--help")
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8(out.stdout).unwrap();
+        // The default printed under an option's help.
+        let default_of = |opt: &str| -> String {
+            let at = text
+                .find(&format!("{opt} <"))
+                .unwrap_or_else(|| panic!("{opt} in {cmd:?}"));
+            let rest = &text[at..];
+            let d = rest.find("[default: ").unwrap() + "[default: ".len();
+            rest[d..d + rest[d..].find(']').unwrap()].to_string()
+        };
+        (
+            default_of("--transient-revs"),
+            default_of("--record-revs"),
+            default_of("--lyapunov-revs"),
+            text,
+        )
+    };
+    let sweep = help(&[]);
+    assert_eq!(
+        (&sweep.0[..], &sweep.1[..], &sweep.2[..]),
+        ("500", "200", "200")
+    );
+    assert!(
+        sweep.3.contains("[default: 1e-10]"),
+        "--rtol as a person writes it"
+    );
+    let basin = help(&["basin"]);
+    assert_eq!(
+        (&basin.0[..], &basin.1[..], &basin.2[..]),
+        ("300", "64", "100")
+    );
+    let orbit = help(&["orbit"]);
+    assert_eq!(
+        (&orbit.0[..], &orbit.1[..], &orbit.2[..]),
+        ("500", "400", "200")
+    );
+    let map = help(&["map"]);
+    assert_eq!((&map.0[..], &map.1[..]), ("500", "200"));
+    for h in [&sweep.3, &basin.3, &orbit.3, &map.3] {
+        assert!(!h.contains("basin: "), "no other command's defaults");
+    }
+}

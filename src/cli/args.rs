@@ -136,15 +136,13 @@ struct ScheduleArgs {
     /// RK4 steps per shaft revolution (samples land on step boundaries).
     #[arg(long, default_value_t = 256)]
     steps_per_rev: u32,
-    /// Revolutions discarded as transient before the first sample [default: 500; basin: 300].
+    /// Revolutions discarded as transient before the first sample.
     #[arg(long)]
     transient_revs: Option<u64>,
-    /// Stroboscopic samples recorded per instance, one per revolution [default: 200; basin: 64;
-    /// orbit: 400].
+    /// Stroboscopic samples recorded per instance, one per revolution.
     #[arg(long)]
     record_revs: Option<u32>,
-    /// Revolutions of the two-trajectory Lyapunov run per instance (motion classification)
-    /// [default: 200; basin: 100].
+    /// Revolutions of the two-trajectory Lyapunov run per instance (motion classification).
     #[arg(long)]
     lyapunov_revs: Option<u32>,
     /// Longest a Lyapunov run is extended to (doubling) while its verdict is open: positive
@@ -159,6 +157,39 @@ struct RunLengths(u64, u32, u32);
 const SWEEP_LENGTHS: RunLengths = RunLengths(500, 200, 200);
 const BASIN_LENGTHS: RunLengths = RunLengths(300, 64, 100);
 const ORBIT_LENGTHS: RunLengths = RunLengths(500, 400, 200);
+
+impl RunLengths {
+    /// Shows these as the defaults of the run-length options of `cmd`.
+    fn show(&self, cmd: clap::Command) -> clap::Command {
+        // clap keeps defaults as 'static text; four commands' three values, leaked once.
+        let text = |v: String| -> &'static str { Box::leak(v.into_boxed_str()) };
+        cmd.mut_arg("transient_revs", |a| {
+            a.default_value(text(self.0.to_string()))
+        })
+        .mut_arg("record_revs", |a| a.default_value(text(self.1.to_string())))
+        .mut_arg("lyapunov_revs", |a| {
+            a.default_value(text(self.2.to_string()))
+        })
+    }
+}
+
+impl Cli {
+    /// The command line, each command's help showing its own run-length defaults (a basin's
+    /// 300 transient revolutions, an orbit's 400 recorded ones).
+    pub fn command_with_defaults() -> clap::Command {
+        use clap::CommandFactory;
+        let cmd = SWEEP_LENGTHS.show(Cli::command());
+        let cmd = cmd.mut_subcommand("map", |c| SWEEP_LENGTHS.show(c));
+        let cmd = cmd.mut_subcommand("basin", |c| BASIN_LENGTHS.show(c));
+        cmd.mut_subcommand("orbit", |c| ORBIT_LENGTHS.show(c))
+    }
+
+    /// Parses the process's arguments against `command_with_defaults`.
+    pub fn try_parse_with_defaults() -> std::result::Result<Cli, clap::Error> {
+        use clap::FromArgMatches;
+        Cli::from_arg_matches(&Cli::command_with_defaults().try_get_matches()?)
+    }
+}
 
 impl ScheduleArgs {
     /// The schedule and the Lyapunov revolutions, with `d` where the user gave no value.
@@ -186,10 +217,10 @@ struct EngineArgs {
     #[arg(long, value_enum)]
     precision: Option<PrecisionArg>,
     /// Relative tolerance of the adaptive integrator.
-    #[arg(long, default_value_t = Tolerances::DEFAULT.rtol)]
+    #[arg(long, default_value = "1e-10")]
     rtol: f64,
     /// Absolute tolerance of the adaptive integrator (SI units of each state component).
-    #[arg(long, default_value_t = Tolerances::DEFAULT.atol)]
+    #[arg(long, default_value = "1e-15")]
     atol: f64,
     /// Where to integrate.
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
@@ -647,5 +678,22 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         None => sweep(cli.sweep),
+    }
+}
+
+#[cfg(test)]
+mod default_tests {
+    use super::*;
+
+    #[test]
+    fn the_tolerance_defaults_shown_are_the_reference_integrators() {
+        // The help prints them as written ("1e-10"); their values are Tolerances::DEFAULT's.
+        let cmd = Cli::command_with_defaults();
+        let default = |id: &str| -> f64 {
+            let a = cmd.get_arguments().find(|a| a.get_id() == id).unwrap();
+            a.get_default_values()[0].to_str().unwrap().parse().unwrap()
+        };
+        assert_eq!(default("rtol"), Tolerances::DEFAULT.rtol);
+        assert_eq!(default("atol"), Tolerances::DEFAULT.atol);
     }
 }
