@@ -198,6 +198,35 @@ fn orbit_writes_every_single_speed_plot_and_its_data() {
     );
     let (ok, err) = gpusweep(&["orbit", "--speed", "-5", "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("--speed"), "{err}");
+    // The time history shows the first 4 of the 8 dense revolutions (a polyline per
+    // coordinate); the spectrum, of all 8, in orders and dB by default.
+    let th = std::fs::read_to_string(out.join("time_history.svg")).unwrap();
+    let longest = th
+        .split("<polyline")
+        .skip(1)
+        .map(|p| {
+            let p = &p[p.find("points=\"").unwrap() + 8..];
+            p.split('"').next().unwrap().split_whitespace().count()
+        })
+        .max()
+        .unwrap();
+    assert_eq!(longest, 4 * 256 + 1);
+    let sp = std::fs::read_to_string(out.join("spectrum.svg")).unwrap();
+    assert!(sp.contains("order (× shaft speed)") && sp.contains("dB re 1 μm"));
+    for (args, what) in [
+        (["--plot-revs", "9"], "--plot-revs"),
+        (["--plot-revs", "0"], "--plot-revs"),
+    ] {
+        let (ok, err) = gpusweep(
+            &[
+                &["orbit", "--speed", "2060", "--dense-revs", "8"][..],
+                &args[..],
+                &["--out", out.to_str().unwrap(), "--force"],
+            ]
+            .concat(),
+        );
+        assert!(!ok && err.contains(what), "{err}");
+    }
 }
 
 #[test]

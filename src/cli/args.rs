@@ -509,9 +509,16 @@ struct OrbitArgs {
     model: ModelArgs,
     #[command(flatten)]
     schedule: ScheduleArgs,
-    /// Revolutions sampled at every step for the time history, orbits and spectrum.
+    /// Revolutions sampled at every step for the orbits and the spectrum (its resolution is
+    /// 1/dense-revs of an order).
     #[arg(long, default_value_t = 128)]
     dense_revs: u64,
+    /// Of those, the revolutions the time history and the contact forces show.
+    #[arg(long, default_value_t = 4)]
+    plot_revs: u64,
+    /// The spectrum plot in μm instead of dB re 1 μm.
+    #[arg(long)]
+    linear_spectrum: bool,
     /// Also the leading K Lyapunov exponents (1..=12) from the variational equations, over
     /// --lyapunov-max-revs revolutions (orbit.json's lyapunov_spectrum_1_s); 0 for none.
     #[arg(long, default_value_t = 0, value_name = "K")]
@@ -614,6 +621,8 @@ fn orbit(a: OrbitArgs) -> Result<()> {
         ic,
         sched,
         dense_revs: a.dense_revs,
+        plot_revs: a.plot_revs,
+        spectrum_db: !a.linear_spectrum,
         lyapunov_revs,
         lyapunov_max_revs,
         lyapunov_spectrum: a.lyapunov_spectrum,

@@ -41,6 +41,11 @@ pub struct OrbitSpec {
     pub sched: Schedule,
     /// Revolutions of the densely sampled window (every RK4 step) after the Poincaré samples.
     pub dense_revs: u64,
+    /// Revolutions of the dense window the time history and the contact forces show (the
+    /// first ones; the spectrum uses all `dense_revs`).
+    pub plot_revs: u64,
+    /// The spectrum plot in dB re 1 μm (else linear, μm).
+    pub spectrum_db: bool,
     pub lyapunov_revs: u32,
     /// Longest the Lyapunov run is extended to while its verdict is open.
     pub lyapunov_max_revs: u32,
@@ -65,6 +70,15 @@ impl OrbitSpec {
             return Err(Error::arg(
                 "--dense-revs",
                 format!("must be 1..=4096, got {}", self.dense_revs),
+            ));
+        }
+        if self.plot_revs == 0 || self.plot_revs > self.dense_revs {
+            return Err(Error::arg(
+                "--plot-revs",
+                format!(
+                    "must be 1..=--dense-revs ({}), got {}",
+                    self.dense_revs, self.plot_revs
+                ),
             ));
         }
         self.sched.check()?;
@@ -203,6 +217,8 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         .map(|n| ball_pass_phase(&inst, first_rev + n))
         .collect();
     let plots = OrbitPlots {
+        spectrum_db: spec.spectrum_db,
+        plot_points: (spec.plot_revs * sched.steps_per_rev as u64) as usize + 1,
         omega: spec.omega,
         motion: summary.motion.label(),
         dense: &dense,

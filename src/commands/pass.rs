@@ -1109,6 +1109,7 @@ fn write_analysis(
         out,
         &g.waterfall,
         cfg.bearing.n_b as f64 * cfg.cage_ratio(),
+        (pass.stride, pass.spec.speeds.count as u64),
     )?);
     Ok((reg, tr))
 }

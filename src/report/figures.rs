@@ -66,6 +66,7 @@ pub fn write_bifurcation(
                 .filter(|p| &p.2 == l)
                 .map(|p| (p.0, p.1))
                 .collect(),
+            size: 0,
         })
         .collect();
     let svg = scatter_svg(
@@ -79,12 +80,18 @@ pub fn write_bifurcation(
     write_svg_png(dir, "bifurcation", &svg)
 }
 
-/// Spectra stacked by speed, each scaled so the largest peak spans 2.5 rows; `ball_pass` is
-/// N_b ω_c / ω, marked with ω and 2ω.
+/// Depth of the waterfall's dB scale: a line this far below the run's strongest is drawn at
+/// its row's baseline.
+const WATERFALL_DB: f64 = 80.0;
+
+/// Spectra stacked by speed in dB: each line's height is 20 log10(a / a_max) above −80 dB, the
+/// 80 dB span 2.5 rows; `ball_pass` is N_b ω_c / ω, marked with ω and 2ω. `of` is the speeds of
+/// the sweep, of which these are every `stride`-th.
 pub fn write_waterfall_plot(
     dir: &Path,
     spectra: &[(f64, Vec<Line>)],
     ball_pass: f64,
+    (stride, of): (u64, u64),
 ) -> Result<Vec<PathBuf>> {
     let amax = spectra
         .iter()
@@ -96,23 +103,30 @@ pub fn write_waterfall_plot(
     } else {
         1.0
     };
+    let height = |a: f64| {
+        let db = 20.0 * (a.max(1e-300) / amax).log10();
+        (db + WATERFALL_DB).max(0.0) / WATERFALL_DB * 2.5 * spacing
+    };
     let series: Vec<Series> = spectra
         .iter()
         .map(|(w, sp)| Series {
             label: String::new(),
             color: BLUE,
-            points: sp
-                .iter()
-                .map(|(f, a)| (*f, w + a / amax * 2.5 * spacing))
-                .collect(),
+            points: sp.iter().map(|(f, a)| (*f, w + height(*a))).collect(),
+            size: 0,
         })
         .collect();
+    let which = if stride > 1 {
+        format!("{} of {of} speeds, one in {stride}", spectra.len())
+    } else {
+        format!("all {of} speeds")
+    };
     let svg = chart_svg(
         &format!(
-            "Waterfall: x_p spectra against speed (peak {:.2} μm = 2.5 rows)",
+            "Waterfall: x_p spectra in dB ({which}; 0 dB = {:.2} μm, 80 dB = 2.5 rows)",
             amax * 1e6
         ),
-        "frequency / (ω/2π)",
+        ORDER_AXIS,
         "ω (rad/s), spectrum offset",
         &series,
         (1000, 900),
@@ -125,6 +139,9 @@ pub fn write_waterfall_plot(
     )?;
     write_svg_png(dir, "waterfall", &svg)
 }
+
+/// The frequency axis of every spectrum: orders of the shaft speed.
+const ORDER_AXIS: &str = "order (× shaft speed)";
 
 /// The up and down sweeps' diagrams on one plot: `passes` are (direction name, points).
 pub fn write_continuation_plot(
@@ -139,6 +156,8 @@ pub fn write_continuation_plot(
             label: format!("sweep {d}"),
             color: colors[k % 2],
             points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            // Where the two sweeps coincide the first (up) shows as a ring around the second.
+            size: if k == 0 { 3 } else { 1 },
         })
         .collect();
     let svg = scatter_svg(
@@ -285,6 +304,11 @@ pub struct OrbitPlots<'a> {
     pub samples: &'a [State<f64>],
     /// (frequency / (ω/2π), amplitude m).
     pub spectrum: Vec<Line>,
+    /// The spectrum's amplitude in dB re 1 μm (true) or in μm.
+    pub spectrum_db: bool,
+    /// Dense points the time history and the contact forces show (the first few revolutions
+    /// of the dense window; the spectrum uses all of it).
+    pub plot_points: usize,
     pub ball_pass: f64,
     /// Bearing contacts (right, left) at every step end of the dense window: `contacts[k]` at
     /// `times[k + 1]`.
@@ -337,6 +361,7 @@ fn section_series(points: &[(f64, f64)], period: u32) -> Vec<Series> {
                 .filter(|(n, _)| n % k == j)
                 .map(|(_, p)| *p)
                 .collect(),
+            size: 0,
         })
         .collect()
 }
@@ -424,9 +449,12 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
         label: label.into(),
         color,
         points: pts,
+        size: 0,
     };
     let t_ms = |k: usize| p.times[k] * 1e3;
     let d = p.dense;
+    // The time history and the contact forces: the first plotted revolutions only.
+    let shown = &d[..p.plot_points.clamp(1, d.len())];
     let plots = [
         (
             "time_history",
@@ -439,7 +467,8 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
                 one(
                     "x_p",
                     BLUE,
-                    d.iter()
+                    shown
+                        .iter()
                         .enumerate()
                         .map(|(k, s)| (t_ms(k), s[XP] * um))
                         .collect(),
@@ -447,7 +476,8 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
                 one(
                     "y_p",
                     ORANGE,
-                    d.iter()
+                    shown
+                        .iter()
                         .enumerate()
                         .map(|(k, s)| (t_ms(k), s[YP] * um))
                         .collect(),
@@ -503,7 +533,7 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     ];
     let force = |k: &Contact<f64>| (k.fx * k.fx + k.fy * k.fy).sqrt();
     let over_time = |f: &dyn Fn(&[Contact<f64>; 2]) -> f64| {
-        p.contacts
+        p.contacts[..(p.plot_points.saturating_sub(1)).clamp(1, p.contacts.len().max(1))]
             .iter()
             .enumerate()
             .map(|(k, c)| (t_ms(k + 1), f(c)))
@@ -517,7 +547,12 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
         (1100, 500),
         Style::Lines,
         vec![
-            one("right bearing |f|", BLUE, over_time(&|c| force(&c[0]))),
+            // The right bearing wide underneath, the left thin on top: where the two carry the
+            // same load both stay visible.
+            Series {
+                size: 4,
+                ..one("right bearing |f|", BLUE, over_time(&|c| force(&c[0])))
+            },
             one("left bearing |f|", ORANGE, over_time(&|c| force(&c[1]))),
             one(
                 "right bearing, largest ball load",
@@ -534,13 +569,20 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
             &chart_svg(&t, xl, yl, &series, size, style, &[])?,
         )?);
     }
+    let level = |a: f64| {
+        if p.spectrum_db {
+            20.0 * (a * um).max(1e-6).log10()
+        } else {
+            a * um
+        }
+    };
     let spec = vec![one(
         "",
         BLUE,
         p.spectrum
             .iter()
             .filter(|(f, _)| *f <= 8.0)
-            .map(|(f, a)| (*f, a * um))
+            .map(|(f, a)| (*f, level(*a)))
             .collect(),
     )];
     let markers = [
@@ -550,8 +592,12 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
     ];
     let svg = chart_svg(
         &title("Amplitude spectrum of x_p (Hann window)"),
-        "frequency / (ω/2π)",
-        "amplitude (μm)",
+        ORDER_AXIS,
+        if p.spectrum_db {
+            "amplitude (dB re 1 μm)"
+        } else {
+            "amplitude (μm)"
+        },
         &spec,
         (1100, 500),
         Style::Lines,

@@ -15,6 +15,8 @@ pub struct Series {
     pub label: String,
     pub color: RGBColor,
     pub points: Vec<(f64, f64)>,
+    /// Point radius or line width in pixels; 0 for the chart style's own.
+    pub size: u32,
 }
 
 pub use super::palette::CATEGORICAL;
@@ -182,15 +184,21 @@ fn draw_chart<DB: DrawingBackend>(
     for s in series.iter().filter(|s| !s.points.is_empty()) {
         let c = s.color;
         let drawn = match style {
-            Style::Points(r) => chart
-                .draw_series(
-                    s.points
-                        .iter()
-                        .map(|&(x, y)| Circle::new((x, y), r, c.filled())),
-                )
-                .map_err(err)?,
+            Style::Points(r) => {
+                let r = if s.size > 0 { s.size } else { r };
+                chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .map(|&(x, y)| Circle::new((x, y), r, c.filled())),
+                    )
+                    .map_err(err)?
+            }
             Style::Lines => chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    s.points.iter().copied(),
+                    c.stroke_width(s.size.max(1)),
+                ))
                 .map_err(err)?,
         };
         if !s.label.is_empty() {
@@ -258,6 +266,7 @@ mod tests {
             label: "period-1".into(),
             color: motion_color("period-1"),
             points: vec![(0.0, 0.0), (1.0, 2.0), (2.0, 1.0)],
+            size: 0,
         };
         let svg = scatter_svg("test", "ω (rad/s)", "x_p (μm)", &[s], (400, 300), 3).unwrap();
         assert!(svg.contains("ω (rad/s)") && svg.contains("<circle"));
