@@ -716,6 +716,26 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     assert!(ok, "{err}");
     let csv = std::fs::read_to_string(pp.join("map.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 2);
+    // The axes as a reader names them, ticks in display units; continuous maps with a colour
+    // bar (BAR_STEPS = 100 swatches beside the 6 cells), the classes with swatches.
+    let svg = std::fs::read_to_string(pp.join("map_load.svg")).unwrap();
+    assert!(svg.contains("radial clearance γ (μm)") && svg.contains("bearing damping c_b (N·s/m)"));
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .map(|t| t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].trim())
+        .collect();
+    assert!(
+        texts.contains(&"10") && texts.contains(&"1050"),
+        "ticks 10 μm, 1050 N·s/m: {texts:?}"
+    );
+    assert!(!svg.contains("gamma_m"));
+    assert!(svg.matches("<rect").count() >= 100, "a colour bar");
+    let motion = std::fs::read_to_string(pp.join("map_motion.svg")).unwrap();
+    assert!(
+        motion.matches("<rect").count() < 30,
+        "class swatches, no bar"
+    );
     assert!(
         csv.lines().nth(2).unwrap().starts_with("2000,1e-5,8e2,"),
         "{csv}"

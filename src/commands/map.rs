@@ -11,6 +11,7 @@ use crate::integrate::loads::BearingLoad;
 use crate::model::config::Config;
 use crate::report::maps::{MapAxis, MapCell, RegimeMap, write_map_csv, write_map_plots};
 use crate::report::pages::write_map_report;
+use crate::report::units;
 use std::collections::HashMap;
 use std::path::PathBuf;
 
@@ -23,10 +24,15 @@ pub struct MapOutcome {
 
 /// The two axes and, for grid point (i, j), the index of its (speed, parameter cell).
 fn axes(spec: &SweepSpec) -> Result<(MapAxis, MapAxis)> {
-    let param_axis = |k: usize| MapAxis {
-        title: spec.params[k].column().to_string(),
-        column: spec.params[k].column(),
-        values: spec.params[k].values.clone(),
+    let param_axis = |k: usize| {
+        let p = &spec.params[k];
+        let shown = units::display(&p.path());
+        MapAxis {
+            title: shown.map_or(p.column().to_string(), |d| d.axis_title()),
+            column: p.column(),
+            values: p.values.clone(),
+            factor: shown.map_or(1.0, |d| d.factor),
+        }
     };
     match (spec.speeds.count, spec.params.len()) {
         (n, 1) if n > 1 => {
@@ -36,6 +42,7 @@ fn axes(spec: &SweepSpec) -> Result<(MapAxis, MapAxis)> {
                     title: "ω (rad/s)".into(),
                     column: "omega_rad_s",
                     values: speeds,
+                    factor: 1.0,
                 },
                 param_axis(0),
             ))

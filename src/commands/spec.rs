@@ -74,6 +74,16 @@ pub struct ParamSweep {
 }
 
 impl ParamSweep {
+    /// The parameter's TOML path, e.g. `bearing.gamma` (report::units names it by that).
+    pub fn path(&self) -> String {
+        let section = PARAMS
+            .iter()
+            .find(|p| p.0 == self.key)
+            .map(|p| p.1)
+            .expect("parsed keys are in PARAMS");
+        format!("{section}.{}", self.key)
+    }
+
     /// The CSV column of this parameter: its key and SI unit, e.g. `gamma_m`.
     pub fn column(&self) -> &'static str {
         PARAMS

@@ -5,6 +5,7 @@ use super::atomic::write_bytes;
 use super::columnar::{Format, write_as};
 use super::csv::num;
 use super::plot::svg_to_png;
+use super::units;
 use crate::analysis::classify::Motion;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
@@ -13,9 +14,13 @@ use std::path::{Path, PathBuf};
 /// One axis of a map: its title (with unit), CSV column and values, in grid order.
 #[derive(Clone, Debug)]
 pub struct MapAxis {
+    /// The axis as a reader names it, with its display unit.
     pub title: String,
     pub column: &'static str,
+    /// SI values of the grid.
     pub values: Vec<f64>,
+    /// From SI to the axis's display unit (ticks show values × factor).
+    pub factor: f64,
 }
 
 /// What one cell of a map found (from its first initial condition).
@@ -155,7 +160,7 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
         "Motion",
         m,
         &|c| map_color(c),
-        &labels,
+        &Key::Classes(labels),
     )?);
     // λ1, diverging about 0, scaled to the 98th percentile of |λ1|.
     let mut mags: Vec<f64> = m
@@ -178,44 +183,70 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
             GREY
         }
     };
-    let scale: Vec<(String, RGBColor)> = [-1.0, -0.5, 0.0, 0.5, 1.0]
-        .iter()
-        .map(|t| (format!("λ1 = {:+.1} 1/s", t * lmax), diverging(*t)))
-        .collect();
+    let bar = Key::Bar {
+        title: "λ1 (1/s)".into(),
+        range: (-1.0, 1.0),
+        color: &|t| diverging(t),
+        ticks: [-1.0, -0.5, 0.0, 0.5, 1.0]
+            .iter()
+            .map(|t| (*t, units::significant(t * lmax, 3)))
+            .collect(),
+    };
     files.extend(write_heatmap(
         dir,
         "map_lyapunov",
         "Largest Lyapunov exponent",
         m,
         &lyap,
-        &scale,
+        &bar,
     )?);
-    // x_p extent.
-    let amax = m
+    // x_p extent: on a log scale where it spans more than two decades.
+    let extents: Vec<f64> = m
         .cells
         .iter()
         .map(|c| c.xp_extent)
-        .filter(|v| v.is_finite())
-        .fold(0.0, f64::max)
-        .max(1e-300);
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
+    let amax = extents.iter().copied().fold(0.0, f64::max).max(1e-300);
+    let amin = extents.iter().copied().fold(amax, f64::min);
+    let log = amax / amin > 100.0;
+    let t_of = |a: f64| {
+        if log {
+            (a.max(amin) / amin).log10() / (amax / amin).log10()
+        } else {
+            a / amax
+        }
+    };
     let amp = |c: &MapCell| {
         if c.xp_extent.is_finite() {
-            sequential(c.xp_extent / amax)
+            sequential(t_of(c.xp_extent))
         } else {
             GREY
         }
     };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
-        .iter()
-        .map(|t| (format!("{:.3} μm", t * amax * 1e6), sequential(*t)))
-        .collect();
+    let bar = Key::Bar {
+        title: format!("extent (μm){}", if log { ", log scale" } else { "" }),
+        range: (0.0, 1.0),
+        color: &|t| sequential(t),
+        ticks: [0.0, 0.25, 0.5, 0.75, 1.0]
+            .iter()
+            .map(|t| {
+                let a = if log {
+                    amin * (amax / amin).powf(*t)
+                } else {
+                    t * amax
+                };
+                (*t, units::significant(a * 1e6, 3))
+            })
+            .collect(),
+    };
     files.extend(write_heatmap(
         dir,
         "map_amplitude",
         "Extent of the x_p Poincaré set",
         m,
         &amp,
-        &scale,
+        &bar,
     )?);
     // Bearing loads: the peak ball load (fatigue) and the time without contact (rattle).
     let qmax = m
@@ -232,17 +263,27 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
             GREY
         }
     };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
-        .iter()
-        .map(|t| (format!("{:.0} N", t * qmax), sequential(*t)))
-        .collect();
+    let (unit, f) = if qmax >= 1e4 {
+        ("kN", 1e-3)
+    } else {
+        ("N", 1.0)
+    };
+    let bar = Key::Bar {
+        title: format!("peak ball load ({unit})"),
+        range: (0.0, 1.0),
+        color: &|t| sequential(t),
+        ticks: [0.0, 0.25, 0.5, 0.75, 1.0]
+            .iter()
+            .map(|t| (*t, units::significant(t * qmax * f, 3)))
+            .collect(),
+    };
     files.extend(write_heatmap(
         dir,
         "map_load",
         "Peak ball load (larger bearing)",
         m,
         &load,
-        &scale,
+        &bar,
     )?);
     let loss = |c: &MapCell| {
         if c.contact_loss.is_finite() {
@@ -251,17 +292,22 @@ pub fn write_map_plots(dir: &Path, m: &RegimeMap) -> Result<Vec<PathBuf>> {
             GREY
         }
     };
-    let scale: Vec<(String, RGBColor)> = [0.0, 0.25, 0.5, 0.75, 1.0]
-        .iter()
-        .map(|t| (format!("{:.0} % of the time", t * 100.0), sequential(*t)))
-        .collect();
+    let bar = Key::Bar {
+        title: "time with no ball loaded (%)".into(),
+        range: (0.0, 1.0),
+        color: &|t| sequential(t),
+        ticks: [0.0, 0.25, 0.5, 0.75, 1.0]
+            .iter()
+            .map(|t| (*t, units::number(t * 100.0)))
+            .collect(),
+    };
     files.extend(write_heatmap(
         dir,
         "map_contact_loss",
         "Time with no ball loaded (larger bearing)",
         m,
         &loss,
-        &scale,
+        &bar,
     )?);
     Ok(files)
 }
@@ -298,16 +344,27 @@ fn tick(axis: &MapAxis, v: f64) -> String {
         return String::new();
     }
     let i = (v.round().max(0.0) as usize).min(axis.values.len() - 1);
-    let x = axis.values[i];
-    if x != 0.0 && (x.abs() < 1e-2 || x.abs() >= 1e5) {
-        format!("{x:.2e}")
-    } else {
-        format!("{}", (x * 1e4).round() / 1e4)
-    }
+    units::number(axis.values[i] * axis.factor)
 }
 
 /// Width of the key beside a map, pixels: the key never covers a cell.
 const KEY_WIDTH: u32 = 300;
+
+/// The key beside a map: the classes present, or a continuous colour bar.
+enum Key<'a> {
+    Classes(Vec<(String, RGBColor)>),
+    /// The bar runs over `range` of the colour scale's argument, `ticks` at some of them.
+    Bar {
+        title: String,
+        range: (f64, f64),
+        color: &'a dyn Fn(f64) -> RGBColor,
+        ticks: Vec<(f64, String)>,
+    },
+}
+
+/// Height of a colour bar and the steps it is drawn in, pixels.
+const BAR_HEIGHT: i32 = 500;
+const BAR_STEPS: i32 = 100;
 
 fn write_heatmap(
     dir: &Path,
@@ -315,7 +372,7 @@ fn write_heatmap(
     what: &str,
     m: &RegimeMap,
     color: &dyn Fn(&MapCell) -> RGBColor,
-    legend: &[(String, RGBColor)],
+    legend: &Key,
 ) -> Result<Vec<PathBuf>> {
     let err = |e: &dyn std::fmt::Debug| Error::Plot(format!("{e:?}"));
     let mut svg = String::new();
@@ -344,12 +401,47 @@ fn write_heatmap(
             .draw()
             .map_err(|e| err(&e))?;
         chart.draw_series(runs(m, color)).map_err(|e| err(&e))?;
-        for (k, (label, c)) in legend.iter().enumerate() {
-            let y = 50 + 24 * k as i32;
-            key.draw(&Rectangle::new([(8, y - 7), (22, y + 7)], c.filled()))
+        match legend {
+            Key::Classes(classes) => {
+                for (k, (label, c)) in classes.iter().enumerate() {
+                    let y = 50 + 24 * k as i32;
+                    key.draw(&Rectangle::new([(8, y - 7), (22, y + 7)], c.filled()))
+                        .map_err(|e| err(&e))?;
+                    key.draw(&Text::new(label.clone(), (30, y - 7), ("sans-serif", 14)))
+                        .map_err(|e| err(&e))?;
+                }
+            }
+            Key::Bar {
+                title,
+                range: (lo, hi),
+                color,
+                ticks,
+            } => {
+                let top = 70;
+                key.draw(&Text::new(title.clone(), (8, top - 35), ("sans-serif", 15)))
+                    .map_err(|e| err(&e))?;
+                // Top is the range's high end.
+                let y_of = |t: f64| top + ((hi - t) / (hi - lo) * BAR_HEIGHT as f64) as i32;
+                let step = BAR_HEIGHT / BAR_STEPS;
+                for k in 0..BAR_STEPS {
+                    let t = hi - (k as f64 + 0.5) / BAR_STEPS as f64 * (hi - lo);
+                    let y = top + k * step;
+                    key.draw(&Rectangle::new([(8, y), (38, y + step)], color(t).filled()))
+                        .map_err(|e| err(&e))?;
+                }
+                key.draw(&Rectangle::new(
+                    [(8, top), (38, top + BAR_HEIGHT)],
+                    BLACK.stroke_width(1),
+                ))
                 .map_err(|e| err(&e))?;
-            key.draw(&Text::new(label.clone(), (30, y - 7), ("sans-serif", 14)))
-                .map_err(|e| err(&e))?;
+                for (t, label) in ticks {
+                    let y = y_of(*t);
+                    key.draw(&PathElement::new([(38, y), (44, y)], BLACK.stroke_width(1)))
+                        .map_err(|e| err(&e))?;
+                    key.draw(&Text::new(label.clone(), (48, y - 7), ("sans-serif", 14)))
+                        .map_err(|e| err(&e))?;
+                }
+            }
         }
         root.present().map_err(|e| err(&e))?;
     }

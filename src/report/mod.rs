@@ -14,3 +14,4 @@ pub mod parts;
 pub mod plot;
 pub mod samples;
 pub mod table;
+pub mod units;

@@ -3,6 +3,7 @@
 
 use super::atomic::write_bytes;
 use super::table::{coexisting_table, html_escape, paper_table, regime_table, transition_table};
+use super::units;
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::continuation::ChainJump;
 use crate::analysis::regimes::{Regime, Transition};
@@ -85,27 +86,8 @@ const HEAD: &str = concat!(
     "img{max-width:100%}</style></head><body>\n<h1>gpusweep report</h1>\n",
 );
 
-/// One configuration value a report names: its TOML path, a reader's name for it, the display
-/// unit and the factor from SI to it.
-const CONFIG_FIELDS: &[(&str, &str, &str, f64)] = &[
-    ("bearing.gamma", "radial clearance γ", "μm", 1e6),
-    ("bearing.k_b", "Hertz contact stiffness k_b", "N/m^1.5", 1.0),
-    ("bearing.n_b", "balls N_b", "", 1.0),
-    ("bearing.r_o", "outer race radius R_o", "mm", 1e3),
-    ("bearing.r_i", "inner race radius R_i", "mm", 1e3),
-    ("bearing.r_b", "ball radius r_b", "mm", 1e3),
-    ("rotor.m_p", "disk mass m_p", "kg", 1.0),
-    ("rotor.m_l", "left journal mass m_L", "kg", 1.0),
-    ("rotor.m_r", "right journal mass m_R", "kg", 1.0),
-    ("rotor.k", "shaft stiffness k", "MN/m", 1e-6),
-    ("rotor.c_p", "disk damping c_p", "N·s/m", 1.0),
-    ("rotor.c_b", "bearing damping c_b", "N·s/m", 1.0),
-    ("rotor.e", "mass eccentricity e", "mm", 1e3),
-    ("environment.g", "gravity g", "m/s²", 1.0),
-];
-
 /// How `cfg` differs from the embedded preset, one phrase per value ("radial clearance γ =
-/// 10 μm (preset 20 μm)"), in display units; a value without a display name by its TOML path.
+/// 10 μm (preset 5 μm)"), in display units (report::units).
 pub fn config_differences(cfg: &Config) -> Vec<String> {
     let (a, b) = (
         serde_json::to_value(cfg).expect("a config serialises"),
@@ -123,53 +105,21 @@ pub fn config_differences(cfg: &Config) -> Vec<String> {
             continue;
         };
         for (name, v) in fields {
-            if preset.get(name) == Some(v) {
+            let p = preset.get(name);
+            if p == Some(v) {
                 continue;
             }
             let path = format!("{section}.{name}");
-            let shown = |x: Option<&serde_json::Value>, f: f64, unit: &str| match x
-                .and_then(|x| x.as_f64())
-            {
-                Some(x) => format!(
-                    "{}{}{unit}",
-                    display_number(x * f),
-                    if unit.is_empty() { "" } else { " " }
-                ),
-                None => "?".into(),
-            };
-            out.push(match CONFIG_FIELDS.iter().find(|f| f.0 == path) {
-                Some((_, what, unit, f)) => format!(
-                    "{what} = {} (preset {})",
-                    shown(Some(v), *f, unit),
-                    shown(preset.get(name), *f, unit)
-                ),
-                None => format!(
-                    "{path} = {v} (preset {})",
-                    preset.get(name).map(|p| p.to_string()).unwrap_or_default()
-                ),
+            let (v, p) = (v.as_f64(), p.and_then(|p| p.as_f64()));
+            out.push(match (units::display(&path), v, p) {
+                (Some(d), Some(v), Some(p)) => {
+                    format!("{} = {} (preset {})", d.name, d.value(v), d.value(p))
+                }
+                _ => format!("{path} = {v:?} (preset {p:?})"),
             });
         }
     }
     out
-}
-
-/// A number as a reader writes it: up to six significant digits, no trailing zeros, no
-/// exponent between 1e-4 and 1e9.
-pub fn display_number(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let a = x.abs();
-    if !(1e-4..1e9).contains(&a) {
-        return format!("{x:.5e}").replace("e", "×10^");
-    }
-    let digits = (5 - a.log10().floor() as i32).max(0) as usize;
-    let s = format!("{x:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
 }
 
 /// The configuration as one sentence: the preset's name, or what differs from it.
@@ -304,27 +254,17 @@ mod tests {
             [
                 format!(
                     "radial clearance γ = 10 μm (preset {} μm)",
-                    display_number(p.bearing.gamma * 1e6)
+                    units::number(p.bearing.gamma * 1e6)
                 ),
                 format!(
                     "bearing damping c_b = 459.2 N·s/m (preset {} N·s/m)",
-                    display_number(p.rotor.c_b)
+                    units::number(p.rotor.c_b)
                 ),
                 format!(
                     "mass eccentricity e = 0.05 mm (preset {} mm)",
-                    display_number(p.rotor.e * 1e3)
+                    units::number(p.rotor.e * 1e3)
                 ),
             ]
         );
-    }
-
-    #[test]
-    fn numbers_read_as_a_person_writes_them() {
-        assert_eq!(display_number(1e-5 * 1e6), "10");
-        assert_eq!(display_number(459.2), "459.2");
-        assert_eq!(display_number(-0.03), "-0.03");
-        assert_eq!(display_number(3.6e7), "36000000");
-        assert_eq!(display_number(2.5e-6), "2.50000×10^-6");
-        assert_eq!(display_number(0.0), "0");
     }
 }
