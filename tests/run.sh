@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test command: installs what the tests need when it is missing (lavapipe; GNU time;
-# slurm-wlm and munge for tests/slurm.sh), then checks the house rules (rustfmt, clippy with every warning an
+# Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh), then checks
+# the house rules (rustfmt, clippy with every warning an
 # error) and runs every test, with the GPU fault hook built in (feature fault-injection).
 # GPU tests run on the first Vulkan adapter found; on a machine without a GPU that is Mesa's
 # lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is present.
@@ -36,6 +37,18 @@ if [ ! -x /usr/bin/time ]; then
         apt-get install -y -qq time >/dev/null
     else
         echo "tests/run.sh: no /usr/bin/time and no root apt-get: the memory-estimate test will skip (it fails under CI)" >&2
+    fi
+fi
+
+# Chromium opens the report headless (tests/browser.rs).
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        echo "tests/run.sh: installing Chromium for the browser test of the report"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq
+        apt-get install -y -qq chromium >/dev/null
+    else
+        echo "tests/run.sh: no Chromium and no root apt-get: the browser test will skip (it fails under CI)" >&2
     fi
 fi
 

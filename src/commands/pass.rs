@@ -1196,7 +1196,12 @@ fn finish_pass(
     ) = (regimes, bifurcations, shards, computed_by);
     files.push(atomic::write_json(&spec.out, "run.json", &record)?);
     if let Some(context) = context.as_ref().filter(|_| !spec.map) {
+        let speeds = points_of(&g.summaries);
+        let coord = eq::STATE_COLUMNS[spec.diagram].trim_end_matches("_m");
         let report = Report {
+            diagram: &g.diagram,
+            diagram_coord: coord,
+            speeds: &speeds,
             context,
             command: &command_line,
             config: &config,

@@ -51,7 +51,12 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         let r = out.record.clone();
         let command = super::pass::reproduce_command(&r.command, &r.shards);
         let config = config_differences(cfg);
+        let speeds = crate::analysis::regimes::points_of(&out.summaries);
+        let coord = crate::model::equations::STATE_COLUMNS[spec.diagram].trim_end_matches("_m");
         let report = Report {
+            diagram: &out.diagram,
+            diagram_coord: coord,
+            speeds: &speeds,
             context: &context,
             command: &command,
             config: &config,

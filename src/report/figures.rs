@@ -26,7 +26,7 @@ pub type DiagramPoint = (f64, f64, String);
 
 /// Keeps one point per pixel and label: a sweep's samples overlap heavily, and an SVG of every
 /// one of them would be tens of megabytes for the same picture.
-fn one_per_pixel(points: &[DiagramPoint], size: (f64, f64)) -> Vec<&DiagramPoint> {
+pub fn one_per_pixel(points: &[DiagramPoint], size: (f64, f64)) -> Vec<&DiagramPoint> {
     let (xr, yr) = points.iter().fold(
         (
             (f64::INFINITY, f64::NEG_INFINITY),

@@ -2,11 +2,13 @@
 //! continuation.md, and index.html, which shows the plots and tables and links every data file.
 
 use super::atomic::write_bytes;
+use super::figures::{DiagramPoint, one_per_pixel};
+use super::palette::{class_color, sort_classes};
 use super::table::{coexisting_table, html_escape, paper_table, regime_table, transition_table};
 use super::units;
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::continuation::ChainJump;
-use crate::analysis::regimes::{Regime, Transition};
+use crate::analysis::regimes::{Point, Regime, Transition};
 use crate::error::Result;
 use crate::model::config::Config;
 use std::path::{Path, PathBuf};
@@ -76,6 +78,86 @@ pub struct Report<'a> {
     pub basins: &'a [(f64, String)],
     /// The files beside the page: plots are shown when present, data files linked.
     pub files: &'a [PathBuf],
+    /// The diagram's points (ω rad/s, coordinate μm, class) and its coordinate's name, for the
+    /// interactive diagram (none: the static picture only).
+    pub diagram: &'a [DiagramPoint],
+    pub diagram_coord: &'a str,
+    /// Each speed's class, λ1 and extent (IC 0, cell 0), for the diagram's hover.
+    pub speeds: &'a [Point],
+}
+
+/// The interactive diagram's script (report/web/diagram.js), inlined so the page stands alone.
+const DIAGRAM_JS: &str = include_str!("web/diagram.js");
+
+/// The interactive bifurcation diagram: a canvas, its data as JSON and the script.
+fn interactive_diagram(r: &Report) -> String {
+    let points = one_per_pixel(r.diagram, (2200.0, 1200.0));
+    let mut labels: Vec<&str> = points.iter().map(|p| p.2.as_str()).collect();
+    labels.sort();
+    labels.dedup();
+    sort_classes(&mut labels, |l| l);
+    let classes: Vec<serde_json::Value> = labels
+        .iter()
+        .map(|l| {
+            let c = class_color(l);
+            serde_json::json!({"label": l, "color": format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)})
+        })
+        .collect();
+    let round = |v: f64, d: i32| {
+        let f = 10f64.powi(d);
+        (v * f).round() / f
+    };
+    let pts: Vec<serde_json::Value> = points
+        .iter()
+        .map(|p| {
+            let k = labels.iter().position(|l| *l == p.2).expect("listed");
+            serde_json::json!([p.0, round(p.1, 4), k])
+        })
+        .collect();
+    let speeds: Vec<serde_json::Value> = r
+        .speeds
+        .iter()
+        .map(|s| {
+            let l = s.lyapunov.is_finite().then_some(round(s.lyapunov, 3));
+            serde_json::json!([
+                s.omega,
+                s.motion.label(),
+                s.motion.period(),
+                l,
+                round(s.xp_extent * 1e6, 6)
+            ])
+        })
+        .collect();
+    let data = serde_json::json!({
+        "x_label": "ω (rad/s)",
+        "y_label": format!("{} (μm)", r.diagram_coord),
+        "classes": classes,
+        "points": pts,
+        "speeds": speeds,
+    });
+    let legend: String = labels
+        .iter()
+        .map(|l| {
+            let c = class_color(l);
+            format!(
+                "<span style=\"color:#{:02x}{:02x}{:02x}\">&#9632;</span> {} ",
+                c.0,
+                c.1,
+                c.2,
+                html_escape(l)
+            )
+        })
+        .collect();
+    format!(
+        "<h2>Bifurcation diagram</h2>\n<p>{legend}</p>\n<canvas id=\"diagram\" width=\"1100\" \
+            height=\"600\" style=\"max-width:100%;border:1px solid #ddd\"></canvas>\n<p \
+            id=\"diagram-tip\" style=\"min-height:1.5em;font-family:monospace\"></p>\n<p>Wheel: \
+            zoom; drag: pan; double click: the whole diagram; hover a point for its speed, class, k, \
+            λ1 and set extent. Static: <a href=\"bifurcation.svg\">SVG</a>, <a \
+            href=\"bifurcation.png\">PNG</a>.</p>\n<script id=\"diagram-data\" \
+            type=\"application/json\">{}</script>\n<script>{DIAGRAM_JS}</script>\n",
+        data.to_string().replace("</", "<\\/")
+    )
 }
 
 const HEAD: &str = concat!(
@@ -152,12 +234,17 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
         html_escape(r.command),
         html_escape(&config_sentence(r.config))
     );
+    if !r.diagram.is_empty() {
+        h += &interactive_diagram(r);
+    }
     for (stem, title) in [
         ("bifurcation", "Bifurcation diagram"),
         ("waterfall", "Waterfall"),
         ("double_sections", "Double sections, one speed per regime"),
     ] {
-        if names.iter().any(|n| n == &format!("{stem}.png")) {
+        // The interactive diagram replaces the static one (which it links).
+        let interactive = stem == "bifurcation" && !r.diagram.is_empty();
+        if !interactive && names.iter().any(|n| n == &format!("{stem}.png")) {
             h += &format!(
                 "<h2>{title}</h2>\n<p><a href=\"{stem}.svg\"><img src=\"{stem}.png\" \
                     alt=\"{title}\"></a></p>\n"

@@ -1,0 +1,166 @@
+//! The report in a real browser: headless Chromium opens a sweep's index.html#selftest, whose
+//! script draws the interactive diagram, hovers a point, measures every picture and writes what
+//! it found into the page; this test reads the page back (--dump-dom) and holds it to the
+//! run's own summary.csv. Without Chromium the test skips with a notice, except under CI
+//! (tests/run.sh installs it there).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The Chromium binary on PATH, if any.
+fn chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    for name in [
+        "chromium",
+        "chromium-browser",
+        "google-chrome",
+        "google-chrome-stable",
+    ] {
+        for dir in std::env::split_paths(&path) {
+            let p = dir.join(name);
+            if p.is_file() {
+                return Some(p);
+            }
+        }
+    }
+    None
+}
+
+/// What the page's self-test found (the JSON of its <pre id="selftest">).
+fn selftest(browser: &Path, page: &Path) -> serde_json::Value {
+    let url = format!("file://{}#selftest", page.display());
+    let out = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--allow-file-access-from-files",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            &url,
+        ])
+        .output()
+        .expect("chromium runs");
+    let dom = String::from_utf8_lossy(&out.stdout);
+    let start = dom.rfind("<pre id=\"selftest\">").unwrap_or_else(|| {
+        panic!(
+            "no self-test result in the page: {}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    }) + "<pre id=\"selftest\">".len();
+    let text = &dom[start..start + dom[start..].find("</pre>").unwrap()];
+    serde_json::from_str(
+        &text
+            .replace("&amp;", "&")
+            .replace("&lt;", "<")
+            .replace("&gt;", ">"),
+    )
+    .unwrap()
+}
+
+/// Why the page fails: a blank diagram or picture, a console error, or a hover that shows
+/// nothing. Ok for a page a reader can use.
+fn verdict(v: &serde_json::Value) -> Result<(), String> {
+    let errors = v["errors"].as_array().unwrap();
+    if !errors.is_empty() {
+        return Err(format!("script errors: {errors:?}"));
+    }
+    // A handful of pixels is no diagram (the smallest test run draws about 600).
+    if v["drawn_pixels"].as_u64().unwrap() < 50 {
+        return Err(format!(
+            "the diagram is blank ({} pixels drawn)",
+            v["drawn_pixels"]
+        ));
+    }
+    for im in v["images"].as_array().unwrap() {
+        if im["width"].as_u64().unwrap() == 0 || im["drawn_pixels"].as_u64().unwrap() < 500 {
+            return Err(format!("picture {} is blank or missing", im["src"]));
+        }
+    }
+    if v["tip"].as_str().unwrap().is_empty() {
+        return Err("hovering a point shows nothing".into());
+    }
+    Ok(())
+}
+
+#[test]
+fn the_report_draws_every_figure_and_a_hover_shows_a_known_point() {
+    let Some(browser) = chromium() else {
+        assert!(
+            !common::ci(),
+            "CI is set but no Chromium is installed (tests/run.sh installs it)"
+        );
+        eprintln!("NOTICE: browser test skipped: no chromium on PATH");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let status = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+        .args([
+            "--speeds",
+            "2000:2060:10",
+            "--transient-revs",
+            "200",
+            "--record-revs",
+            "40",
+        ])
+        .args([
+            "--lyapunov-revs",
+            "20",
+            "--lyapunov-max-revs",
+            "20",
+            "--backend",
+            "cpu",
+        ])
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let page = out.join("index.html");
+    let v = selftest(&browser, &page);
+    println!("{v}");
+    verdict(&v).unwrap();
+    let names: Vec<&str> = v["images"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["src"].as_str().unwrap())
+        .collect();
+    assert!(
+        names.contains(&"waterfall.png") && names.contains(&"double_sections.png"),
+        "{names:?}"
+    );
+    // The hovered point's speed, class and λ1 are the run's own (summary.csv, IC 0).
+    let omega = v["probe"][0].as_f64().unwrap();
+    let tip = v["tip"].as_str().unwrap();
+    assert!(tip.starts_with(&format!("ω = {omega} rad/s")), "{tip}");
+    let mut rdr = csv::Reader::from_path(out.join("summary.csv")).unwrap();
+    let h = rdr.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (w, motion, lyap) = (col("omega_rad_s"), col("motion"), col("lyapunov_1_s"));
+    let row = rdr
+        .records()
+        .map(|r| r.unwrap())
+        .find(|r| r[w].parse::<f64>().unwrap() == omega)
+        .expect("the hovered speed is in summary.csv");
+    assert!(
+        tip.contains(&format!(" · {} ", &row[motion])),
+        "{tip} vs {row:?}"
+    );
+    let l: f64 = row[lyap].parse().unwrap();
+    assert!(tip.contains(&format!("λ1 = {l:.1} 1/s")), "{tip} vs λ1 {l}");
+
+    // The test fails on a blank figure: the same page with its diagram's points removed.
+    let html = std::fs::read_to_string(&page).unwrap();
+    let at = html.find("\"points\":[").unwrap() + "\"points\":[".len();
+    let end = at + html[at..].find("],\"speeds\"").unwrap();
+    let blank = format!("{}{}", &html[..at], &html[end..]);
+    let blank_page = out.join("blank.html");
+    std::fs::write(&blank_page, blank).unwrap();
+    let b = selftest(&browser, &blank_page);
+    let why = verdict(&b).expect_err("a blank diagram must fail");
+    assert!(why.contains("blank"), "{why}");
+}
