@@ -318,13 +318,19 @@ pub fn boundary_fraction(labels: &[usize], nx: usize, ny: usize, stride: usize) 
     bnd as f64 / tot.max(1) as f64
 }
 
-/// Uncertainty exponent α from f(ε) ∝ ε^α, fitted over ε = 1, 2, 4, 8 grid cells (least squares
-/// in log–log); the boundary's box dimension is 2 − α. None when f vanishes (a single basin).
-pub fn uncertainty_exponent(
-    labels: &[usize],
-    nx: usize,
-    ny: usize,
-) -> Option<(f64, Vec<(usize, f64)>)> {
+/// The uncertainty exponent of a basin grid: the slope α of ln f against ln ε over the
+/// boundary fractions f at spacings ε = 1, 2, 4, 8 (those that leave ≥ 8 cells a side), with
+/// its standard error from the fit's residuals (none from two spacings).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UncertaintyFit {
+    pub alpha: f64,
+    pub std_err: Option<f64>,
+    /// (spacing, boundary fraction) the fit rests on.
+    pub points: Vec<(usize, f64)>,
+}
+
+/// The fit of `UncertaintyFit`; None with one basin (no boundary) or fewer than two spacings.
+pub fn uncertainty_exponent(labels: &[usize], nx: usize, ny: usize) -> Option<UncertaintyFit> {
     let pts: Vec<(usize, f64)> = [1usize, 2, 4, 8]
         .iter()
         .filter(|&&s| nx / s >= 8 && ny / s >= 8)
@@ -335,17 +341,36 @@ pub fn uncertainty_exponent(
     }
     let xs: Vec<f64> = pts.iter().map(|p| (p.0 as f64).ln()).collect();
     let ys: Vec<f64> = pts.iter().map(|p| p.1.ln()).collect();
-    let (mx, my) = (
-        xs.iter().sum::<f64>() / xs.len() as f64,
-        ys.iter().sum::<f64>() / ys.len() as f64,
-    );
+    let (alpha, std_err) = fit_slope(&xs, &ys);
+    Some(UncertaintyFit {
+        alpha,
+        std_err,
+        points: pts,
+    })
+}
+
+/// Least-squares slope of y on x and its standard error √(Σr²/(n−2) / Σ(x−x̄)²) (None for
+/// n = 2, where the line passes through both points).
+pub fn fit_slope(xs: &[f64], ys: &[f64]) -> (f64, Option<f64>) {
+    let n = xs.len() as f64;
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxx = xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
     let slope = xs
         .iter()
-        .zip(&ys)
+        .zip(ys)
         .map(|(x, y)| (x - mx) * (y - my))
         .sum::<f64>()
-        / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
-    Some((slope, pts))
+        / sxx;
+    let icpt = my - slope * mx;
+    let std_err = (xs.len() > 2).then(|| {
+        let ssr: f64 = xs
+            .iter()
+            .zip(ys)
+            .map(|(x, y)| (y - icpt - slope * x).powi(2))
+            .sum();
+        (ssr / (n - 2.0) / sxx).sqrt()
+    });
+    (slope, std_err)
 }
 
 #[cfg(test)]
@@ -403,8 +428,20 @@ mod tests {
     fn smooth_boundary_has_exponent_one_and_fraction_scales() {
         let n = 128;
         let labels: Vec<usize> = (0..n * n).map(|k| ((k % n) > n / 3) as usize).collect();
-        let (alpha, pts) = uncertainty_exponent(&labels, n, n).unwrap();
-        assert!((alpha - 1.0).abs() < 0.15, "{alpha} {pts:?}");
+        let u = uncertainty_exponent(&labels, n, n).unwrap();
+        assert!((u.alpha - 1.0).abs() < 0.15, "{u:?}");
+        assert_eq!(u.points.len(), 4);
+        assert!(u.std_err.unwrap() < 0.1, "{u:?}");
         assert!(uncertainty_exponent(&vec![0; n * n], n, n).is_none());
+    }
+
+    #[test]
+    fn the_slope_error_is_that_of_least_squares() {
+        // y = (0, 1, 2, 4) on x = (0, 1, 2, 3): slope 1.3, residuals (0.2, −0.1, −0.4, 0.3),
+        // standard error √(0.30 / 2 / 5).
+        let (s, e) = fit_slope(&[0.0, 1.0, 2.0, 3.0], &[0.0, 1.0, 2.0, 4.0]);
+        assert!((s - 1.3).abs() < 1e-12);
+        assert!((e.unwrap() - 0.03f64.sqrt()).abs() < 1e-12);
+        assert_eq!(fit_slope(&[0.0, 1.0], &[0.0, 2.0]), (2.0, None));
     }
 }

@@ -566,10 +566,11 @@ fn basin(a: BasinArgs) -> Result<()> {
                 100.0 * at.share
             );
         }
-        let u = r
-            .uncertainty_exponent
-            .map(|v| format!("{v:.3}"))
-            .unwrap_or_else(|| "n/a (one basin)".into());
+        let u = match (r.uncertainty_exponent, r.uncertainty_exponent_std_err) {
+            (Some(v), Some(e)) => format!("{v:.3} ± {e:.3}"),
+            (Some(v), None) => format!("{v:.2} (from two spacings: no error estimate)"),
+            (None, _) => "n/a (one basin)".into(),
+        };
         eprintln!(
             "gpusweep: {}×{} grid in {:.1} s, uncertainty exponent {u}",
             r.nx, r.ny, r.wall_time_s

@@ -79,6 +79,8 @@ pub struct BasinRecord {
     pub boundary_fractions: Vec<(usize, f64)>,
     /// Uncertainty exponent α (f ∝ ε^α); the boundary's dimension is 2 − α.
     pub uncertainty_exponent: Option<f64>,
+    /// Its standard error from the fit (none when it rests on two spacings).
+    pub uncertainty_exponent_std_err: Option<f64>,
     pub wall_time_s: f64,
     pub config: Config,
     /// A merged basin: the shards it was combined from.
@@ -258,6 +260,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             attractors: blank,
             boundary_fractions: Vec::new(),
             uncertainty_exponent: None,
+            uncertainty_exponent_std_err: None,
             wall_time_s: record.wall_time_s,
             config: cfg.clone(),
             shards: Vec::new(),
@@ -319,7 +322,7 @@ fn finish(
     let attractors = attractor_rows(&rows, &atts, total);
     let unc = uncertainty_exponent(&labels, nx, ny);
     let fractions = match &unc {
-        Some((_, pts)) => pts.clone(),
+        Some(u) => u.points.clone(),
         None => vec![(1, boundary_fraction(&labels, nx, ny, 1))],
     };
     let value = |k: usize| (spec.x.value(k % nx), spec.y.value(k / nx));
@@ -331,14 +334,7 @@ fn finish(
         value,
     )?];
     files.push(csv::write_basin_attractors(&sw.out, &attractors)?);
-    let svg = basin_svg(
-        &labels,
-        &attractors,
-        &spec.x,
-        &spec.y,
-        omega,
-        unc.as_ref().map(|u| u.0),
-    )?;
+    let svg = basin_svg(&labels, &attractors, &spec.x, &spec.y, omega, unc.as_ref())?;
     files.extend(write_basin_map(&sw.out, &svg)?);
     let record = BasinRecord {
         omega_rad_s: omega,
@@ -349,7 +345,8 @@ fn finish(
         backend: info,
         attractors,
         boundary_fractions: fractions,
-        uncertainty_exponent: unc.map(|u| u.0),
+        uncertainty_exponent: unc.as_ref().map(|u| u.alpha),
+        uncertainty_exponent_std_err: unc.as_ref().and_then(|u| u.std_err),
         wall_time_s: started.elapsed().as_secs_f64(),
         config: cfg.clone(),
         shards,

@@ -3,9 +3,10 @@
 
 use super::palette::sort_classes;
 use super::plot::{
-    CATEGORICAL, Panel, Series, Style, chart_svg, draw_legend, motion_color, panels_svg,
-    scatter_svg, svg_to_png, write_svg_png,
+    CATEGORICAL, Panel, Series, Style, chart_svg, motion_color, panels_svg, scatter_svg,
+    svg_to_png, write_svg_png,
 };
+use crate::analysis::attractors::UncertaintyFit;
 use crate::analysis::coexistence::AttractorRow;
 use crate::analysis::regimes::Regime;
 use crate::analysis::summary::Line;
@@ -226,27 +227,40 @@ fn basin_rects(
     rects
 }
 
-/// The basin map at speed `omega`: each attractor's basin in its colour, with a legend.
+/// Width of the key beside a basin map, pixels: the key never covers the basins.
+const BASIN_KEY: u32 = 380;
+
+/// The basin map at speed `omega`: each attractor's basin in its colour, the key beside it, the
+/// uncertainty exponent with its error in the title.
 pub fn basin_svg(
     labels: &[usize],
     atts: &[AttractorRow],
     x: &Axis,
     y: &Axis,
     omega: f64,
-    alpha: Option<f64>,
+    fit: Option<&UncertaintyFit>,
 ) -> Result<String> {
     let err = |e: &dyn std::fmt::Debug| Error::Plot(format!("{e:?}"));
     let ((xl, xs), (yl, ys)) = (axis_label(x), axis_label(y));
     let (dx, dy) = (spacing(x), spacing(y));
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (900, 800)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (900 + BASIN_KEY, 800)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let title = match alpha {
-            Some(a) => format!("Basins at ω = {omega} rad/s (uncertainty exponent {a:.2})"),
+        let (plot, key) = root.split_horizontally(900);
+        let title = match fit {
+            Some(UncertaintyFit {
+                alpha,
+                std_err: Some(e),
+                ..
+            }) => format!("Basins at ω = {omega} rad/s (uncertainty exponent {alpha:.3} ± {e:.3})"),
+            Some(f) => format!(
+                "Basins at ω = {omega} rad/s (uncertainty exponent {:.2}, two spacings)",
+                f.alpha
+            ),
             None => format!("Basins at ω = {omega} rad/s"),
         };
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(&plot)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(45)
@@ -263,23 +277,32 @@ pub fn basin_svg(
             .disable_mesh()
             .draw()
             .map_err(|e| err(&e))?;
-        for a in atts {
+        for (k, a) in atts.iter().enumerate() {
             let color = motion_color(&format!("A{} ", a.attractor));
-            let amp = a.x_p_extent_m * 1e6;
             chart
                 .draw_series(basin_rects(labels, a.attractor, x, y, color))
-                .map_err(|e| err(&e))?
-                .label(format!(
-                    "A{}: {}, x_p extent {amp:.3} μm, basin {:.1} %",
+                .map_err(|e| err(&e))?;
+            let yk = 60 + 44 * k as i32;
+            key.draw(&Rectangle::new([(8, yk - 7), (22, yk + 7)], color.filled()))
+                .map_err(|e| err(&e))?;
+            key.draw(&Text::new(
+                format!(
+                    "A{}: {}, basin {:.1} %",
                     a.attractor,
                     a.motion,
                     100.0 * a.share
-                ))
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], color.filled())
-                });
+                ),
+                (30, yk - 8),
+                ("sans-serif", 14),
+            ))
+            .map_err(|e| err(&e))?;
+            key.draw(&Text::new(
+                format!("x_p extent {:.3} μm", a.x_p_extent_m * 1e6),
+                (30, yk + 9),
+                ("sans-serif", 13),
+            ))
+            .map_err(|e| err(&e))?;
         }
-        draw_legend(&mut chart, 0.9)?;
         root.present().map_err(|e| err(&e))?;
     }
     Ok(svg)
