@@ -164,3 +164,76 @@ fn the_report_draws_every_figure_and_a_hover_shows_a_known_point() {
     let why = verdict(&b).expect_err("a blank diagram must fail");
     assert!(why.contains("blank"), "{why}");
 }
+
+#[test]
+fn the_map_report_draws_and_a_hover_shows_a_cells_values() {
+    let Some(browser) = chromium() else {
+        assert!(
+            !common::ci(),
+            "CI is set but no Chromium is installed (tests/run.sh installs it)"
+        );
+        eprintln!("NOTICE: browser test skipped: no chromium on PATH");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m");
+    let status = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+        .args([
+            "map",
+            "--speeds",
+            "2000:2030:10",
+            "--param",
+            "gamma=5e-6,10e-6,15e-6",
+        ])
+        .args([
+            "--transient-revs",
+            "100",
+            "--record-revs",
+            "20",
+            "--lyapunov-revs",
+            "20",
+        ])
+        .args([
+            "--lyapunov-max-revs",
+            "20",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let v = selftest(&browser, &out.join("index.html"));
+    println!("{v}");
+    verdict(&v).unwrap();
+    assert_eq!(v["images"].as_array().unwrap().len(), 5, "the five maps");
+    // The hovered cell (the middle one, i = 2 of 4 speeds, j = 1 of 3 clearances) is
+    // map.csv's row for 2020 rad/s and 10 μm, class and λ1 included.
+    let tip = v["tip"].as_str().unwrap();
+    assert!(
+        tip.starts_with("ω = 2020 rad/s · radial clearance γ = 10 μm · "),
+        "{tip}"
+    );
+    let mut rdr = csv::Reader::from_path(out.join("map.csv")).unwrap();
+    let h = rdr.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (w, g, motion, lyap) = (
+        col("omega_rad_s"),
+        col("gamma_m"),
+        col("motion"),
+        col("lyapunov_1_s"),
+    );
+    let row = rdr
+        .records()
+        .map(|r| r.unwrap())
+        .find(|r| &r[w] == "2020" && r[g].parse::<f64>().unwrap() == 1e-5)
+        .expect("the cell is in map.csv");
+    assert!(
+        tip.contains(&format!(" · {}", &row[motion])),
+        "{tip} vs {row:?}"
+    );
+    let l: f64 = row[lyap].parse().unwrap();
+    assert!(tip.contains(&format!("λ1 = {l:.1} ± ")), "{tip} vs λ1 {l}");
+}

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::integrate::loads::BearingLoad;
 use crate::model::config::Config;
 use crate::report::maps::{MapAxis, MapCell, RegimeMap, write_map_csv, write_map_plots};
-use crate::report::pages::write_map_report;
+use crate::report::pages::{config_differences, write_map_report};
 use crate::report::units;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -150,7 +150,11 @@ pub fn finish_map(spec: &SweepSpec, out: &SweepOutcome) -> Result<MapOutcome> {
         out.context.clone().unwrap_or_default(),
         spec.ics.len()
     );
-    files.push(write_map_report(&spec.out, &context, &files)?);
+    let command = super::pass::reproduce_command(&out.record.command, &out.record.shards);
+    let config = config_differences(&out.record.config);
+    files.push(write_map_report(
+        &spec.out, &context, &command, &config, &map, &files,
+    )?);
     Ok(MapOutcome {
         cells: nx * ny,
         files,

@@ -3,6 +3,7 @@
 
 use super::atomic::write_bytes;
 use super::figures::{DiagramPoint, one_per_pixel};
+use super::maps::{MapAxis, MapCell, RegimeMap, map_label};
 use super::palette::{class_color, sort_classes};
 use super::table::{coexisting_table, html_escape, paper_table, regime_table, transition_table};
 use super::units;
@@ -228,6 +229,7 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
         })
         .collect();
     let mut h = String::from(HEAD);
+    h += &format!("<script>{SELFTEST_JS}</script>\n");
     h += &format!("<p>{}</p>\n", html_escape(r.context));
     h += &format!(
         "<p>Command: <code>{}</code></p>\n<p>Configuration: {}</p>\n",
@@ -281,8 +283,100 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
     write_bytes(dir, "index.html", h.as_bytes())
 }
 
-/// index.html of a regime map: the maps and the data files.
-pub fn write_map_report(dir: &Path, context: &str, files: &[PathBuf]) -> Result<PathBuf> {
+/// The page's self-test (report/web/selftest.js), first in the body so that it sees every
+/// later script's errors.
+const SELFTEST_JS: &str = include_str!("web/selftest.js");
+
+/// The interactive motion map's script (report/web/map.js).
+const MAP_JS: &str = include_str!("web/map.js");
+
+/// What a map's hover shows of one cell: speed and parameters in display units, class, k,
+/// λ1, amplitude and peak ball load.
+fn cell_text(m: &RegimeMap, c: &MapCell) -> String {
+    let mut parts = vec![format!("ω = {} rad/s", units::number(c.omega))];
+    for (name, v) in m.param_columns.iter().zip(&c.params) {
+        let path = crate::model::config::PARAMS
+            .iter()
+            .find(|p| p.2 == *name)
+            .map(|p| format!("{}.{}", p.1, p.0));
+        parts.push(match path.as_deref().and_then(units::display) {
+            Some(d) => format!("{} = {}", d.name, d.value(*v)),
+            None => format!("{name} = {v:e}"),
+        });
+    }
+    let k = c.motion.period();
+    parts.push(if k > 0 {
+        format!("{} (k = {k})", map_label(c))
+    } else {
+        map_label(c)
+    });
+    parts.push(if c.lyapunov.0.is_finite() {
+        format!("λ1 = {:.1} ± {:.1} 1/s", c.lyapunov.0, c.lyapunov.1)
+    } else {
+        "λ1 n/a".into()
+    });
+    parts.push(format!(
+        "x_p set extent {} μm",
+        units::significant(c.xp_extent * 1e6, 4)
+    ));
+    if c.peak_ball_n.is_finite() {
+        parts.push(format!(
+            "peak ball load {} N",
+            units::significant(c.peak_ball_n, 4)
+        ));
+    }
+    parts.join(" · ")
+}
+
+/// The interactive motion map: a canvas, its cells as JSON and the script.
+fn interactive_map(m: &RegimeMap) -> String {
+    let ticks = |a: &MapAxis| -> Vec<String> {
+        a.values
+            .iter()
+            .map(|v| units::number(v * a.factor))
+            .collect()
+    };
+    let cells: Vec<serde_json::Value> = m
+        .cells
+        .iter()
+        .map(|c| {
+            let col = class_color(&map_label(c));
+            serde_json::json!([
+                format!("#{:02x}{:02x}{:02x}", col.0, col.1, col.2),
+                cell_text(m, c)
+            ])
+        })
+        .collect();
+    let data = serde_json::json!({
+        "nx": m.x.values.len(),
+        "ny": m.y.values.len(),
+        "x_title": m.x.title,
+        "y_title": m.y.title,
+        "x_ticks": ticks(&m.x),
+        "y_ticks": ticks(&m.y),
+        "cells": cells,
+    });
+    format!(
+        "<h2>Motion (interactive)</h2>\n<canvas id=\"map\" width=\"1100\" height=\"700\" \
+            style=\"max-width:100%;border:1px solid #ddd\"></canvas>\n<p id=\"map-tip\" \
+            style=\"min-height:1.5em;font-family:monospace\"></p>\n<p>Wheel: zoom; drag: pan; \
+            double click: the whole map; hover a cell for its values. The classes' key: \
+            map_motion.png below.</p>\n<script id=\"map-data\" \
+            type=\"application/json\">{}</script>\n<script>{MAP_JS}</script>\n",
+        data.to_string().replace("</", "<\\/")
+    )
+}
+
+/// index.html of a regime map: how it was made, the interactive motion map, the maps and the
+/// data files.
+pub fn write_map_report(
+    dir: &Path,
+    context: &str,
+    command: &str,
+    config: &[String],
+    m: &RegimeMap,
+    files: &[PathBuf],
+) -> Result<PathBuf> {
     let names: Vec<String> = files
         .iter()
         .map(|p| {
@@ -292,7 +386,14 @@ pub fn write_map_report(dir: &Path, context: &str, files: &[PathBuf]) -> Result<
         })
         .collect();
     let mut h = String::from(HEAD).replace("gpusweep report</h1>", "gpusweep regime map</h1>");
+    h += &format!("<script>{SELFTEST_JS}</script>\n");
     h += &format!("<p>{}</p>\n", html_escape(context));
+    h += &format!(
+        "<p>Command: <code>{}</code></p>\n<p>Configuration: {}</p>\n",
+        html_escape(command),
+        html_escape(&config_sentence(config))
+    );
+    h += &interactive_map(m);
     for (stem, title) in [
         ("map_motion", "Motion"),
         ("map_lyapunov", "Largest Lyapunov exponent"),

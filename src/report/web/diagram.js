@@ -1,12 +1,9 @@
 // The interactive bifurcation diagram of index.html: the points of the JSON block #diagram-data
 // drawn on a canvas, zoomed with the wheel, panned by dragging, reset by a double click; hovering
-// a point shows its speed, class, k, λ1 and set extent. Opened as index.html#selftest the page
-// checks itself (drawn, hover, errors) and writes the result into <pre id="selftest">, which the
-// suite reads through a headless browser (tests/browser.rs). No network, no library.
+// a point shows its speed, class, k, λ1 and set extent. Its probe for the page's self-test
+// (selftest.js) counts the drawn pixels and hovers one point. No network, no library.
 (function () {
   "use strict";
-  var errors = [];
-  window.addEventListener("error", function (e) { errors.push(String(e.message)); });
   var data = JSON.parse(document.getElementById("diagram-data").textContent);
   var canvas = document.getElementById("diagram");
   var tip = document.getElementById("diagram-tip");
@@ -118,10 +115,9 @@
     draw();
   }, { passive: false });
   draw();
-  // After the whole page (its pictures included) has loaded.
-  if (location.hash === "#selftest") window.addEventListener("load", selftest);
-  function selftest() {
-    // Inside the frame only: the frame and the ticks are drawn whatever the data.
+  // The self-test's probe: pixels drawn inside the frame (the frame and the ticks are drawn
+  // whatever the data), and the tip shown on hovering the middle point.
+  window.gpusweepProbe = function () {
     var img = ctx.getImageData(L + 2, T + 2, W - L - R - 4, H - T - B - 4).data, drawn = 0;
     for (var i = 0; i < img.length; i += 4) if (img[i] < 250 || img[i + 1] < 250 || img[i + 2] < 250) drawn++;
     var probe = pts.length ? pts[Math.floor(pts.length / 2)] : null, shown = "";
@@ -133,35 +129,6 @@
       }));
       shown = tip.textContent;
     }
-    // Every picture of the page: loaded, and how many of its pixels are not white.
-    var images = [];
-    function finish() {
-      var out = document.createElement("pre");
-      out.id = "selftest";
-      out.textContent = JSON.stringify({
-        drawn_pixels: drawn, points: pts.length, probe: probe, tip: shown, images: images,
-        errors: errors
-      });
-      document.body.appendChild(out);
-    }
-    var pending = document.images.length;
-    if (pending === 0) finish();
-    Array.prototype.forEach.call(document.images, function (im) {
-      function measure() {
-        var n = 0;
-        try {
-          var c = document.createElement("canvas");
-          c.width = im.naturalWidth; c.height = im.naturalHeight;
-          var g = c.getContext("2d");
-          g.drawImage(im, 0, 0);
-          var d = g.getImageData(0, 0, c.width, c.height).data;
-          for (var i = 0; i < d.length; i += 4) if (d[i] < 250 || d[i + 1] < 250 || d[i + 2] < 250) n++;
-        } catch (e) { errors.push("measuring " + im.getAttribute("src") + ": " + e.message); }
-        images.push({ src: im.getAttribute("src"), width: im.naturalWidth, drawn_pixels: n });
-        if (--pending === 0) finish();
-      }
-      if (im.complete) measure();
-      else { im.addEventListener("load", measure); im.addEventListener("error", measure); }
-    });
-  }
+    return { drawn_pixels: drawn, points: pts.length, probe: probe, tip: shown };
+  };
 })();
