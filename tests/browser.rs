@@ -79,6 +79,9 @@ fn verdict(v: &serde_json::Value) -> Result<(), String> {
             return Err(format!("picture {} is blank or missing", im["src"]));
         }
     }
+    if v["zoom_works"] != serde_json::Value::Bool(true) {
+        return Err("the wheel does not zoom, or a double click does not restore the view".into());
+    }
     if v["tip"].as_str().unwrap().is_empty() {
         return Err("hovering a point shows nothing".into());
     }

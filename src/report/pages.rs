@@ -87,8 +87,9 @@ pub struct Report<'a> {
     pub speeds: &'a [Point],
 }
 
-/// The interactive diagram's script (report/web/diagram.js), inlined so the page stands alone.
-const DIAGRAM_JS: &str = include_str!("web/diagram.js");
+/// The interactive diagram's script (report/web/diagram.js, on the shared zoomable view of
+/// web/view.js), inlined so the page stands alone.
+const DIAGRAM_JS: &str = concat!(include_str!("web/view.js"), include_str!("web/diagram.js"));
 
 /// The interactive bifurcation diagram: a canvas, its data as JSON and the script.
 fn interactive_diagram(r: &Report) -> String {
@@ -287,8 +288,8 @@ pub fn write_report(dir: &Path, r: &Report) -> Result<PathBuf> {
 /// later script's errors.
 const SELFTEST_JS: &str = include_str!("web/selftest.js");
 
-/// The interactive motion map's script (report/web/map.js).
-const MAP_JS: &str = include_str!("web/map.js");
+/// The interactive motion map's script (report/web/map.js, on web/view.js).
+const MAP_JS: &str = concat!(include_str!("web/view.js"), include_str!("web/map.js"));
 
 /// What a map's hover shows of one cell: speed and parameters in display units, class, k,
 /// λ1, amplitude and peak ball load.
