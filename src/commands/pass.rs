@@ -1038,8 +1038,17 @@ fn ic_description(ics: &[State<f64>]) -> String {
         let set: Vec<String> = s
             .iter()
             .zip(eq::STATE_COLUMNS)
-            .filter(|(v, _)| **v != 0.0)
-            .map(|(v, c)| format!("{c} = {v:e}"))
+            .enumerate()
+            .filter(|(_, (v, _))| **v != 0.0)
+            .map(|(i, (v, c))| {
+                // Displacements in μm, velocities in mm/s (the names without their SI suffix).
+                let (name, f, unit) = if i < 6 {
+                    (c.trim_end_matches("_m"), 1e6, "μm")
+                } else {
+                    (c.trim_end_matches("_m_s"), 1e3, "mm/s")
+                };
+                format!("{name} = {} {unit}", crate::report::units::number(v * f))
+            })
             .collect();
         if set.is_empty() {
             "rest".to_string()
@@ -1050,7 +1059,8 @@ fn ic_description(ics: &[State<f64>]) -> String {
     match ics {
         [one] => format!("initial condition: {}", state(one)),
         _ => format!(
-            "regimes of initial condition 0 of {} ({})",
+            "{} initial conditions; the regime table follows the first ({}), attractors.csv \
+                lists what each reaches",
             ics.len(),
             state(&ics[0])
         ),
@@ -1319,13 +1329,15 @@ mod tests {
         a[eq::XP] = -8e-5;
         a[eq::YP] = 4e-5;
         let b = [1e-6; eq::DIM];
+        a[8] = 2e-3;
         assert_eq!(
             ic_description(&[a, b, b]),
-            "regimes of initial condition 0 of 3 (x_p_m = -8e-5, y_p_m = 4e-5)"
+            "3 initial conditions; the regime table follows the first (x_p = -80 μm, y_p = 40 \
+                μm, vx_p = 2 mm/s), attractors.csv lists what each reaches"
         );
         assert_eq!(
             ic_description(&[a]),
-            "initial condition: x_p_m = -8e-5, y_p_m = 4e-5"
+            "initial condition: x_p = -80 μm, y_p = 40 μm, vx_p = 2 mm/s"
         );
         let engine = crate::engine::backend::EngineSpec {
             backend: crate::engine::backend::BackendChoice::Cpu,
