@@ -91,9 +91,21 @@ pub struct Report<'a> {
 /// web/view.js), inlined so the page stands alone.
 const DIAGRAM_JS: &str = concat!(include_str!("web/view.js"), include_str!("web/diagram.js"));
 
+/// Most points the interactive diagram carries: about 5 MB of JSON, which a browser parses and
+/// draws in well under a second.
+const MAX_INTERACTIVE: usize = 200_000;
+
+/// The diagram's points for the page: one per cell of a 2200 × 1200 grid (twice the canvas's
+/// resolution), then every n-th of them if that leaves more than MAX_INTERACTIVE.
+fn interactive_points(diagram: &[DiagramPoint]) -> Vec<&DiagramPoint> {
+    let binned = one_per_pixel(diagram, (2200.0, 1200.0));
+    let every = binned.len().div_ceil(MAX_INTERACTIVE).max(1);
+    binned.into_iter().step_by(every).collect()
+}
+
 /// The interactive bifurcation diagram: a canvas, its data as JSON and the script.
 fn interactive_diagram(r: &Report) -> String {
-    let points = one_per_pixel(r.diagram, (2200.0, 1200.0));
+    let points = interactive_points(r.diagram);
     let mut labels: Vec<&str> = points.iter().map(|p| p.2.as_str()).collect();
     labels.sort();
     labels.dedup();
@@ -155,7 +167,8 @@ fn interactive_diagram(r: &Report) -> String {
             height=\"600\" style=\"max-width:100%;border:1px solid #ddd\"></canvas>\n<p \
             id=\"diagram-tip\" style=\"min-height:1.5em;font-family:monospace\"></p>\n<p>Wheel: \
             zoom; drag: pan; double click: the whole diagram; hover a point for its speed, class, k, \
-            λ1 and set extent. Static: <a href=\"bifurcation.svg\">SVG</a>, <a \
+            λ1 and set extent. It draws one sample per cell of a 2200 × 1200 grid, at most \
+            200 000; every sample is in poincare.csv (or .parquet). Static: <a href=\"bifurcation.svg\">SVG</a>, <a \
             href=\"bifurcation.png\">PNG</a>.</p>\n<script id=\"diagram-data\" \
             type=\"application/json\">{}</script>\n<script>{DIAGRAM_JS}</script>\n",
         data.to_string().replace("</", "<\\/")
@@ -423,6 +436,26 @@ pub fn write_map_report(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_interactive_diagram_stays_within_its_point_budget() {
+        // 600 × 1000 points in distinct grid cells: thinned to at most MAX_INTERACTIVE, evenly.
+        let pts: Vec<DiagramPoint> = (0..600)
+            .flat_map(|i| (0..1000).map(move |j| (i as f64, j as f64, "chaotic".to_string())))
+            .collect();
+        let shown = interactive_points(&pts);
+        assert!(
+            shown.len() <= MAX_INTERACTIVE && shown.len() > MAX_INTERACTIVE / 2,
+            "{}",
+            shown.len()
+        );
+        let few = &pts[..1000];
+        assert_eq!(
+            interactive_points(few).len(),
+            1000,
+            "a small diagram is kept whole"
+        );
+    }
 
     #[test]
     fn the_configuration_is_told_as_its_differences_from_the_preset() {
