@@ -28,6 +28,19 @@ fn chromium() -> Option<PathBuf> {
     None
 }
 
+/// Chromium for a test, or None (the test skips, with a notice) outside CI.
+fn browser_or_skip() -> Option<PathBuf> {
+    let b = chromium();
+    if b.is_none() {
+        assert!(
+            !common::ci(),
+            "CI is set but no Chromium is installed (tests/run.sh installs it)"
+        );
+        eprintln!("NOTICE: browser test skipped: no chromium on PATH");
+    }
+    b
+}
+
 /// What the page's self-test found (the JSON of its <pre id="selftest">).
 fn selftest(browser: &Path, page: &Path) -> serde_json::Value {
     let url = format!("file://{}#selftest", page.display());
@@ -90,12 +103,7 @@ fn verdict(v: &serde_json::Value) -> Result<(), String> {
 
 #[test]
 fn the_report_draws_every_figure_and_a_hover_shows_a_known_point() {
-    let Some(browser) = chromium() else {
-        assert!(
-            !common::ci(),
-            "CI is set but no Chromium is installed (tests/run.sh installs it)"
-        );
-        eprintln!("NOTICE: browser test skipped: no chromium on PATH");
+    let Some(browser) = browser_or_skip() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -170,12 +178,7 @@ fn the_report_draws_every_figure_and_a_hover_shows_a_known_point() {
 
 #[test]
 fn the_map_report_draws_and_a_hover_shows_a_cells_values() {
-    let Some(browser) = chromium() else {
-        assert!(
-            !common::ci(),
-            "CI is set but no Chromium is installed (tests/run.sh installs it)"
-        );
-        eprintln!("NOTICE: browser test skipped: no chromium on PATH");
+    let Some(browser) = browser_or_skip() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

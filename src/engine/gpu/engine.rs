@@ -945,10 +945,7 @@ impl GpuEngine {
                 format!("asks for {k} exponents; the state has 1 to {DIM}"),
             ));
         }
-        let two_scales = scales
-            .iter()
-            .all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
-        if !two_scales || revs == 0 || rev0 + revs as u64 >= u32::MAX as u64 {
+        if !two_scales(scales) || revs == 0 || rev0 + revs as u64 >= u32::MAX as u64 {
             return Err(Error::Gpu(
                 "a spectrum on the GPU needs one displacement scale and one velocity scale per \
                     instance, and 1 to 2^32 - 1 revolutions in all"
@@ -1027,6 +1024,14 @@ impl GpuEngine {
             })
             .collect())
     }
+}
+
+/// Whether every scale has one displacement value and one velocity value: all the kernel's
+/// Instance holds (scale_x, scale_v) for a pair's separation or a tangent vector.
+fn two_scales(scales: &[State<f64>]) -> bool {
+    scales
+        .iter()
+        .all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]))
 }
 
 /// Host-side counts of the GPU work, for run.json: kernel runs (one per chunk, advance or
@@ -1224,12 +1229,7 @@ impl Engine for GpuEngine {
         xp: &mut [Vec<f64>],
         xp_cap: usize,
     ) -> Result<()> {
-        // The kernel's separation has one displacement scale and one velocity scale.
-        let two_scales = pairs
-            .scales
-            .iter()
-            .all(|s| s[..6].iter().all(|v| *v == s[0]) && s[6..].iter().all(|v| *v == s[DIM - 1]));
-        if !two_scales {
+        if !two_scales(pairs.scales) {
             return Err(Error::Gpu(
                 "Benettin pairs on the GPU need one displacement scale and one \
                 velocity scale per instance"

@@ -21,7 +21,6 @@
       var p = nearest(cx, cy);
       tip.textContent = p ? describe(p) : "";
     });
-  var W = t.W, H = t.H, L = t.L, R = t.R, T = t.T, B = t.B;
   function ticks(lo, hi) {
     var step = Math.pow(10, Math.floor(Math.log10((hi - lo) / 5)));
     if ((hi - lo) / step > 10) step *= 2;
@@ -31,33 +30,15 @@
     return out;
   }
   function draw() {
-    ctx.fillStyle = "#fff";
-    ctx.fillRect(0, 0, W, H);
-    ctx.save();
-    ctx.beginPath();
-    ctx.rect(L, T, W - L - R, H - T - B);
-    ctx.clip();
+    t.begin(ctx);
     for (var k = 0; k < pts.length; k++) {
       var p = pts[k];
       ctx.fillStyle = data.classes[p[2]].color;
       ctx.fillRect(t.px(p[0]) - 1, t.py(p[1]) - 1, 2.5, 2.5);
     }
-    ctx.restore();
-    ctx.strokeStyle = "#000";
-    ctx.strokeRect(L, T, W - L - R, H - T - B);
-    ctx.fillStyle = "#000";
-    ctx.font = "12px sans-serif";
-    ctx.textAlign = "center";
-    ticks(t.view.x[0], t.view.x[1]).forEach(function (v) { ctx.fillText(String(v), t.px(v), H - B + 16); });
-    ctx.fillText(data.x_label, L + (W - L - R) / 2, H - 12);
-    ctx.textAlign = "right";
-    ticks(t.view.y[0], t.view.y[1]).forEach(function (v) { ctx.fillText(String(v), L - 6, t.py(v) + 4); });
-    ctx.save();
-    ctx.translate(16, T + (H - T - B) / 2);
-    ctx.rotate(-Math.PI / 2);
-    ctx.textAlign = "center";
-    ctx.fillText(data.y_label, 0, 0);
-    ctx.restore();
+    var labelled = function (v) { return [v, String(v)]; };
+    t.end(ctx, data.x_label, data.y_label, ticks(t.view.x[0], t.view.x[1]).map(labelled),
+      ticks(t.view.y[0], t.view.y[1]).map(labelled));
   }
   // The speed row nearest ω (speeds sorted by ω).
   function speedAt(w) {

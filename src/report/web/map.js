@@ -17,13 +17,14 @@
       tip.textContent = cell ? cell[1] : "";
     });
   var W = t.W, H = t.H, L = t.L, R = t.R, T = t.T, B = t.B;
+  // Tick labels of every n-th cell (at most about 12 an axis) that lies in the view.
+  function cellTicks(n, labels, range) {
+    var every = Math.max(1, Math.ceil(n / 12)), out = [];
+    for (var a = 0; a < n; a += every) if (a >= range[0] && a <= range[1]) out.push([a, String(labels[a])]);
+    return out;
+  }
   function draw() {
-    ctx.fillStyle = "#fff";
-    ctx.fillRect(0, 0, W, H);
-    ctx.save();
-    ctx.beginPath();
-    ctx.rect(L, T, W - L - R, H - T - B);
-    ctx.clip();
+    t.begin(ctx);
     for (var j = 0; j < ny; j++) {
       for (var i = 0; i < nx; i++) {
         var x0 = t.px(i - 0.5), x1 = t.px(i + 0.5), y0 = t.py(j + 0.5), y1 = t.py(j - 0.5);
@@ -31,28 +32,8 @@
         ctx.fillRect(x0, y0, x1 - x0 + 0.5, y1 - y0 + 0.5);
       }
     }
-    ctx.restore();
-    ctx.strokeStyle = "#000";
-    ctx.strokeRect(L, T, W - L - R, H - T - B);
-    ctx.fillStyle = "#000";
-    ctx.font = "12px sans-serif";
-    ctx.textAlign = "center";
-    var every = Math.max(1, Math.ceil(nx / 12));
-    for (var a = 0; a < nx; a += every) {
-      if (a >= t.view.x[0] && a <= t.view.x[1]) ctx.fillText(String(data.x_ticks[a]), t.px(a), H - B + 16);
-    }
-    ctx.fillText(data.x_title, L + (W - L - R) / 2, H - 14);
-    ctx.textAlign = "right";
-    every = Math.max(1, Math.ceil(ny / 12));
-    for (var b = 0; b < ny; b += every) {
-      if (b >= t.view.y[0] && b <= t.view.y[1]) ctx.fillText(String(data.y_ticks[b]), L - 6, t.py(b) + 4);
-    }
-    ctx.save();
-    ctx.translate(16, T + (H - T - B) / 2);
-    ctx.rotate(-Math.PI / 2);
-    ctx.textAlign = "center";
-    ctx.fillText(data.y_title, 0, 0);
-    ctx.restore();
+    t.end(ctx, data.x_title, data.y_title, cellTicks(nx, data.x_ticks, t.view.x),
+      cellTicks(ny, data.y_ticks, t.view.y));
   }
   // The cell under the canvas position (cx, cy), or null outside the grid.
   function cellAt(cx, cy) {

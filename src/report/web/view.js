@@ -25,6 +25,35 @@ window.gpusweepView = function (canvas, frame, home, draw, hover) {
         clientX: r.left + cx * r.width / W, clientY: r.top + cy * r.height / H
       }));
     },
+    // Clears the canvas and clips to the frame, for the figure's data.
+    begin: function (ctx) {
+      ctx.fillStyle = "#fff";
+      ctx.fillRect(0, 0, W, H);
+      ctx.save();
+      ctx.beginPath();
+      ctx.rect(L, T, W - L - R, H - T - B);
+      ctx.clip();
+    },
+    // Ends the clip and draws the frame, the ticks ([data value, text] pairs) and the axis
+    // titles.
+    end: function (ctx, xTitle, yTitle, xTicks, yTicks) {
+      ctx.restore();
+      ctx.strokeStyle = "#000";
+      ctx.strokeRect(L, T, W - L - R, H - T - B);
+      ctx.fillStyle = "#000";
+      ctx.font = "12px sans-serif";
+      ctx.textAlign = "center";
+      xTicks.forEach(function (k) { ctx.fillText(k[1], t.px(k[0]), H - B + 16); });
+      ctx.fillText(xTitle, L + (W - L - R) / 2, H - 12);
+      ctx.textAlign = "right";
+      yTicks.forEach(function (k) { ctx.fillText(k[1], L - 6, t.py(k[0]) + 4); });
+      ctx.save();
+      ctx.translate(16, T + (H - T - B) / 2);
+      ctx.rotate(-Math.PI / 2);
+      ctx.textAlign = "center";
+      ctx.fillText(yTitle, 0, 0);
+      ctx.restore();
+    },
     // The self-test of the controls: a wheel step at the frame's centre narrows the view to
     // 0.8 of its span, a double click restores it.
     zoomWorks: function () {
