@@ -163,6 +163,17 @@ fn the_report_draws_every_figure_and_a_hover_shows_a_known_point() {
     );
     let l: f64 = row[lyap].parse().unwrap();
     assert!(tip.contains(&format!("λ1 = {l:.1} 1/s")), "{tip} vs λ1 {l}");
+    // Its piece is one of the set's pieces (summary.csv's count), named only for several.
+    let pieces: u64 = row[col("pieces")].parse().unwrap();
+    assert_eq!(v["probe"][4].as_u64().unwrap(), pieces, "{v}");
+    let piece = v["probe"][3].as_u64().unwrap();
+    if pieces > 1 {
+        assert!(piece < pieces, "{v}");
+        let named = format!(" · piece {} of {pieces}", piece + 1);
+        assert!(tip.contains(&named), "{tip}");
+    } else {
+        assert!(piece == 0 && !tip.contains("piece"), "{tip}");
+    }
 
     // The test fails on a blank figure: the same page with its diagram's points removed.
     let html = std::fs::read_to_string(&page).unwrap();

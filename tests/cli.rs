@@ -569,6 +569,34 @@ fn basin_writes_map_grid_and_record() {
     let grid = std::fs::read_to_string(out.join("basin.csv")).unwrap();
     assert_eq!(grid.lines().next().unwrap(), "i,j,x_p_m,vy_p_m_s,attractor");
     assert_eq!(grid.lines().count(), 1 + 30);
+    // Each attractor is marked where its first point ends: its last 8 returns (the whole
+    // record), whose x_p lie within the attractor's own x_p set.
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("basin.json")).unwrap()).unwrap();
+    let atts = rec["attractors"].as_array().unwrap();
+    let marks = rec["marks"].as_array().unwrap();
+    assert_eq!(marks.len(), atts.len());
+    for (a, m) in atts.iter().zip(marks) {
+        assert_eq!(a["attractor"], m["attractor"]);
+        let (mean, ext) = (
+            a["x_p_mean_m"].as_f64().unwrap(),
+            a["x_p_extent_m"].as_f64().unwrap(),
+        );
+        let pts = m["points"].as_array().unwrap();
+        assert_eq!(pts.len(), 8, "{m}");
+        for p in pts {
+            let x = p[0].as_f64().unwrap();
+            assert!(
+                (x - mean).abs() <= ext * (1.0 + 1e-12) + 1e-15,
+                "x_p {x} off {a}"
+            );
+        }
+    }
+    let svg = std::fs::read_to_string(out.join("basin.svg")).unwrap();
+    assert!(
+        svg.contains("stroboscopic set"),
+        "the key explains the marks"
+    );
     for f in [
         "basin.png",
         "basin.svg",

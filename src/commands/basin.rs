@@ -81,6 +81,9 @@ pub struct BasinRecord {
     pub uncertainty_exponent: Option<f64>,
     /// Its standard error from the fit (none when it rests on two spacings).
     pub uncertainty_exponent_std_err: Option<f64>,
+    /// Where each attractor is drawn on the map: the last returns of its first grid point, as
+    /// (x, y) in SI units of the two coordinates (none from a checkpoint older than the marks).
+    pub marks: Vec<AttractorMark>,
     pub wall_time_s: f64,
     pub config: Config,
     /// A merged basin: the shards it was combined from.
@@ -96,6 +99,13 @@ pub struct BasinRecord {
     pub shard_only: bool,
 }
 
+/// One attractor's mark on the basin map.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct AttractorMark {
+    pub attractor: usize,
+    pub points: Vec<[f64; 2]>,
+}
+
 /// Every setting that changes a basin's labels (see pass::RunKey).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 struct BasinKey {
@@ -104,12 +114,20 @@ struct BasinKey {
     y: Axis,
 }
 
-/// What one completed part of a basin keeps: the summary rows of its grid points, and what the
-/// grouping uses of each point's final set.
+/// Returns of each grid point kept to mark the attractor it reaches on the map: enough for every
+/// piece of a period-k set up to k = 32 and for the outline of a torus.
+pub const MARK_POINTS: usize = 32;
+
+/// What one completed part of a basin keeps: the summary rows of its grid points, what the
+/// grouping uses of each point's final set, and its last MARK_POINTS returns in the basin's two
+/// coordinates (SI), from which the map marks each attractor where its first point ends.
 #[derive(Default, serde::Serialize, serde::Deserialize)]
 struct BasinPart {
     rows: Vec<Summary>,
     sets: Vec<(Motion, Thinned)>,
+    /// Empty in a checkpoint written before the marks were kept: its map has none.
+    #[serde(default)]
+    ends: Vec<Vec<[f64; 2]>>,
 }
 
 /// Integrates and analyses grid points `range` on `engine` (device-sized chunks, results on
@@ -154,6 +172,12 @@ fn compute(
         for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
             part.sets
                 .push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
+            let last = &res.samples[res.samples.len().saturating_sub(MARK_POINTS)..];
+            part.ends.push(
+                last.iter()
+                    .map(|s| [s[spec.x.coord], s[spec.y.coord]])
+                    .collect(),
+            );
         }
         part.rows.extend(batch_rows);
     }
@@ -261,6 +285,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             boundary_fractions: Vec::new(),
             uncertainty_exponent: None,
             uncertainty_exponent_std_err: None,
+            marks: Vec::new(),
             wall_time_s: record.wall_time_s,
             config: cfg.clone(),
             shards: Vec::new(),
@@ -288,6 +313,7 @@ fn finish(
     let total = nx * ny;
     let mut g = grouper();
     let mut rows: Vec<Summary> = Vec::with_capacity(total);
+    let mut ends: Vec<Vec<[f64; 2]>> = Vec::with_capacity(total);
     let mut computed_by = BackendTally::default();
     for cp in cps {
         for r in cp.done() {
@@ -308,6 +334,12 @@ fn finish(
             for (m, t) in part.data.sets {
                 g.add_thinned(t, m);
             }
+            let n = part.data.rows.len();
+            if part.data.ends.len() == n {
+                ends.extend(part.data.ends);
+            } else {
+                ends.extend(std::iter::repeat_n(Vec::new(), n));
+            }
             rows.extend(part.data.rows);
         }
     }
@@ -320,6 +352,7 @@ fn finish(
     let computed_by = computed_by.computed_by();
     let (labels, atts) = g.finish();
     let attractors = attractor_rows(&rows, &atts, total);
+    let marks: Vec<&[[f64; 2]]> = atts.iter().map(|a| &ends[a.members[0]][..]).collect();
     let unc = uncertainty_exponent(&labels, nx, ny);
     let fractions = match &unc {
         Some(u) => u.points.clone(),
@@ -334,7 +367,15 @@ fn finish(
         value,
     )?];
     files.push(csv::write_basin_attractors(&sw.out, &attractors)?);
-    let svg = basin_svg(&labels, &attractors, &spec.x, &spec.y, omega, unc.as_ref())?;
+    let svg = basin_svg(
+        &labels,
+        &attractors,
+        &marks,
+        &spec.x,
+        &spec.y,
+        omega,
+        unc.as_ref(),
+    )?;
     files.extend(write_basin_map(&sw.out, &svg)?);
     let record = BasinRecord {
         omega_rad_s: omega,
@@ -347,6 +388,15 @@ fn finish(
         boundary_fractions: fractions,
         uncertainty_exponent: unc.as_ref().map(|u| u.alpha),
         uncertainty_exponent_std_err: unc.as_ref().and_then(|u| u.std_err),
+        marks: atts
+            .iter()
+            .zip(&marks)
+            .filter(|(_, m)| !m.is_empty())
+            .map(|(a, m)| AttractorMark {
+                attractor: a.id,
+                points: m.to_vec(),
+            })
+            .collect(),
         wall_time_s: started.elapsed().as_secs_f64(),
         config: cfg.clone(),
         shards,

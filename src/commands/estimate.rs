@@ -103,6 +103,10 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
     estimate_for(spec, engine, spec.instance_count(), !spec.map)
 }
 
+/// A basin point's kept returns for the attractor marks (commands::basin::MARK_POINTS pairs of
+/// f64, 9 bytes each in MessagePack, as 16 in memory, with a little besides).
+const BASIN_MARK_BYTES: u64 = super::basin::MARK_POINTS as u64 * 2 * 9 + 64;
+
 /// The estimate for a basin of `points` initial conditions (no samples written: one basin.csv
 /// row and one summary each).
 pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64) -> Estimate {
@@ -167,7 +171,7 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
                 memory += n.min(DENSE_GROUP as u64) * DENSE_REVS * s.steps_per_rev as u64 * 8;
             }
         } else {
-            memory += n * (size_of::<Summary>() as u64 + 4000);
+            memory += n * (size_of::<Summary>() as u64 + 4000 + BASIN_MARK_BYTES);
         }
     }
     let row = if engine.precision() == Precision::F32 {
@@ -207,7 +211,7 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             n * if sweep_outputs || spec.map {
                 1000
             } else {
-                4000
+                4000 + BASIN_MARK_BYTES
             }
         } else {
             0

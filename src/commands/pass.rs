@@ -22,8 +22,8 @@ use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::columnar::{self, Format, SamplesParquet};
 use crate::report::figures::{
-    DiagramPoint, SECTION_SAMPLES, SectionData, write_bifurcation, write_double_sections,
-    write_waterfall_plot,
+    DiagramPoint, SECTION_SAMPLES, SectionData, diagram_pieces, write_bifurcation,
+    write_double_sections, write_waterfall_plot,
 };
 use crate::report::pages::{
     Report, config_differences, config_sentence, write_regimes_md, write_report,
@@ -351,17 +351,45 @@ impl<'a> Pass<'a> {
                 r.motion.label()
             };
             if !self.spec.map {
-                g.diagram.extend(
-                    res.samples
-                        .iter()
-                        .step_by(self.thin)
-                        .map(|s| (r.omega, s[self.spec.diagram] * 1e6, label.clone())),
-                );
+                g.diagram.extend(diagram_points(
+                    (r.omega, r.pieces),
+                    &res.samples,
+                    self.spec.diagram,
+                    self.thin,
+                    &label,
+                ));
             }
         }
         g.summaries.extend(rows);
         Ok(())
     }
+}
+
+/// The diagram's points of one instance: its last 1/`thin` samples, consecutive so that every
+/// piece of a k-piece set keeps its samples (a stride that k divides would leave one piece),
+/// each with its piece (`diagram_pieces`, over the whole record).
+fn diagram_points(
+    (omega, pieces): (f64, u32),
+    samples: &[State<f64>],
+    coord: usize,
+    thin: usize,
+    label: &str,
+) -> Vec<DiagramPoint> {
+    let values: Vec<f64> = samples.iter().map(|s| s[coord] * 1e6).collect();
+    let of = pieces.min(u8::MAX as u32) as u8;
+    let pieces = diagram_pieces(&values, pieces);
+    let from = values.len() - values.len().div_ceil(thin.max(1));
+    values[from..]
+        .iter()
+        .zip(&pieces[from..])
+        .map(|(&value, &piece)| DiagramPoint {
+            omega,
+            value,
+            label: label.to_string(),
+            piece,
+            of,
+        })
+        .collect()
 }
 
 /// What one completed part of a pass keeps for the final files (its samples are beside it),
@@ -1292,6 +1320,30 @@ fn section_of(inst: &Instance, r: &Summary, samples: &[State<f64>], first_rev: u
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_thinned_diagram_keeps_every_piece_of_a_set() {
+        // Period-2 samples, 101 of them: a stride of 2 would keep one of the two pieces.
+        let samples: Vec<State<f64>> = (0..101)
+            .map(|n| {
+                let mut s = [0.0; eq::DIM];
+                s[eq::XP] = if n % 2 == 0 { 3e-6 } else { -3e-6 } + 1e-9 * n as f64;
+                s
+            })
+            .collect();
+        let pts = diagram_points((2050.0, 2), &samples, eq::XP, 2, "period-2");
+        assert_eq!(pts.len(), 51, "the last half");
+        assert!(pts.iter().all(|p| p.of == 2 && p.omega == 2050.0));
+        for p in &pts {
+            assert_eq!(p.piece, u8::from(p.value > 0.0), "{p:?}");
+        }
+        let on = |piece| pts.iter().filter(|p| p.piece == piece).count();
+        assert_eq!((on(0), on(1)), (25, 26), "both pieces, in turn");
+        assert!(
+            (pts.last().unwrap().value - 3.1).abs() < 1e-9,
+            "the newest sample last"
+        );
+    }
 
     #[test]
     fn the_pages_command_leaves_out_how_the_run_ran() {

@@ -22,10 +22,75 @@ const BLUE: RGBColor = RGBColor(31, 119, 180);
 const RED: RGBColor = RGBColor(214, 39, 40);
 const ORANGE: RGBColor = RGBColor(255, 127, 14);
 
-/// A point of a bifurcation diagram: ω (rad/s), coordinate (μm), class or attractor label.
-pub type DiagramPoint = (f64, f64, String);
+/// A point of a bifurcation diagram. Its `piece` tells the pieces of a k-piece set apart where
+/// they overlap in the plotted coordinate (the paper-like two-piece set at 2040–2060 rad/s in
+/// x_p): the shades alternate with the piece.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DiagramPoint {
+    /// ω, rad/s.
+    pub omega: f64,
+    /// The plotted coordinate, μm.
+    pub value: f64,
+    /// Class, or attractor and class with several ICs.
+    pub label: String,
+    /// Which of the set's pieces the sample lies on, from 0, ranked by the pieces' mean value;
+    /// 0 for a set of one piece. Defaults keep a checkpoint written before pieces were kept
+    /// (its points were (ω, value, label) triples) readable.
+    #[serde(default)]
+    pub piece: u8,
+    /// How many pieces the set has (k of period-k or of a k-piece torus), 1 for one, 0 for none
+    /// (chaotic or failed).
+    #[serde(default)]
+    pub of: u8,
+}
 
-/// Keeps one point per pixel and label: a sweep's samples overlap heavily, and an SVG of every
+impl DiagramPoint {
+    pub fn new(omega: f64, value: f64, label: &str) -> DiagramPoint {
+        DiagramPoint {
+            omega,
+            value,
+            label: label.to_string(),
+            piece: 0,
+            of: 1,
+        }
+    }
+}
+
+/// The piece of each of `values` (a set's plotted coordinate in visiting order) when the set has
+/// `pieces` pieces visited in turn: sample n lies on subsequence n mod k, and the subsequences
+/// are ranked by their mean so that the same piece gets the same rank at neighbouring speeds.
+/// All 0 when there are fewer than two pieces, more than 255 or fewer samples than pieces.
+pub fn diagram_pieces(values: &[f64], pieces: u32) -> Vec<u8> {
+    let k = pieces as usize;
+    if k < 2 || k > u8::MAX as usize || values.len() < k {
+        return vec![0; values.len()];
+    }
+    let mean = |j: usize| {
+        let sub: Vec<f64> = values[j..].iter().step_by(k).copied().collect();
+        sub.iter().sum::<f64>() / sub.len() as f64
+    };
+    let means: Vec<f64> = (0..k).map(mean).collect();
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| means[a].total_cmp(&means[b]));
+    let mut rank = vec![0u8; k];
+    for (r, &j) in order.iter().enumerate() {
+        rank[j] = r as u8;
+    }
+    (0..values.len()).map(|n| rank[n % k]).collect()
+}
+
+/// The shade of piece `piece` of a set coloured `color`: even pieces in the colour itself, odd
+/// ones darker, so that pieces next to each other in value (or over each other) differ.
+pub fn piece_color(color: RGBColor, piece: u8) -> RGBColor {
+    if piece.is_multiple_of(2) {
+        color
+    } else {
+        let dark = |c: u8| (c as f64 * 0.5).round() as u8;
+        RGBColor(dark(color.0), dark(color.1), dark(color.2))
+    }
+}
+
+/// Keeps one point per pixel, label and shade: a sweep's samples overlap heavily, and an SVG of every
 /// one of them would be tens of megabytes for the same picture.
 pub fn one_per_pixel(points: &[DiagramPoint], size: (f64, f64)) -> Vec<&DiagramPoint> {
     let (xr, yr) = points.iter().fold(
@@ -33,19 +98,31 @@ pub fn one_per_pixel(points: &[DiagramPoint], size: (f64, f64)) -> Vec<&DiagramP
             (f64::INFINITY, f64::NEG_INFINITY),
             (f64::INFINITY, f64::NEG_INFINITY),
         ),
-        |(x, y), p| ((x.0.min(p.0), x.1.max(p.0)), (y.0.min(p.1), y.1.max(p.1))),
+        |(x, y), p| {
+            (
+                (x.0.min(p.omega), x.1.max(p.omega)),
+                (y.0.min(p.value), y.1.max(p.value)),
+            )
+        },
     );
     let bin =
         |v: f64, (lo, hi): (f64, f64), n: f64| (((v - lo) / (hi - lo).max(1e-300)) * n) as i64;
     let mut seen = HashSet::new();
     points
         .iter()
-        .filter(|p| seen.insert((bin(p.0, xr, size.0), bin(p.1, yr, size.1), p.2.clone())))
+        .filter(|p| {
+            seen.insert((
+                bin(p.omega, xr, size.0),
+                bin(p.value, yr, size.1),
+                p.label.clone(),
+                p.piece % 2,
+            ))
+        })
         .collect()
 }
 
 /// The bifurcation diagram of displacement `coord` (a state index) against ω, points coloured by
-/// motion class (or attractor).
+/// motion class (or attractor), the pieces of a set in alternating shades.
 pub fn write_bifurcation(
     dir: &Path,
     points: &[DiagramPoint],
@@ -53,25 +130,34 @@ pub fn write_bifurcation(
 ) -> Result<Vec<PathBuf>> {
     let name = STATE_COLUMNS[coord].trim_end_matches("_m");
     let points = one_per_pixel(points, (1200.0, 700.0));
-    let mut labels: Vec<String> = points.iter().map(|p| p.2.clone()).collect();
+    let mut labels: Vec<String> = points.iter().map(|p| p.label.clone()).collect();
     labels.sort();
     labels.dedup();
     sort_classes(&mut labels, |l| l);
+    let shaded = points.iter().any(|p| p.piece % 2 == 1);
     let series: Vec<Series> = labels
         .iter()
-        .map(|l| Series {
-            label: l.clone(),
-            color: motion_color(l),
+        .flat_map(|l| (0..2u8).map(move |shade| (l, shade)))
+        .map(|(l, shade)| Series {
+            label: if shade == 0 { l.clone() } else { String::new() },
+            color: piece_color(motion_color(l), shade),
             points: points
                 .iter()
-                .filter(|p| &p.2 == l)
-                .map(|p| (p.0, p.1))
+                .filter(|p| &p.label == l && p.piece % 2 == shade)
+                .map(|p| (p.omega, p.value))
                 .collect(),
             size: 0,
         })
         .collect();
+    let title = if shaded {
+        format!(
+            "Bifurcation diagram of {name} (stroboscopic samples; a set's pieces alternate light and dark)"
+        )
+    } else {
+        format!("Bifurcation diagram of {name} (stroboscopic samples)")
+    };
     let svg = scatter_svg(
-        &format!("Bifurcation diagram of {name} (stroboscopic samples)"),
+        &title,
         "ω (rad/s)",
         &format!("{name} (μm)"),
         &series,
@@ -156,7 +242,7 @@ pub fn write_continuation_plot(
         .map(|(k, (d, pts))| Series {
             label: format!("sweep {d}"),
             color: colors[k % 2],
-            points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            points: pts.iter().map(|p| (p.omega, p.value)).collect(),
             // Where the two sweeps coincide the first (up) shows as a ring around the second.
             size: if k == 0 { 3 } else { 1 },
         })
@@ -232,9 +318,14 @@ const BASIN_KEY: u32 = 380;
 
 /// The basin map at speed `omega`: each attractor's basin in its colour, the key beside it, the
 /// uncertainty exponent with its error in the title.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a basin map is its labels, attractors and their marks on two axes, with its speed and fit"
+)]
 pub fn basin_svg(
     labels: &[usize],
     atts: &[AttractorRow],
+    marks: &[&[[f64; 2]]],
     x: &Axis,
     y: &Axis,
     omega: f64,
@@ -277,11 +368,42 @@ pub fn basin_svg(
             .disable_mesh()
             .draw()
             .map_err(|e| err(&e))?;
-        for (k, a) in atts.iter().enumerate() {
+        let (xr, yr) = (chart.x_range(), chart.y_range());
+        let inside: Vec<Vec<(f64, f64)>> = marks
+            .iter()
+            .map(|m| {
+                m.iter()
+                    .map(|p| (p[0] * xs, p[1] * ys))
+                    .filter(|p| xr.contains(&p.0) && yr.contains(&p.1))
+                    .collect()
+            })
+            .collect();
+        for a in atts {
             let color = motion_color(&format!("A{} ", a.attractor));
             chart
                 .draw_series(basin_rects(labels, a.attractor, x, y, color))
                 .map_err(|e| err(&e))?;
+        }
+        // The marks over every basin: a black dot ringed in white shows on any colour.
+        for (a, pts) in atts.iter().zip(&inside) {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, WHITE.filled())))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, BLACK.filled())))
+                .map_err(|e| err(&e))?;
+            if let Some(&p) = pts.first() {
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("A{}", a.attractor),
+                        p,
+                        ("sans-serif", 15).into_font().color(&BLACK),
+                    )))
+                    .map_err(|e| err(&e))?;
+            }
+        }
+        for (k, a) in atts.iter().enumerate() {
+            let color = motion_color(&format!("A{} ", a.attractor));
             let yk = 60 + 44 * k as i32;
             key.draw(&Rectangle::new([(8, yk - 7), (22, yk + 7)], color.filled()))
                 .map_err(|e| err(&e))?;
@@ -296,12 +418,39 @@ pub fn basin_svg(
                 ("sans-serif", 14),
             ))
             .map_err(|e| err(&e))?;
+            let outside = match (marks.get(k), inside.get(k)) {
+                (Some(m), Some(i)) if !m.is_empty() && i.is_empty() => "; its set lies off the map",
+                _ => "",
+            };
             key.draw(&Text::new(
-                format!("x_p extent {:.3} μm", a.x_p_extent_m * 1e6),
+                format!("x_p extent {:.3} μm{outside}", a.x_p_extent_m * 1e6),
                 (30, yk + 9),
                 ("sans-serif", 13),
             ))
             .map_err(|e| err(&e))?;
+        }
+        if marks.iter().any(|m| !m.is_empty()) {
+            let yk = 60 + 44 * atts.len() as i32;
+            key.draw(&Circle::new((15, yk), 4, BLACK.filled()))
+                .map_err(|e| err(&e))?;
+            for (j, line) in [
+                "each attractor's stroboscopic set,".to_string(),
+                format!(
+                    "its first point's last {} returns",
+                    marks.iter().map(|m| m.len()).max().unwrap_or(0)
+                ),
+                "(projected on these two coordinates)".to_string(),
+            ]
+            .iter()
+            .enumerate()
+            {
+                key.draw(&Text::new(
+                    line.clone(),
+                    (30, yk - 8 + 16 * j as i32),
+                    ("sans-serif", 13),
+                ))
+                .map_err(|e| err(&e))?;
+            }
         }
         root.present().map_err(|e| err(&e))?;
     }
@@ -635,6 +784,61 @@ pub fn write_orbit_plots(dir: &Path, p: &OrbitPlots) -> Result<Vec<PathBuf>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pieces_are_ranked_by_their_mean_whatever_sample_comes_first() {
+        // Three pieces visited in turn, with means 5, −2 and 1: ranks 2, 0, 1.
+        let set: Vec<f64> = (0..30)
+            .map(|n| [5.0, -2.0, 1.0][n % 3] + 0.01 * n as f64)
+            .collect();
+        let ranks = diagram_pieces(&set, 3);
+        assert_eq!(&ranks[..6], &[2, 0, 1, 2, 0, 1]);
+        // Starting one sample later (another phase of the same orbit) gives each piece its rank.
+        let later = diagram_pieces(&set[1..], 3);
+        assert_eq!(&later[..3], &[0, 1, 2]);
+        assert!(diagram_pieces(&set, 1).iter().all(|&r| r == 0));
+        assert!(
+            diagram_pieces(&set[..2], 3).iter().all(|&r| r == 0),
+            "fewer samples than pieces"
+        );
+    }
+
+    #[test]
+    fn points_of_a_checkpoint_written_before_pieces_still_read() {
+        // Older parts stored each point as an (ω, value, label) triple.
+        let old = rmp_serde::to_vec_named(&vec![(2050.0, -31.5, "period-2".to_string())]).unwrap();
+        let read: Vec<DiagramPoint> = rmp_serde::from_slice(&old).unwrap();
+        assert_eq!(
+            read,
+            vec![DiagramPoint {
+                of: 0,
+                ..DiagramPoint::new(2050.0, -31.5, "period-2")
+            }]
+        );
+        let new = DiagramPoint {
+            piece: 1,
+            of: 2,
+            ..DiagramPoint::new(2050.0, -31.5, "period-2")
+        };
+        let back: DiagramPoint =
+            rmp_serde::from_slice(&rmp_serde::to_vec_named(&new).unwrap()).unwrap();
+        assert_eq!(back, new);
+    }
+
+    #[test]
+    fn odd_pieces_are_drawn_darker_and_thinning_keeps_both_shades() {
+        assert_eq!(piece_color(RGBColor(44, 160, 44), 0), RGBColor(44, 160, 44));
+        assert_eq!(piece_color(RGBColor(44, 160, 44), 1), RGBColor(22, 80, 22));
+        // Two pieces over each other in one pixel: one point of each is kept.
+        let pts: Vec<DiagramPoint> = (0..4)
+            .map(|n| DiagramPoint {
+                piece: n % 2,
+                of: 2,
+                ..DiagramPoint::new(1.0, 0.0, "period-2")
+            })
+            .collect();
+        assert_eq!(one_per_pixel(&pts, (10.0, 10.0)).len(), 2);
+    }
 
     fn regime(start: f64, end: f64, motion: &str, speeds: usize) -> Regime {
         Regime {

@@ -2,7 +2,7 @@
 //! continuation.md, and index.html, which shows the plots and tables and links every data file.
 
 use super::atomic::write_bytes;
-use super::figures::{DiagramPoint, one_per_pixel};
+use super::figures::{DiagramPoint, one_per_pixel, piece_color};
 use super::maps::{MapAxis, MapCell, RegimeMap, map_label};
 use super::palette::{class_color, sort_classes};
 use super::table::{coexisting_table, html_escape, paper_table, regime_table, transition_table};
@@ -12,6 +12,7 @@ use crate::analysis::continuation::ChainJump;
 use crate::analysis::regimes::{Point, Regime, Transition};
 use crate::error::Result;
 use crate::model::config::Config;
+use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 
 /// regimes.md: the run's description, the regime and bifurcation tables and the paper's findings.
@@ -106,15 +107,16 @@ fn interactive_points(diagram: &[DiagramPoint]) -> Vec<&DiagramPoint> {
 /// The interactive bifurcation diagram: a canvas, its data as JSON and the script.
 fn interactive_diagram(r: &Report) -> String {
     let points = interactive_points(r.diagram);
-    let mut labels: Vec<&str> = points.iter().map(|p| p.2.as_str()).collect();
+    let mut labels: Vec<&str> = points.iter().map(|p| p.label.as_str()).collect();
     labels.sort();
     labels.dedup();
     sort_classes(&mut labels, |l| l);
     let classes: Vec<serde_json::Value> = labels
         .iter()
         .map(|l| {
+            let hex = |c: RGBColor| format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2);
             let c = class_color(l);
-            serde_json::json!({"label": l, "color": format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)})
+            serde_json::json!({"label": l, "color": hex(c), "dark": hex(piece_color(c, 1))})
         })
         .collect();
     let round = |v: f64, d: i32| {
@@ -124,8 +126,8 @@ fn interactive_diagram(r: &Report) -> String {
     let pts: Vec<serde_json::Value> = points
         .iter()
         .map(|p| {
-            let k = labels.iter().position(|l| *l == p.2).expect("listed");
-            serde_json::json!([p.0, round(p.1, 4), k])
+            let k = labels.iter().position(|l| *l == p.label).expect("listed");
+            serde_json::json!([p.omega, round(p.value, 4), k, p.piece, p.of])
         })
         .collect();
     let speeds: Vec<serde_json::Value> = r
@@ -167,7 +169,8 @@ fn interactive_diagram(r: &Report) -> String {
             height=\"600\" style=\"max-width:100%;border:1px solid #ddd\"></canvas>\n<p \
             id=\"diagram-tip\" style=\"min-height:1.5em;font-family:monospace\"></p>\n<p>Wheel: \
             zoom; drag: pan; double click: the whole diagram; hover a point for its speed, class, k, \
-            λ1 and set extent. It draws one sample per cell of a 2200 × 1200 grid, at most \
+            λ1 and set extent, and which of a set's pieces it lies on (the pieces alternate light and \
+            dark). It draws one sample per cell of a 2200 × 1200 grid, at most \
             200 000; every sample is in poincare.csv (or .parquet). Static: <a href=\"bifurcation.svg\">SVG</a>, <a \
             href=\"bifurcation.png\">PNG</a>.</p>\n<script id=\"diagram-data\" \
             type=\"application/json\">{}</script>\n<script>{DIAGRAM_JS}</script>\n",
@@ -441,7 +444,7 @@ mod tests {
     fn the_interactive_diagram_stays_within_its_point_budget() {
         // 600 × 1000 points in distinct grid cells: thinned to at most MAX_INTERACTIVE, evenly.
         let pts: Vec<DiagramPoint> = (0..600)
-            .flat_map(|i| (0..1000).map(move |j| (i as f64, j as f64, "chaotic".to_string())))
+            .flat_map(|i| (0..1000).map(move |j| DiagramPoint::new(i as f64, j as f64, "chaotic")))
             .collect();
         let shown = interactive_points(&pts);
         assert!(

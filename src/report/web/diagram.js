@@ -1,6 +1,6 @@
 // The interactive bifurcation diagram of index.html: the points of the JSON block #diagram-data
 // on a canvas in the zoomable view of view.js; hovering a point shows its speed, class, k, λ1
-// and set extent. Its probe for the page's self-test (selftest.js) counts the drawn pixels and
+// and set extent, and which of a set's pieces it lies on (pieces alternate light and dark). Its probe for the page's self-test (selftest.js) counts the drawn pixels and
 // hovers the middle point. No network, no library.
 (function () {
   "use strict";
@@ -33,7 +33,8 @@
     t.begin(ctx);
     for (var k = 0; k < pts.length; k++) {
       var p = pts[k];
-      ctx.fillStyle = data.classes[p[2]].color;
+      var c = data.classes[p[2]];
+      ctx.fillStyle = p[3] % 2 ? c.dark : c.color;
       ctx.fillRect(t.px(p[0]) - 1, t.py(p[1]) - 1, 2.5, 2.5);
     }
     var labelled = function (v) { return [v, String(v)]; };
@@ -51,6 +52,7 @@
   function describe(p) {
     var s = speedAt(p[0]);
     var text = "ω = " + p[0] + " rad/s · " + data.y_label.replace(" (μm)", "") + " = " + p[1].toFixed(3) + " μm";
+    if (p[4] > 1) text += " · piece " + (p[3] + 1) + " of " + p[4];
     if (s) {
       text += " · " + s[1] + (s[2] > 0 ? " (k = " + s[2] + ")" : "") + " · λ1 = " + fmt(s[3], 1) +
         " 1/s · x_p set extent " + fmt(s[4], 4) + " μm";
