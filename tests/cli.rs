@@ -952,7 +952,89 @@ fn a_log_without_a_terminal_gets_progress_lines() {
     assert!(percents.windows(2).all(|w| w[0] <= w[1]), "{lines:?}");
     assert_eq!(*percents.last().unwrap(), 100.0, "{lines:?}");
     assert!(lines.last().unwrap().contains("ETA 0:00:00"), "{lines:?}");
+    let named = [
+        "integrating",
+        "lambda1",
+        "dense",
+        "analysing",
+        "checkpoint",
+        "samples",
+        "plotting",
+        "pages",
+    ];
+    assert!(
+        lines
+            .iter()
+            .all(|l| named.iter().any(|p| l.ends_with(p)) || l.ends_with("ETA 0:00:00")),
+        "each line names its phase: {lines:?}"
+    );
     assert!(run(true).is_empty());
+}
+
+#[test]
+fn run_json_says_where_the_time_goes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let (ok, err) = gpusweep(&[
+        "--speeds",
+        "2000:2040:2",
+        "--transient-revs",
+        "200",
+        "--record-revs",
+        "40",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let phases = rec["phases"].as_array().unwrap();
+    let names: Vec<&str> = phases
+        .iter()
+        .map(|p| p["phase"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "integration",
+            "lyapunov",
+            "dense_windows",
+            "analysis",
+            "checkpoint",
+            "samples",
+            "plots",
+            "pages"
+        ]
+    );
+    let wall = |n: &str| {
+        phases[names.iter().position(|p| *p == n).unwrap()]["wall_s"]
+            .as_f64()
+            .unwrap()
+    };
+    for n in [
+        "integration",
+        "lyapunov",
+        "dense_windows",
+        "analysis",
+        "plots",
+        "pages",
+    ] {
+        assert!(wall(n) > 0.0, "{n} took no time: {phases:?}");
+    }
+    // One engine: the phases run one after another, and cover the run but for its set-up.
+    let sum: f64 = names.iter().map(|n| wall(n)).sum();
+    let total = rec["wall_time_s"].as_f64().unwrap();
+    assert!(
+        sum <= total && sum >= 0.5 * total,
+        "{sum} s of phases in {total} s"
+    );
+    let cpu: f64 = phases.iter().map(|p| p["cpu_s"].as_f64().unwrap()).sum();
+    assert!(cpu > 0.0 && phases.iter().all(|p| p["cpu_s"].as_f64().unwrap() >= 0.0));
 }
 
 #[test]

@@ -50,6 +50,7 @@ const CRATES: &[(&str, &[&str])] = &[
     ("indicatif", &["commands"]),
     ("signal_hook", &["commands"]),
     ("libc", &["commands"]),
+    ("cpu_time", &["commands"]),
     ("clap", &["cli"]),
 ];
 

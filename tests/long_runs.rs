@@ -60,6 +60,7 @@ fn without_timing(path: &Path) -> serde_json::Value {
     let o = v.as_object_mut().unwrap();
     for k in [
         "wall_time_s",
+        "phases",
         "device_busy_share",
         "command",
         "shards",

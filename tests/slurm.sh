@@ -122,7 +122,7 @@ import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
 shards = [s["shard"]["index"] for s in b["shards"]]
 for r in (a, b):
-    for k in ("wall_time_s", "device_busy_share", "command", "shards", "computed_by"):
+    for k in ("wall_time_s", "phases", "device_busy_share", "command", "shards", "computed_by"):
         r.pop(k, None)
 assert a == b, "run.json differs beyond its timing fields"
 print(f"run.json: equal but for timing; merged from shards {shards}")

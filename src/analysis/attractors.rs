@@ -13,6 +13,10 @@
 
 use super::classify::Motion;
 
+/// Returns of each basin point kept to mark the attractor it reaches on the map: enough for
+/// every piece of a period-k set up to k = 32 and for the outline of a torus.
+pub const MARK_POINTS: usize = 32;
+
 pub const SUBSAMPLE: usize = 32;
 pub const REP_POINTS: usize = 256;
 

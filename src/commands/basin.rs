@@ -6,9 +6,12 @@ use super::pass::{
     BackendTally, PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, claim_out,
     failed_mid_run, finish_shard, part_backends, run_chunks,
 };
+use super::phases::{Phase, PhaseTime, Phases};
 use super::progress::Progress;
 use super::spec::SweepSpec;
-use crate::analysis::attractors::{Thinned, boundary_fraction, thinned, uncertainty_exponent};
+use crate::analysis::attractors::{
+    MARK_POINTS, Thinned, boundary_fraction, thinned, uncertainty_exponent,
+};
 use crate::analysis::classify::Motion;
 use crate::analysis::coexistence::{AttractorRow, COMPARED, attractor_rows, grouper};
 use crate::analysis::summary::{
@@ -85,6 +88,8 @@ pub struct BasinRecord {
     /// (x, y) in SI units of the two coordinates (none from a checkpoint older than the marks).
     pub marks: Vec<AttractorMark>,
     pub wall_time_s: f64,
+    /// Wall and CPU seconds of each phase (commands::phases).
+    pub phases: Vec<PhaseTime>,
     pub config: Config,
     /// A merged basin: the shards it was combined from.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -114,10 +119,6 @@ struct BasinKey {
     y: Axis,
 }
 
-/// Returns of each grid point kept to mark the attractor it reaches on the map: enough for every
-/// piece of a period-k set up to k = 32 and for the outline of a torus.
-pub const MARK_POINTS: usize = 32;
-
 /// What one completed part of a basin keeps: the summary rows of its grid points, what the
 /// grouping uses of each point's final set, and its last MARK_POINTS returns in the basin's two
 /// coordinates (SI), from which the map marks each attractor where its first point ends.
@@ -139,29 +140,32 @@ fn compute(
     set: &AnalysisSettings,
     range: Range<u64>,
     progress: &AtomicU64,
+    ph: &Phases,
 ) -> Result<BasinPart> {
     let insts: Vec<Instance> = (range.start..range.end)
         .map(|k| spec.instance(cfg, k as usize))
         .collect();
     let next = spec.sweep.engine.sched.total_revs();
     let batch = engine.batch_size().max(1);
-    let mut pending = engine.integrate(&insts, progress)?;
+    let mut pending = ph.time(Phase::Integration, || engine.integrate(&insts, progress))?;
     let batches: Vec<Range<usize>> = (0..insts.len())
         .step_by(batch)
         .map(|a| a..(a + batch).min(insts.len()))
         .collect();
     let mut inputs = Vec::with_capacity(insts.len());
     for r in &batches {
-        inputs.extend(lyapunov_inputs(
-            &insts[r.clone()],
-            &pending.take(r.clone())?,
-            set,
-        ));
+        let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+        ph.time(Phase::Lyapunov, || {
+            inputs.extend(lyapunov_inputs(&insts[r.clone()], &results, set))
+        });
     }
-    let (lyap, more) = lyapunov_chunk(engine, &insts, &inputs, next, set, progress)?;
+    let (lyap, more) = ph.time(Phase::Lyapunov, || {
+        lyapunov_chunk(engine, &insts, &inputs, next, set, progress)
+    })?;
     let mut part = BasinPart::default();
     for r in batches {
-        let results = pending.take(r.clone())?;
+        let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+        let _analysis = ph.enter(Phase::Analysis);
         let batch_rows = summarize_chunk(
             &insts[r.clone()],
             &results,
@@ -239,7 +243,13 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     }
     let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
     let progress = Arc::new(AtomicU64::new(already * per));
-    let bar = Progress::start((mine.end - mine.start) * per, sw.quiet, progress.clone());
+    let phases = Arc::new(Phases::default());
+    let bar = Progress::start(
+        (mine.end - mine.start) * per,
+        sw.quiet,
+        progress.clone(),
+        phases.clone(),
+    );
     let chunk = sw
         .chunk
         .unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start))
@@ -250,14 +260,15 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         chunks(cp.missing(mine.clone()), chunk),
         &|engine, k, r| {
             checkpoint_boundary(&cp, &mine, &command)?;
-            let part = compute(cfg, spec, engine, &set, r.clone(), &progress)
+            let part = compute(cfg, spec, engine, &set, r.clone(), &progress, &phases)
                 .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            let _commit = phases.enter(Phase::Checkpoint);
             cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
         },
     )?;
-    bar.finish();
     let info = engines[0].info();
     if let Some(s) = sw.shard.filter(|s| s.count > 1) {
+        bar.finish();
         let record = finish_shard(
             &cp,
             s,
@@ -287,6 +298,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             uncertainty_exponent_std_err: None,
             marks: Vec::new(),
             wall_time_s: record.wall_time_s,
+            phases: phases.record(),
             config: cfg.clone(),
             shards: Vec::new(),
             computed_by: Vec::new(),
@@ -294,7 +306,8 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             shard_only: true,
         });
     }
-    let record = finish(cfg, spec, &[&cp], info, Vec::new(), started)?;
+    let record = finish(cfg, spec, &[&cp], info, Vec::new(), started, &phases)?;
+    bar.finish();
     cp.remove()?;
     Ok(record)
 }
@@ -307,6 +320,7 @@ fn finish(
     info: BackendInfo,
     shards: Vec<ShardRecord>,
     started: Instant,
+    phases: &Phases,
 ) -> Result<BasinRecord> {
     let sw = &spec.sweep;
     let (omega, (nx, ny)) = (sw.speeds.lo, (spec.x.n, spec.y.n));
@@ -315,6 +329,7 @@ fn finish(
     let mut rows: Vec<Summary> = Vec::with_capacity(total);
     let mut ends: Vec<Vec<[f64; 2]>> = Vec::with_capacity(total);
     let mut computed_by = BackendTally::default();
+    let reading = phases.enter(Phase::Checkpoint);
     for cp in cps {
         for r in cp.done() {
             let part: Part<BasinPart> = cp.part(&r)?;
@@ -349,7 +364,9 @@ fn finish(
             format!("the parts hold {} of the basin's {total} cells", rows.len()),
         ));
     }
+    drop(reading);
     let computed_by = computed_by.computed_by();
+    let analysing = phases.enter(Phase::Analysis);
     let (labels, atts) = g.finish();
     let attractors = attractor_rows(&rows, &atts, total);
     let marks: Vec<&[[f64; 2]]> = atts.iter().map(|a| &ends[a.members[0]][..]).collect();
@@ -358,7 +375,9 @@ fn finish(
         Some(u) => u.points.clone(),
         None => vec![(1, boundary_fraction(&labels, nx, ny, 1))],
     };
+    drop(analysing);
     let value = |k: usize| (spec.x.value(k % nx), spec.y.value(k / nx));
+    let writing = phases.enter(Phase::Samples);
     let mut files = vec![csv::write_basin_grid(
         &sw.out,
         (spec.x.coord, spec.y.coord),
@@ -367,6 +386,8 @@ fn finish(
         value,
     )?];
     files.push(csv::write_basin_attractors(&sw.out, &attractors)?);
+    drop(writing);
+    let plotting = phases.enter(Phase::Plots);
     let svg = basin_svg(
         &labels,
         &attractors,
@@ -377,6 +398,7 @@ fn finish(
         unc.as_ref(),
     )?;
     files.extend(write_basin_map(&sw.out, &svg)?);
+    drop(plotting);
     let record = BasinRecord {
         omega_rad_s: omega,
         x: STATE_COLUMNS[spec.x.coord].into(),
@@ -398,6 +420,7 @@ fn finish(
             })
             .collect(),
         wall_time_s: started.elapsed().as_secs_f64(),
+        phases: phases.record(),
         config: cfg.clone(),
         shards,
         computed_by,
@@ -440,6 +463,14 @@ pub fn merge(
         .map_err(|e| Error::arg("merge", format!("unreadable basin key: {e}")))?;
     let sweep = key.run.spec(out.to_path_buf(), force, quiet);
     let spec = BasinSpec::new(sweep, key.x, key.y)?;
-    finish(&key.run.config, &spec, cps, info, shards, started)?;
+    finish(
+        &key.run.config,
+        &spec,
+        cps,
+        info,
+        shards,
+        started,
+        &Phases::default(),
+    )?;
     Ok(vec![out.join("basin.json")])
 }

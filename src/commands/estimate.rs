@@ -103,9 +103,9 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
     estimate_for(spec, engine, spec.instance_count(), !spec.map)
 }
 
-/// A basin point's kept returns for the attractor marks (commands::basin::MARK_POINTS pairs of
+/// A basin point's kept returns for the attractor marks (analysis::attractors::MARK_POINTS pairs of
 /// f64, 9 bytes each in MessagePack, as 16 in memory, with a little besides).
-const BASIN_MARK_BYTES: u64 = super::basin::MARK_POINTS as u64 * 2 * 9 + 64;
+const BASIN_MARK_BYTES: u64 = crate::analysis::attractors::MARK_POINTS as u64 * 2 * 9 + 64;
 
 /// The estimate for a basin of `points` initial conditions (no samples written: one basin.csv
 /// row and one summary each).

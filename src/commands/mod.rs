@@ -9,6 +9,7 @@ pub mod map;
 pub mod merge;
 pub mod orbit;
 pub mod pass;
+pub mod phases;
 pub mod progress;
 pub mod spec;
 pub mod stop;

@@ -3,6 +3,7 @@
 //! poincare.csv, each chunk analysed as it arrives, then the tables, plots, run.json and the
 //! report written.
 
+use super::phases::{Phase, PhaseTime, Phases};
 use super::progress::Progress;
 use super::spec::{Cell, Direction, ParamSweep, SpeedGrid, SweepSpec};
 use crate::analysis::classify::Motion;
@@ -71,6 +72,9 @@ pub struct RunRecord {
     pub samples_written: u64,
     pub step_stats: StepStats,
     pub wall_time_s: f64,
+    /// Wall and CPU seconds of each phase (commands::phases), summed over the chunks; a merge
+    /// records its own assembly.
+    pub phases: Vec<PhaseTime>,
     /// GPU with timestamp queries: the kernel's device time over the wall time.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub device_busy_share: Option<f64>,
@@ -122,6 +126,8 @@ pub struct Pass<'a> {
     thin: usize,
     /// Every `stride`-th speed goes in the waterfall.
     stride: u64,
+    /// Where the time goes (run.json's `phases`), and the phase the progress line names.
+    pub phases: Arc<Phases>,
 }
 
 impl<'a> Pass<'a> {
@@ -156,6 +162,7 @@ impl<'a> Pass<'a> {
             per_speed: spec.per_speed(),
             thin: ((n * sched.record_revs as u64) / 2_000_000).max(1) as usize,
             stride: spec.speeds.count.div_ceil(WATERFALL_SPEEDS).max(1) as u64,
+            phases: Arc::default(),
         })
     }
 
@@ -182,7 +189,8 @@ impl<'a> Pass<'a> {
         }
         let mut samples = cp.samples_writer(&range)?;
         let mut d = PartData::default();
-        let mut pending = engine.integrate(&insts, progress)?;
+        let ph = &*self.phases;
+        let mut pending = ph.time(Phase::Integration, || engine.integrate(&insts, progress))?;
         // Whole groups per batch (a batch is what is on the host at once: bounded memory).
         let group = if self.direction.is_some() {
             self.per_speed
@@ -198,7 +206,7 @@ impl<'a> Pass<'a> {
         let mut inputs = Vec::new();
         let mut kept = Vec::new();
         for r in &batches {
-            let results = pending.take(r.clone())?;
+            let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
             for (inst, res) in insts[r.clone()].iter().zip(&results) {
                 d.stats += res.stats;
                 if !res.status.is_ok() {
@@ -209,12 +217,16 @@ impl<'a> Pass<'a> {
                     });
                 }
                 if !self.spec.map {
-                    samples.write(inst.omega, inst.ic, inst.cell, &res.samples)?;
+                    ph.time(Phase::Checkpoint, || {
+                        samples.write(inst.omega, inst.ic, inst.cell, &res.samples)
+                    })?;
                     d.samples += res.samples.len() as u64;
                 }
             }
             if let Some(set) = &self.analysis {
-                inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set));
+                ph.time(Phase::Lyapunov, || {
+                    inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set))
+                });
             }
             if self.direction.is_some() {
                 kept.extend(results);
@@ -223,37 +235,36 @@ impl<'a> Pass<'a> {
         // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
         // of each batch for the classes.
         if let Some(set) = &self.analysis {
-            let (lyap, more) = summary::lyapunov_chunk(
-                engine,
-                &insts,
-                &inputs,
-                sched.total_revs(),
-                set,
-                progress,
-            )?;
+            let (lyap, more) = ph.time(Phase::Lyapunov, || {
+                summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, progress)
+            })?;
             let mut picks = Vec::new();
             for r in &batches {
-                let results = pending.take(r.clone())?;
-                self.analyze(
-                    engine,
-                    set,
-                    &insts[r.clone()],
-                    &results,
-                    &lyap[r.clone()],
-                    &more[r.clone()],
-                    range.start + r.start as u64,
-                    &mut d,
-                    &mut picks,
-                )?;
+                let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+                ph.time(Phase::Analysis, || {
+                    self.analyze(
+                        engine,
+                        set,
+                        &insts[r.clone()],
+                        &results,
+                        &lyap[r.clone()],
+                        &more[r.clone()],
+                        range.start + r.start as u64,
+                        &mut d,
+                        &mut picks,
+                    )
+                })?;
             }
             if !self.spec.map {
-                d.waterfall = summary::waterfall_spectra(
-                    engine,
-                    &picks,
-                    sched.total_revs(),
-                    DENSE_REVS,
-                    sched.steps_per_rev,
-                )?;
+                d.waterfall = ph.time(Phase::Dense, || {
+                    summary::waterfall_spectra(
+                        engine,
+                        &picks,
+                        sched.total_revs(),
+                        DENSE_REVS,
+                        sched.steps_per_rev,
+                    )
+                })?;
             }
         }
         if self.direction.is_some() {
@@ -309,14 +320,16 @@ impl<'a> Pass<'a> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
         if self.n <= DENSE_LIMIT && !self.spec.map {
-            summary::add_dense_lines(
-                engine,
-                insts,
-                results,
-                &mut rows,
-                sched.total_revs(),
-                sched.steps_per_rev,
-            )?;
+            self.phases.time(Phase::Dense, || {
+                summary::add_dense_lines(
+                    engine,
+                    insts,
+                    results,
+                    &mut rows,
+                    sched.total_revs(),
+                    sched.steps_per_rev,
+                )
+            })?;
         }
         g.attractors.extend(identify_attractors(
             insts,
@@ -674,6 +687,7 @@ pub fn run_pass(
         (mine.end - mine.start) * pass.per_instance(),
         spec.quiet,
         progress.clone(),
+        pass.phases.clone(),
     );
     // A chunk is what the engine integrates at once (on a GPU: sized to the device), and one
     // part of the checkpoint; one speed per chunk when each speed continues from the last.
@@ -696,7 +710,10 @@ pub fn run_pass(
             let (data, samples) = pass
                 .compute(&mut *engines[0], r.clone(), &cp, &progress, &mut carried)
                 .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
-            cp.commit(r, &backends[0], &data, samples)
+            pass.phases
+                .time(Phase::Checkpoint, || {
+                    cp.commit(r, &backends[0], &data, samples)
+                })
                 .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))?;
         }
     } else {
@@ -705,14 +722,17 @@ pub fn run_pass(
             let (data, samples) = pass
                 .compute(engine, r.clone(), &cp, &progress, &mut None)
                 .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
-            cp.commit(r, &backends[k], &data, samples)
+            pass.phases
+                .time(Phase::Checkpoint, || {
+                    cp.commit(r, &backends[k], &data, samples)
+                })
                 .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))
         })?;
     }
-    bar.finish();
     // Taken again at the end: a GPU's device-busy time has accumulated by now.
     let info = engines[0].info();
     if let Some(s) = spec.shard.filter(|s| s.count > 1) {
+        bar.finish();
         finish_shard(
             &cp,
             s,
@@ -732,10 +752,12 @@ pub fn run_pass(
             shard_only: true,
         });
     }
+    // The progress line goes on while the files are written, naming what it writes.
     // A full disk (or any write error) while the files are written keeps every part: the
     // same command with --resume writes them again.
     let outcome = assemble(&pass, &[&cp], info, command.clone(), Vec::new(), started)
         .map_err(|e| stopped(e.to_string(), &cp, &mine, &command))?;
+    bar.finish();
     cp.remove()?;
     Ok(outcome)
 }
@@ -953,6 +975,18 @@ pub fn assemble(
     shards: Vec<ShardRecord>,
     started: Instant,
 ) -> Result<SweepOutcome> {
+    pass.phases
+        .time(Phase::Samples, || assemble_parts(pass, cps))
+        .and_then(|(g, files, computed_by)| {
+            finish_pass(pass, g, info, command, started, files, shards, computed_by)
+        })
+}
+
+/// Reads every part of `cps`: the samples into poincare.csv (or .parquet), the rest gathered.
+fn assemble_parts(
+    pass: &Pass,
+    cps: &[&Checkpoint],
+) -> Result<(PartData, Vec<PathBuf>, Vec<PartBackend>)> {
     let spec = pass.spec;
     let sched = spec.engine.sched;
     let mut writer =
@@ -1023,16 +1057,7 @@ pub fn assemble(
         Some(w) => vec![w.commit()?],
         None => Vec::new(),
     };
-    finish_pass(
-        pass,
-        g,
-        info,
-        command,
-        started,
-        files,
-        shards,
-        backends.computed_by(),
-    )
+    Ok((g, files, backends.computed_by()))
 }
 
 /// The run description at the head of regimes.md and index.html. The regime table follows the
@@ -1120,35 +1145,39 @@ fn write_analysis(
     context: &str,
     files: &mut Vec<PathBuf>,
 ) -> Result<(Vec<Regime>, Vec<Transition>)> {
-    let (cfg, out) = (pass.cfg, &pass.spec.out);
-    let (header, rows) = csv::summary_table(&g.summaries, &pass.columns);
-    files.push(columnar::write_as(
-        out,
-        "summary",
-        pass.format,
-        &header,
-        rows,
-    )?);
-    files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
-    let (reg, tr) = regimes(&points_of(&g.summaries));
-    files.push(csv::write_regimes(out, &reg)?);
-    let sections = write_double_sections(out, &reg, &g.sections)?;
-    files.push(write_regimes_md(
-        out,
-        context,
-        &reg,
-        &tr,
-        !sections.is_empty(),
-    )?);
+    let (cfg, out, ph) = (pass.cfg, &pass.spec.out, &*pass.phases);
+    let (reg, tr) = ph.time(Phase::Samples, || -> Result<_> {
+        let (header, rows) = csv::summary_table(&g.summaries, &pass.columns);
+        files.push(columnar::write_as(
+            out,
+            "summary",
+            pass.format,
+            &header,
+            rows,
+        )?);
+        files.push(csv::write_attractors(out, &g.attractors, &pass.columns)?);
+        let (reg, tr) = regimes(&points_of(&g.summaries));
+        files.push(csv::write_regimes(out, &reg)?);
+        files.push(csv::write_waterfall(out, &g.waterfall)?);
+        Ok((reg, tr))
+    })?;
+    let sections = ph.time(Phase::Plots, || {
+        write_double_sections(out, &reg, &g.sections)
+    })?;
+    files.push(ph.time(Phase::Pages, || {
+        write_regimes_md(out, context, &reg, &tr, !sections.is_empty())
+    })?);
     files.extend(sections);
-    files.extend(write_bifurcation(out, &g.diagram, pass.spec.diagram)?);
-    files.push(csv::write_waterfall(out, &g.waterfall)?);
-    files.extend(write_waterfall_plot(
-        out,
-        &g.waterfall,
-        cfg.bearing.n_b as f64 * cfg.cage_ratio(),
-        (pass.stride, pass.spec.speeds.count as u64),
-    )?);
+    ph.time(Phase::Plots, || -> Result<()> {
+        files.extend(write_bifurcation(out, &g.diagram, pass.spec.diagram)?);
+        files.extend(write_waterfall_plot(
+            out,
+            &g.waterfall,
+            cfg.bearing.n_b as f64 * cfg.cage_ratio(),
+            (pass.stride, pass.spec.speeds.count as u64),
+        )?);
+        Ok(())
+    })?;
     Ok((reg, tr))
 }
 
@@ -1232,7 +1261,9 @@ fn finish_pass(
         record.shards,
         record.computed_by,
     ) = (regimes, bifurcations, shards, computed_by);
-    files.push(atomic::write_json(&spec.out, "run.json", &record)?);
+    // run.json goes last, with every phase's time; the report links it.
+    let run_json = spec.out.join("run.json");
+    files.push(run_json.clone());
     if let Some(context) = context.as_ref().filter(|_| !spec.map) {
         let speeds = points_of(&g.summaries);
         let coord = eq::STATE_COLUMNS[spec.diagram].trim_end_matches("_m");
@@ -1249,8 +1280,17 @@ fn finish_pass(
             basins: &[],
             files: &files,
         };
-        files.push(write_report(&spec.out, &report)?);
+        let page = pass
+            .phases
+            .time(Phase::Pages, || write_report(&spec.out, &report))?;
+        files.push(page);
     }
+    record.phases = pass.phases.record();
+    // The wall time includes the pages, as the phases do.
+    record.wall_time_s = started.elapsed().as_secs_f64();
+    record.device_busy_share = record.backend.device_busy_s.map(|b| b / record.wall_time_s);
+    let written = atomic::write_json(&spec.out, "run.json", &record)?;
+    debug_assert_eq!(written, run_json);
     Ok(SweepOutcome {
         record,
         files,
@@ -1288,6 +1328,7 @@ impl Pass<'_> {
             samples_written: 0,
             step_stats: StepStats::default(),
             wall_time_s,
+            phases: Vec::new(),
             failures: Vec::new(),
             analysis: self.analysis,
             regimes: Vec::new(),

@@ -1,7 +1,9 @@
 //! Progress on stderr, fed from an atomic counter of instance-revolutions that the engines
 //! advance from their worker threads: a bar with ETA on a terminal, and on anything else (a
-//! Slurm log, a pipe) a plain line every few percent, so a batch log shows the run moving.
+//! Slurm log, a pipe) a plain line every few percent, so a batch log shows the run moving; both
+//! name the phase under way (commands::phases).
 
+use super::phases::Phases;
 use std::io::IsTerminal;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -11,6 +13,8 @@ use std::time::{Duration, Instant};
 /// every LINE_INTERVAL while it moves.
 const STEP_PERCENT: u64 = 5;
 const LINE_INTERVAL: Duration = Duration::from_secs(60);
+/// At the end, a last line unless one was printed this recently.
+const FINAL_AFTER: Duration = Duration::from_secs(1);
 
 /// Progress on stderr, fed from an atomic counter of instance-revolutions.
 pub struct Progress {
@@ -24,9 +28,12 @@ fn clock(s: f64) -> String {
     format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }
 
-/// One progress line (at most 80 columns for any run shorter than 10^4 hours so far): percent done,
-/// elapsed time and the time left at the mean rate so far.
-pub fn progress_line(pos: u64, total: u64, elapsed_s: f64) -> String {
+/// Columns a progress line stays within.
+const COLUMNS: usize = 80;
+
+/// One progress line (at most 80 columns): percent done, elapsed time, the time left at the mean
+/// rate so far, and the phase under way when it fits.
+pub fn progress_line(pos: u64, total: u64, elapsed_s: f64, phase: Option<&str>) -> String {
     let frac = if total == 0 {
         1.0
     } else {
@@ -40,12 +47,18 @@ pub fn progress_line(pos: u64, total: u64, elapsed_s: f64) -> String {
     } else {
         clock(left)
     };
-    format!(
-        "gpusweep: {:3.0} % of {} instance-revs, {} elapsed, ETA {eta}",
+    let line = format!(
+        "gpusweep: {:3.0} % of {} inst-revs, {} elapsed, ETA {eta}",
         100.0 * frac,
         human(total),
         clock(elapsed_s)
-    )
+    );
+    match phase {
+        Some(p) if line.chars().count() + 2 + p.chars().count() <= COLUMNS => {
+            format!("{line}, {p}")
+        }
+        _ => line,
+    }
 }
 
 /// A count with an SI prefix: 950, 12.3k, 4.56M, 7.89G.
@@ -61,7 +74,12 @@ fn human(n: u64) -> String {
 }
 
 impl Progress {
-    pub fn start(total: u64, quiet: bool, counter: Arc<AtomicU64>) -> Progress {
+    pub fn start(
+        total: u64,
+        quiet: bool,
+        counter: Arc<AtomicU64>,
+        phases: Arc<Phases>,
+    ) -> Progress {
         let done = Arc::new(AtomicBool::new(false));
         if quiet {
             return Progress { done, handle: None };
@@ -70,9 +88,9 @@ impl Progress {
         let terminal = std::io::stderr().is_terminal();
         let handle = std::thread::spawn(move || {
             if terminal {
-                bar(total, &d, &counter);
+                bar(total, &d, &counter, &phases);
             } else {
-                lines(total, &d, &counter);
+                lines(total, &d, &counter, &phases);
             }
         });
         Progress {
@@ -94,16 +112,17 @@ impl Progress {
 }
 
 /// The terminal's bar: as wide as the terminal allows ({wide_bar}), so it never wraps.
-fn bar(total: u64, done: &AtomicBool, counter: &AtomicU64) {
+fn bar(total: u64, done: &AtomicBool, counter: &AtomicU64, phases: &Phases) {
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{wide_bar}] {percent:>3}% ETA {eta}",
+            "{elapsed_precise} [{wide_bar}] {percent:>3}% ETA {eta} {msg:11}",
         )
         .expect("valid template")
         .progress_chars("=> "),
     );
     while !done.load(Ordering::Relaxed) {
+        bar.set_message(phases.current().map_or("", |p| p.doing()));
         bar.set_position(counter.load(Ordering::Relaxed).min(total));
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -111,9 +130,9 @@ fn bar(total: u64, done: &AtomicBool, counter: &AtomicU64) {
     bar.finish_and_clear();
 }
 
-/// Plain lines for a log: one per STEP_PERCENT passed, or after LINE_INTERVAL without one, and
-/// a last one at the end.
-fn lines(total: u64, done: &AtomicBool, counter: &AtomicU64) {
+/// Plain lines for a log: one per STEP_PERCENT passed, or after LINE_INTERVAL without one (also
+/// at 100 %, while the files are written), and a last one at the end.
+fn lines(total: u64, done: &AtomicBool, counter: &AtomicU64, phases: &Phases) {
     let start = Instant::now();
     let (mut shown, mut last) = (0u64, Instant::now());
     let percent = |pos: u64| (pos.min(total) * 100).checked_div(total).unwrap_or(100);
@@ -122,10 +141,13 @@ fn lines(total: u64, done: &AtomicBool, counter: &AtomicU64) {
         let pos = counter.load(Ordering::Relaxed);
         let p = percent(pos);
         let due = p >= shown + STEP_PERCENT || (last.elapsed() >= LINE_INTERVAL && pos > 0);
-        if (due && p < 100) || (finished && shown < 100 && pos > 0) {
+        // The last line says the run's whole time, unless one was just printed.
+        let last_due = shown < 100 || last.elapsed() >= FINAL_AFTER;
+        if (due && !finished) || (finished && last_due && pos > 0) {
+            let phase = phases.current().map(|p| p.doing());
             eprintln!(
                 "{}",
-                progress_line(pos, total, start.elapsed().as_secs_f64())
+                progress_line(pos, total, start.elapsed().as_secs_f64(), phase)
             );
             (shown, last) = (p - p % STEP_PERCENT, Instant::now());
             if finished {
@@ -145,16 +167,30 @@ mod tests {
 
     #[test]
     fn a_progress_line_fits_80_columns_and_says_how_long_is_left() {
-        let l = progress_line(250, 1000, 30.0);
+        let l = progress_line(250, 1000, 30.0, Some("lambda1"));
         assert_eq!(
             l,
-            "gpusweep:  25 % of 1.0k instance-revs, 0:00:30 elapsed, ETA 0:01:30"
+            "gpusweep:  25 % of 1.0k inst-revs, 0:00:30 elapsed, ETA 0:01:30, lambda1"
         );
-        let worst = progress_line(1, 999_999_999_999_999, 3.5e7);
+        // The longest phase name fits any run shorter than 10 hours of 10^12 instance-revs.
+        let long = progress_line(
+            500_000_000_000,
+            999_999_999_999,
+            35_000.0,
+            Some("integrating"),
+        );
+        assert!(
+            long.chars().count() <= 80 && long.ends_with("integrating"),
+            "{long}"
+        );
+        let worst = progress_line(1, 999_999_999_999_999, 3.5e7, Some("integrating"));
         assert!(worst.chars().count() <= 80, "{worst}");
-        assert!(worst.ends_with("ETA > 9999 h"), "{worst}");
-        assert!(progress_line(0, 10, 1.0).ends_with("ETA ?"));
-        assert!(progress_line(5, 0, 1.0).contains("100 %"));
+        assert!(
+            worst.ends_with("ETA > 9999 h"),
+            "the phase left out: {worst}"
+        );
+        assert!(progress_line(0, 10, 1.0, None).ends_with("ETA ?"));
+        assert!(progress_line(5, 0, 1.0, None).contains("100 %"));
         assert_eq!(human(1_500), "1.5k");
         assert_eq!(human(2_340_000), "2.34M");
     }
