@@ -1081,3 +1081,49 @@ fn orbit_spectrum_on_the_gpu_matches_the_cpu_one() {
     }
     assert!(cpu.0[0] < 0.0, "the cell is locked: {got:?}");
 }
+
+#[test]
+fn buffers_are_pooled_across_kernel_runs_without_leaking_one_run_into_the_next() {
+    // B, then runs of other sizes and modes that leave other numbers in the buffers (a chunk
+    // with a diverging instance, a dense window, an advance of one revolution), then B again: the second B
+    // allocates nothing and is the first bit for bit.
+    let Some(g) = gpu(false) else { return };
+    let cfg = Config::preset();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 4,
+        record_revs: 4,
+    };
+    let b: Vec<Instance> = [1900.0, 2060.0, 2400.0]
+        .iter()
+        .map(|&w| inst(&cfg, w))
+        .collect();
+    let mut bad = inst(&cfg, 2050.0);
+    bad.params.k_b *= 1e12;
+    let mixed = vec![inst(&cfg, 2100.0), bad, inst(&cfg, 2200.0)];
+    let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
+    let first = run_windows(&mut e, sched, &b, None);
+    let before = e.gpu.pool.counts();
+    let other = run_windows(&mut e, sched, &mixed, None);
+    assert!(matches!(other[1].status, Status::Diverged { .. }));
+    let starts: Vec<_> = first.iter().map(|r| *r.samples.last().unwrap()).collect();
+    e.dense_xp(&b, &starts, 8, 2, 256).unwrap();
+    let mut states = starts.clone();
+    e.advance(&b, &mut states, 8).unwrap();
+    let mid = e.gpu.pool.counts();
+    assert!(
+        mid.reused > before.reused,
+        "later runs reuse buffers: {before:?} {mid:?}"
+    );
+    let again = run_windows(&mut e, sched, &b, None);
+    let after = e.gpu.pool.counts();
+    assert_eq!(
+        again, first,
+        "a pooled buffer carried numbers from one run into the next"
+    );
+    assert_eq!(
+        after.created, mid.created,
+        "the same run again allocates nothing: {mid:?} {after:?}"
+    );
+    assert!(after.reused > mid.reused);
+}

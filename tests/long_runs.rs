@@ -69,7 +69,14 @@ fn without_timing(path: &Path) -> serde_json::Value {
         o.remove(k);
     }
     if let Some(b) = o.get_mut("backend").and_then(|b| b.as_object_mut()) {
-        for k in ["device_busy_s", "kernel_runs", "dispatches", "reason"] {
+        for k in [
+            "device_busy_s",
+            "kernel_runs",
+            "dispatches",
+            "buffers_created",
+            "buffers_reused",
+            "reason",
+        ] {
             b.remove(k);
         }
     }

@@ -91,6 +91,11 @@ pub struct BackendInfo {
     pub kernel_runs: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dispatches: Option<u64>,
+    /// GPU: device buffers allocated and buffers reused from the pool (engine::gpu::pool).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub buffers_created: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub buffers_reused: Option<u64>,
     /// Why this backend was chosen.
     pub reason: String,
 }
@@ -110,6 +115,8 @@ impl BackendInfo {
             device_busy_s: None,
             kernel_runs: None,
             dispatches: None,
+            buffers_created: None,
+            buffers_reused: None,
             reason: reason.into(),
         }
     }
@@ -129,6 +136,8 @@ impl BackendInfo {
             device_busy_s: None,
             kernel_runs: None,
             dispatches: None,
+            buffers_created: None,
+            buffers_reused: None,
             reason: reason.into(),
         }
     }

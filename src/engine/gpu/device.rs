@@ -2,9 +2,9 @@
 //! pipelines, storage buffers, read-back and the workgroup grid.
 
 use super::kernel::WORKGROUP;
+use super::pool::Pool;
 use crate::error::{Error, Result};
 use std::sync::{Arc, Mutex};
-use wgpu::util::DeviceExt;
 
 /// An opened GPU: adapter description, device and queue.
 pub struct Gpu {
@@ -15,8 +15,15 @@ pub struct Gpu {
     /// Whether the device was opened with TIMESTAMP_QUERY (device-busy time in run.json).
     pub has_timestamps: bool,
     pub limits: wgpu::Limits,
+    /// Free device buffers, reused by the next kernel run that needs one of the same kind.
+    pub pool: Pool,
     errors: Arc<Mutex<Vec<String>>>,
 }
+
+/// Most bytes of free buffers a device's pool keeps: about one kernel run's worth (on a CPU
+/// driver, whose device memory is host memory, a small share, within the memory estimate).
+const POOL_LIMIT: u64 = 3 << 30;
+const CPU_DRIVER_POOL_LIMIT: u64 = 16 << 20;
 
 /// Why no GPU could be opened. The first two mean there is nothing to open (a test may skip on
 /// them); `Device` is a failure of an adapter that exists.
@@ -125,6 +132,11 @@ impl Gpu {
                 .unwrap()
                 .push(format!("device lost ({reason:?}): {msg}"))
         });
+        let pool = Pool::new(if info.device_type == wgpu::DeviceType::Cpu {
+            CPU_DRIVER_POOL_LIMIT
+        } else {
+            POOL_LIMIT
+        });
         Ok(Gpu {
             info,
             device,
@@ -132,6 +144,7 @@ impl Gpu {
             has_f64,
             has_timestamps,
             limits,
+            pool,
             errors,
         })
     }
@@ -185,29 +198,46 @@ impl Gpu {
         Ok(pipeline)
     }
 
+    /// A storage buffer from the pool holding `contents` (written before the next submission;
+    /// bytes past them are whatever the buffer last held, and no kernel reads them).
     pub fn storage(&self, label: &str, contents: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage: wgpu::BufferUsages::STORAGE | extra,
-            })
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | extra;
+        let b = self.buffer(label, contents.len() as u64, usage);
+        if !contents.is_empty() {
+            self.queue.write_buffer(&b, 0, contents);
+        }
+        b
     }
 
-    /// Copies `size` bytes of `src` back to the host through a new staging buffer.
+    /// Zeroes `b` (which needs COPY_DST) before the next submission's work.
+    pub fn clear(&self, b: &wgpu::Buffer) {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(b, 0, None);
+        self.queue.submit([enc.finish()]);
+    }
+
+    /// A buffer of at least `size` bytes with `usage` from the pool, its contents undefined.
+    pub fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.pool.take(&self.device, label, size, usage)
+    }
+
+    /// Copies `size` bytes of `src` back to the host through a staging buffer of the pool.
     pub fn read_back(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
         let staging = self.staging(size);
-        self.read_back_via(src, &staging, size)
+        let data = self.read_back_via(src, &staging, size)?;
+        // Unmapped again by a read that completed: safe to hand out.
+        self.pool.give(staging);
+        Ok(data)
     }
 
-    /// A MAP_READ staging buffer of `size` bytes, to be reused across read-backs.
+    /// A MAP_READ staging buffer of at least `size` bytes from the pool, to be reused across
+    /// read-backs.
     pub fn staging(&self, size: u64) -> wgpu::Buffer {
-        self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("staging"),
+        self.buffer(
+            "staging",
             size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )
     }
 
     /// Copies the first `size` bytes of `src` back to the host through `staging` (at least

@@ -182,6 +182,41 @@ struct Buffers {
     /// Timestamps before and after each dispatch, where they resolve to, and the two staging
     /// buffers they are read from (when supported).
     timer: Option<(wgpu::QuerySet, wgpu::Buffer, [wgpu::Buffer; 2])>,
+    /// The tables and instances, which only the kernel reads (kept to go back to the pool).
+    inputs: [wgpu::Buffer; 2],
+    /// The device whose pool the buffers go back to.
+    gpu: std::sync::Arc<Gpu>,
+    /// Set once the run has ended well: every staging buffer is unmapped, so the buffers can go
+    /// back to the pool. A run that failed drops them instead.
+    reusable: std::cell::Cell<bool>,
+}
+
+impl Drop for Buffers {
+    fn drop(&mut self) {
+        if !self.reusable.get() {
+            return;
+        }
+        let pool = &self.gpu.pool;
+        let mut back = vec![
+            self.state.clone(),
+            self.samples.clone(),
+            self.status.clone(),
+            self.loads.clone(),
+            self.control.clone(),
+            self.revs.clone(),
+            self._tangents.clone(),
+            self.blocks.clone(),
+        ];
+        back.extend(self.sample_staging.iter().cloned());
+        back.extend(self.inputs.iter().cloned());
+        if let Some((_, resolve, staging)) = &self.timer {
+            back.push(resolve.clone());
+            back.extend(staging.iter().cloned());
+        }
+        for b in back {
+            pool.give(b);
+        }
+    }
 }
 
 impl Buffers {
@@ -259,19 +294,14 @@ impl Buffers {
             _ => vec![E::zero(); 4],
         };
         let tangents = gpu.storage("tangents", bytemuck::cast_slice(&tangent_init), copy);
-        let buffer = |label, size, usage| {
-            gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let buffer = |label: &str, size, usage| gpu.buffer(label, size, usage);
+        // Cleared as a new buffer would be: a pooled one holds another run's samples.
         let samples = buffer(
             "samples",
             sample_bytes.max(16),
-            wgpu::BufferUsages::STORAGE | copy,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | copy,
         );
+        gpu.clear(&samples);
         let sample_staging = [
             gpu.staging(sample_bytes.max(16)),
             gpu.staging(sample_bytes.max(16)),
@@ -327,6 +357,9 @@ impl Buffers {
             blocks,
             bind,
             timer,
+            inputs: [b_tables, b_inst],
+            gpu: engine.gpu.clone(),
+            reusable: std::cell::Cell::new(false),
         }
     }
 }
@@ -602,6 +635,7 @@ impl GpuEngine {
             self.collect(&bufs, prev, progress, sink)?;
         }
         let f = self.finish::<E>(&bufs, n, mode)?;
+        bufs.reusable.set(true);
         Ok((f, bufs))
     }
 
@@ -858,6 +892,7 @@ impl GpuEngine {
                 evaluations: 4 * steps,
             },
             staging: None,
+            read_ok: true,
             _real: std::marker::PhantomData,
         })
     }
@@ -1103,6 +1138,8 @@ impl Engine for GpuEngine {
             dispatch_steps: self.dispatch_steps,
             device_busy_s,
             kernel_runs: Some(c.runs),
+            buffers_created: Some(self.gpu.pool.counts().created),
+            buffers_reused: Some(self.gpu.pool.counts().reused),
             dispatches: Some(c.dispatches),
             ..BackendInfo::gpu(&self.gpu.info, &self.reason)
         }
@@ -1326,7 +1363,19 @@ struct Resident<E> {
     stats: StepStats,
     /// Staging for the samples and the loads of one batch, reused batch after batch.
     staging: Option<(wgpu::Buffer, wgpu::Buffer, usize)>,
+    /// Whether the last read through `staging` completed (the buffers are unmapped), so that
+    /// they may go back to the pool.
+    read_ok: bool,
     _real: std::marker::PhantomData<E>,
+}
+
+impl<E> Drop for Resident<E> {
+    fn drop(&mut self) {
+        if let (Some((ss, ls, _)), true) = (self.staging.take(), self.read_ok) {
+            self.gpu.pool.give(ss);
+            self.gpu.pool.give(ls);
+        }
+    }
 }
 
 /// A kernel run's results, whatever its precision.
@@ -1349,6 +1398,10 @@ impl<E: GpuReal> Part for Resident<E> {
         let sample = (DIM * size_of::<E>()) as u64;
         let load = size_of::<GpuLoads<E>>() as u64;
         if self.staging.as_ref().is_none_or(|s| s.2 < m) {
+            if let (Some((ss, ls, _)), true) = (self.staging.take(), self.read_ok) {
+                self.gpu.pool.give(ss);
+                self.gpu.pool.give(ls);
+            }
             self.staging = Some((
                 self.gpu.staging(m as u64 * r as u64 * sample),
                 self.gpu.staging(m as u64 * load),
@@ -1375,10 +1428,12 @@ impl<E: GpuReal> Part for Resident<E> {
             0,
             m as u64 * load,
         ));
+        self.read_ok = false;
         let data = self.gpu.copy_and_map(
             &copies,
             &[(ss, m as u64 * r as u64 * sample), (ls, m as u64 * load)],
         )?;
+        self.read_ok = true;
         let mut results: Vec<InstanceResult> = (0..m)
             .map(|_| InstanceResult::recording(r as u32))
             .collect();

@@ -7,3 +7,4 @@ pub mod engine;
 #[cfg(feature = "fault-injection")]
 pub mod fault;
 pub mod kernel;
+pub mod pool;
