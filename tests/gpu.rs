@@ -1085,8 +1085,8 @@ fn orbit_spectrum_on_the_gpu_matches_the_cpu_one() {
 #[test]
 fn buffers_are_pooled_across_kernel_runs_without_leaking_one_run_into_the_next() {
     // B, then runs of other sizes and modes that leave other numbers in the buffers (a chunk
-    // with a diverging instance, a dense window, an advance of one revolution), then B again: the second B
-    // allocates nothing and is the first bit for bit.
+    // with a diverging instance, a dense window, an advance of one revolution), then B again:
+    // the second B allocates nothing and is the first bit for bit.
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
     let sched = Schedule {
