@@ -203,6 +203,11 @@ pub fn contacts<T: Real, const J: usize>(
         let (ci, si) = ball_direction(balls, i, cc, cs);
         for j in 0..J {
             let d = penetration(c.gamma, xy[j], ci, si);
+            // Out of contact in every lane, the ball adds zeros (q = +0, and the force is never
+            // −0), so skipping it changes no bit and saves its square root.
+            if !d.any_positive() {
+                continue;
+            }
             let q = c.k_b * (d * d.sqrt());
             f[j].fx -= q * ci;
             f[j].fy -= q * si;
@@ -499,6 +504,48 @@ mod tests {
                 d[6 + i],
                 want[i]
             );
+        }
+    }
+
+    #[test]
+    fn a_ball_out_of_contact_in_every_lane_is_skipped_without_changing_a_bit() {
+        // Lane 0's right journal sits 20 μm out along +x (balls near +x loaded), the other
+        // lanes' journals inside the clearance (no ball loaded): the balls towards −x are out of
+        // contact in every lane and skipped; each lane must still equal its scalar evaluation,
+        // and the unloaded lanes' forces be +0, not −0.
+        let cfg = Config::preset();
+        let c = Consts::<f64>::new(&cfg.params(), 2000.0);
+        let cl = Consts::<Lanes<f64, 4>>::splat_from(&c);
+        let balls = Balls::<f64>::new(cfg.bearing.n_b);
+        let (cc, cs) = (0.9f64, 0.435_889_894_354_067_4f64);
+        let xr = [2e-5, 1e-6, -2e-6, 0.0];
+        let yr = [3e-6, 0.0, 1e-6, -3e-6];
+        let xy = |l: usize| [(xr[l], yr[l]), (-xr[l], yr[l])];
+        let lanes: [(Lanes<f64, 4>, Lanes<f64, 4>); 2] =
+            [(Lanes(xr), Lanes(yr)), (Lanes(xr.map(|x| -x)), Lanes(yr))];
+        let got = contacts(&cl, &balls, Lanes([cc; 4]), Lanes([cs; 4]), lanes);
+        for l in 0..4 {
+            let want = contacts(&c, &balls, cc, cs, xy(l));
+            for j in 0..2 {
+                let (g, w) = (got[j], want[j]);
+                for (a, b) in [
+                    (g.fx, w.fx),
+                    (g.fy, w.fy),
+                    (g.q_max, w.q_max),
+                    (g.loaded, w.loaded),
+                ] {
+                    assert_eq!(a.0[l].to_bits(), b.to_bits(), "lane {l} journal {j}");
+                }
+            }
+        }
+        assert!(got[0].loaded.0[0] > 0.0, "lane 0 is in contact");
+        for l in 1..4 {
+            assert_eq!(
+                got[0].fx.0[l].to_bits(),
+                0,
+                "an unloaded lane's force is +0"
+            );
+            assert_eq!(got[0].loaded.0[l], 0.0);
         }
     }
 

@@ -29,6 +29,9 @@ pub trait Real:
     fn max(self, o: Self) -> Self;
     /// 1 where self > 0, else 0: counts loaded balls without a branch.
     fn indicator(self) -> Self;
+    /// Whether any lane is above 0 (false for NaN): a ball out of contact in every lane is
+    /// skipped.
+    fn any_positive(self) -> bool;
 }
 
 /// A scalar floating-point type usable as a lane element.
@@ -66,6 +69,10 @@ macro_rules! impl_scalar {
             #[inline(always)]
             fn indicator(self) -> $t {
                 if self > 0.0 { 1.0 } else { 0.0 }
+            }
+            #[inline(always)]
+            fn any_positive(self) -> bool {
+                self > 0.0
             }
         }
         impl Scalar for $t {
@@ -174,6 +181,11 @@ impl<T: Scalar, const L: usize> Real for Lanes<T, L> {
         }
         r
     }
+    #[inline(always)]
+    fn any_positive(self) -> bool {
+        // No early exit: one vector compare and mask test.
+        self.0.iter().fold(false, |a, &x| a | x.any_positive())
+    }
 }
 
 #[cfg(test)]
@@ -194,5 +206,6 @@ mod tests {
         assert_eq!(a.max(b).0, [1.5, 0.7, 3.25, 1e-7]);
         assert_eq!((a - b).indicator().0, [1.0, 0.0, 1.0, 1.0]);
         assert_eq!(0.0f64.indicator(), 0.0);
+        assert!(a.any_positive() && !Lanes::<f64, 4>([0.0, -1.0, f64::NAN, -0.0]).any_positive());
     }
 }
