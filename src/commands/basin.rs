@@ -2,12 +2,12 @@
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
 //! legend, the label grid, and how fractal the boundary is.
 
-use super::pass::{
-    BackendTally, PartBackend, RunKey, ShardRecord, checkpoint_boundary, chunks, claim_out,
-    failed_mid_run, finish_shard, part_backends, run_chunks,
-};
+use super::chunks::{chunks, run_chunks};
+use super::key::RunKey;
 use super::phases::{Phase, PhaseTime, Phases};
 use super::progress::Progress;
+use super::record::{BackendTally, PartBackend, ShardRecord, finish_shard, part_backends};
+use super::resume::{checkpoint_boundary, claim_out, failed_mid_run};
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{
     MARK_POINTS, Thinned, boundary_fraction, thinned, uncertainty_exponent,

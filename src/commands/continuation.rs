@@ -2,7 +2,8 @@
 //! chain per initial condition), a complete sweep per direction, then the jumps along every
 //! chain (jumps.csv, continuation.md) and the up/down overlay.
 
-use super::pass::{SweepOutcome, run_pass};
+use super::assemble::SweepOutcome;
+use super::driver::run_pass;
 use super::spec::{Continuation, Direction, SweepSpec};
 use crate::analysis::continuation::chain_jumps;
 use crate::engine::backend::Engine;

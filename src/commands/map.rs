@@ -2,7 +2,8 @@
 //! speed: one pass over the whole ensemble (no samples written), then map.csv, the motion,
 //! Lyapunov, amplitude, bearing-load and contact-loss maps and an index.html.
 
-use super::pass::{SweepOutcome, run_pass};
+use super::assemble::SweepOutcome;
+use super::driver::run_pass;
 use super::spec::SweepSpec;
 use crate::engine::backend::Engine;
 use crate::engine::select::select_engines;
@@ -150,7 +151,7 @@ pub fn finish_map(spec: &SweepSpec, out: &SweepOutcome) -> Result<MapOutcome> {
         out.context.clone().unwrap_or_default(),
         spec.ics.len()
     );
-    let command = super::pass::reproduce_command(&out.record.command, &out.record.shards);
+    let command = super::resume::reproduce_command(&out.record.command, &out.record.shards);
     let config = config_differences(&out.record.config);
     files.push(write_map_report(
         &spec.out, &context, &command, &config, &map, &files,

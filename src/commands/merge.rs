@@ -2,9 +2,12 @@
 //! files the run writes in one piece (run.json lists the shards), after checking that they are
 //! the shards of one run, all of them, each complete.
 
+use super::assemble::assemble;
 use super::basin;
+use super::key::RunKey;
 use super::map::finish_map;
-use super::pass::{Pass, RunKey, ShardRecord, assemble, read_shard_record};
+use super::pass::Pass;
+use super::record::{ShardRecord, read_shard_record};
 use crate::error::{Error, Result};
 use crate::report::atomic;
 use crate::report::columnar::Format;

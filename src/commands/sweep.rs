@@ -1,9 +1,10 @@
 //! `gpusweep --speeds …`: the speed sweep end to end, optionally with basin maps linked from its
 //! report, or as a continuation (delegated to `continuation`).
 
+use super::assemble::SweepOutcome;
 use super::basin::{BasinSpec, run_basin};
 use super::continuation::run_continuation;
-use super::pass::{SweepOutcome, run_pass};
+use super::driver::run_pass;
 use super::spec::{SpeedGrid, SweepSpec};
 use crate::engine::backend::Engine;
 use crate::engine::select::select_engines;
@@ -49,7 +50,7 @@ pub fn run_sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result
         }
         let context = out.context.clone().unwrap_or_default();
         let r = out.record.clone();
-        let command = super::pass::reproduce_command(&r.command, &r.shards);
+        let command = super::resume::reproduce_command(&r.command, &r.shards);
         let config = config_differences(cfg);
         let speeds = crate::analysis::regimes::points_of(&out.summaries);
         let coord = crate::model::equations::STATE_COLUMNS[spec.diagram].trim_end_matches("_m");
