@@ -1254,13 +1254,20 @@ fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
         let left = (1.0 - parts_done as f64 / 11.0).max(0.3);
         let at =
             std::time::Duration::from_secs_f64(whole_s * left * rng.below(1000) as f64 / 1000.0);
+        // A finished run redone with --force first removes its index.html: the kill waits for
+        // the new one (without this, a run that had finished left this mode waiting forever).
+        let mut page_gone = !out.join("index.html").exists();
         let hit = loop {
             if child.try_wait().unwrap().is_some() {
                 break false;
             }
             let now = match how {
                 "random" => start.elapsed() >= at,
-                "index.html" => out.join("index.html").exists() && !done,
+                "index.html" => {
+                    let page = out.join("index.html").exists();
+                    page_gone |= !page;
+                    page && (page_gone || !done)
+                }
                 // A final file being written, or every part in: the assembly has begun.
                 _ => {
                     fs::read_dir(&out).is_ok_and(|d| {
