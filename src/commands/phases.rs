@@ -105,6 +105,8 @@ thread_local! {
     /// Time spent in phases nested inside the one this thread is in (taken off the outer one, so
     /// that the phases' times add up to the run's).
     static NESTED: Cell<(Duration, Duration)> = const { Cell::new((Duration::ZERO, Duration::ZERO)) };
+    /// Phases this thread is inside: an inner phase's end gives the line back to the outer one.
+    static DEPTH: Cell<u32> = const { Cell::new(0) };
 }
 
 /// A phase under way: its time is added when it is dropped. Guards nest as scopes do.
@@ -121,8 +123,10 @@ impl Drop for PhaseGuard<'_> {
     fn drop(&mut self) {
         let spent = (self.wall.elapsed(), cpu_now().saturating_sub(self.cpu));
         let inner = NESTED.replace((self.outer.0 + spent.0, self.outer.1 + spent.1));
-        // Between phases the line names the last one, not nothing.
-        if self.before != 0 {
+        // Inside another phase the line names the outer one again; between phases, the last.
+        let depth = DEPTH.get().saturating_sub(1);
+        DEPTH.set(depth);
+        if depth > 0 {
             self.phases.current.store(self.before, Ordering::Relaxed);
         }
         let mut t = self.phases.totals.lock().unwrap_or_else(|e| e.into_inner());
@@ -139,7 +143,10 @@ impl Phases {
         PhaseGuard {
             phases: self,
             phase: p,
-            before: self.current.swap(p as u8, Ordering::Relaxed),
+            before: {
+                DEPTH.set(DEPTH.get() + 1);
+                self.current.swap(p as u8, Ordering::Relaxed)
+            },
             outer: NESTED.replace((Duration::ZERO, Duration::ZERO)),
             wall: Instant::now(),
             cpu: cpu_now(),
@@ -202,6 +209,12 @@ mod tests {
             Some(Phase::Lyapunov),
             "the last one, between phases"
         );
+        ph.time(Phase::Plots, || ());
+        assert_eq!(
+            ph.current(),
+            Some(Phase::Plots),
+            "the last, not the one before it"
+        );
         let r = ph.record();
         assert_eq!(r.len(), PHASES.len());
         let get = |n: &str| r.iter().find(|p| p.phase == n).unwrap().clone();
@@ -213,6 +226,6 @@ mod tests {
         );
         // Spinning is CPU time (the process's, so other threads' count too: no upper bound).
         assert!(d.cpu_s >= 0.1, "{d:?}");
-        assert_eq!(get("plots").wall_s, 0.0);
+        assert_eq!(get("pages").wall_s, 0.0, "a phase never entered");
     }
 }
