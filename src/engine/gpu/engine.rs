@@ -1133,13 +1133,13 @@ impl Engine for GpuEngine {
     }
     fn info(&self) -> BackendInfo {
         let device_busy_s = self.gpu.has_timestamps.then(|| self.busy_s.get());
-        let c = self.counts();
+        let (c, pool) = (self.counts(), self.gpu.pool.counts());
         BackendInfo {
             dispatch_steps: self.dispatch_steps,
             device_busy_s,
             kernel_runs: Some(c.runs),
-            buffers_created: Some(self.gpu.pool.counts().created),
-            buffers_reused: Some(self.gpu.pool.counts().reused),
+            buffers_created: Some(pool.created),
+            buffers_reused: Some(pool.reused),
             dispatches: Some(c.dispatches),
             ..BackendInfo::gpu(&self.gpu.info, &self.reason)
         }
