@@ -8,7 +8,8 @@
 //! blocks are merged pairwise and the new stretch of equal length fills the other half, so the
 //! estimate always rests on BLOCKS equal blocks.
 
-use crate::integrate::pairs::{Pairs, Round};
+use crate::integrate::pairs::{PairEnd, Pairs, Round, perturbed};
+use crate::model::equations::{DIM, State};
 
 /// Estimate for one instance.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -56,13 +57,12 @@ impl<const D: usize> Benettin<D> {
     /// scale that makes distances dimensionless, `d0` the scaled separation kept after each
     /// renormalisation; the perturbation starts along the diagonal.
     pub fn new(states: &[[f64; D]], scales: &[[f64; D]], d0: f64) -> Self {
-        let dir = 1.0 / (D as f64).sqrt();
         let mut batch: Vec<[f64; D]> = states.to_vec();
         batch.extend(
             states
                 .iter()
                 .zip(scales)
-                .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
+                .map(|(s, sc)| perturbed(s, sc, d0)),
         );
         let n = states.len();
         Benettin {
@@ -103,14 +103,7 @@ impl<const D: usize> Benettin<D> {
         mut round: impl FnMut(&mut Pairs<D>, Round) -> Result<(), E>,
     ) -> Result<(), E> {
         debug_assert_eq!(self.periods, 0);
-        let r = Round {
-            first: 0,
-            periods,
-            per_block: (periods / BLOCKS as u32).max(1),
-            block0: 0,
-            n_blocks: BLOCKS as u32,
-        };
-        round(&mut self.pairs(), r)?;
+        round(&mut self.pairs(), Round::whole(periods))?;
         self.periods = periods;
         Ok(())
     }
@@ -195,6 +188,34 @@ impl<const D: usize> Benettin<D> {
                 })
             })
             .collect()
+    }
+}
+
+impl Benettin<DIM> {
+    /// The runs whose first round was done alongside the integration that ended at `states` (the
+    /// references' final states), where the copies ended as `ends` say; they go on with
+    /// `extend`. Every end holds the same number of periods.
+    pub fn resumed(
+        states: &[State<f64>],
+        ends: &[PairEnd],
+        scales: &[State<f64>],
+        d0: f64,
+    ) -> Self {
+        let periods = ends.first().map_or(0, |e| e.periods);
+        assert!(
+            ends.iter().all(|e| e.periods == periods),
+            "resumed runs share their length"
+        );
+        let mut batch = states.to_vec();
+        batch.extend(ends.iter().map(|e| e.partner));
+        Benettin {
+            batch,
+            scales: scales.to_vec(),
+            d0,
+            blocks: ends.iter().map(|e| e.blocks).collect(),
+            ok: ends.iter().map(|e| e.ok).collect(),
+            periods,
+        }
     }
 }
 

@@ -11,10 +11,10 @@ use super::spectrum::{amplitude_spectrum, dominant_lines};
 use super::torus::ball_pass_rotation;
 use crate::engine::backend::Engine;
 use crate::error::Result;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision};
+use crate::integrate::ensemble::{DenseSpectrum, Instance, InstanceResult, Precision};
 use crate::integrate::fixed;
 use crate::integrate::loads::Loads;
-use crate::integrate::pairs::{Pairs, Round};
+use crate::integrate::pairs::{PairEnd, Pairs, Round};
 use crate::model::equations::{DIM, State, XP, YP};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -179,16 +179,7 @@ impl Summary {
     }
 }
 
-/// The scale that makes a state dimensionless: the clearance for displacements, γω for velocities.
-pub fn scale(inst: &Instance) -> State<f64> {
-    std::array::from_fn(|c| {
-        if c < 6 {
-            inst.params.gamma
-        } else {
-            inst.params.gamma * inst.omega
-        }
-    })
-}
+pub use crate::integrate::pairs::scale;
 
 /// `samples` divided by the instance's scale, component by component.
 pub fn scaled(inst: &Instance, samples: &[State<f64>]) -> Vec<State<f64>> {
@@ -307,17 +298,70 @@ fn lyapunov_rounds(
     set: &AnalysisSettings,
     progress: &AtomicU64,
 ) -> Result<Lyapunovs> {
-    let input = |i: usize| inputs[i].expect("idx lists instances with inputs");
-    let starts: Vec<State<f64>> = idx.iter().map(|&i| input(i).start).collect();
+    if idx.is_empty() {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let input = |i: usize| inputs[i].as_ref().expect("idx lists instances with inputs");
     let scales: Vec<State<f64>> = idx.iter().map(|&i| scale(&insts[i])).collect();
     let periodic: Vec<bool> = idx.iter().map(|&i| input(i).periodic).collect();
-    let mut b = Benettin::<DIM>::new(&starts, &scales, set.d0);
+    // Where the engine ran every first round in its run's tail, the run goes on from there.
+    let firsts: Option<Vec<&FirstRound>> = idx.iter().map(|&i| input(i).first.as_ref()).collect();
+    let (mut b, mut revs, mut xp) = match &firsts {
+        Some(f) => {
+            let starts: Vec<State<f64>> = f.iter().map(|f| f.state).collect();
+            let ends: Vec<PairEnd> = f.iter().map(|f| f.pair).collect();
+            (
+                Benettin::resumed(&starts, &ends, &scales, set.d0),
+                set.lyapunov_revs,
+                f.iter().map(|f| f.xp.clone()).collect(),
+            )
+        }
+        None => {
+            let starts: Vec<State<f64>> = idx.iter().map(|&i| input(i).start).collect();
+            (
+                Benettin::<DIM>::new(&starts, &scales, set.d0),
+                0,
+                vec![Vec::new(); idx.len()],
+            )
+        }
+    };
     // Positions (into idx) of the instances still in `b`.
     let mut live: Vec<usize> = (0..idx.len()).collect();
-    let mut est = Vec::new();
-    let mut revs = 0;
-    let mut xp: Vec<Vec<f64>> = vec![Vec::new(); idx.len()];
-    while !live.is_empty() {
+    let mut est = if firsts.is_some() {
+        b.estimates()
+    } else {
+        Vec::new()
+    };
+    loop {
+        if revs > 0 {
+            if 2 * revs > set.max_revs {
+                break;
+            }
+            // Extended: an open λ1, and a positive one the 0–1 test does not (yet) bear out:
+            // both indicators get a longer record before the class can be "undetermined". K of
+            // the continuation alone decides this (it does not depend on the scale of x_p).
+            let keep: Vec<bool> = live
+                .iter()
+                .map(|&j| {
+                    !periodic[j]
+                        && est[j].is_some_and(|l| match lyapunov_sign(&l, &set.thresholds) {
+                            Sign::Open => true,
+                            Sign::Positive => zero_one_k(&xp[j]) <= K01_CHAOS,
+                            _ => false,
+                        })
+                })
+                .collect();
+            b.retain(&keep);
+            live = live
+                .iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(j, _)| *j)
+                .collect();
+            if live.is_empty() {
+                break;
+            }
+        }
         let refs: Vec<Instance> = live.iter().map(|&j| insts[idx[j]].clone()).collect();
         let mut xp_live: Vec<Vec<f64>> = live.iter().map(|&j| std::mem::take(&mut xp[j])).collect();
         // Whole rounds on the engine: the GPU renormalises in its kernel, with no host round trip
@@ -348,30 +392,6 @@ fn lyapunov_rounds(
                 est[j] = e;
             }
         }
-        if 2 * revs > set.max_revs {
-            break;
-        }
-        // Extended: an open λ1, and a positive one the 0–1 test does not (yet) bear out: both
-        // indicators get a longer record before the class can be "undetermined". K of the
-        // continuation alone decides this (it does not depend on the scale of x_p).
-        let keep: Vec<bool> = live
-            .iter()
-            .map(|&j| {
-                !periodic[j]
-                    && est[j].is_some_and(|l| match lyapunov_sign(&l, &set.thresholds) {
-                        Sign::Open => true,
-                        Sign::Positive => zero_one_k(&xp[j]) <= K01_CHAOS,
-                        _ => false,
-                    })
-            })
-            .collect();
-        b.retain(&keep);
-        live = live
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(j, _)| *j)
-            .collect();
     }
     for (v, &i) in xp.iter_mut().zip(idx) {
         let g = insts[i].params.gamma;
@@ -386,10 +406,22 @@ pub type Lyapunovs = (Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>);
 
 /// What λ1 needs from one instance's record: where the Benettin run starts (the final state, on
 /// the attractor) and whether the record is already periodic (then no extended rounds).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct LyapunovInput {
     pub start: State<f64>,
     pub periodic: bool,
+    /// The first round, where the engine ran it in the run's own tail (`Tracking`).
+    pub first: Option<FirstRound>,
+}
+
+/// A first Benettin round of `lyapunov_revs` periods run in the tail of the record's own
+/// integration: where the reference and its partner ended, and the reference's x_p (m) once a
+/// period (the continuation `benettin_round` would have collected).
+#[derive(Clone, Debug)]
+pub struct FirstRound {
+    pub state: State<f64>,
+    pub pair: PairEnd,
+    pub xp: Vec<f64>,
 }
 
 /// The λ1 inputs of each result (None for a failed instance), so that a chunk's results can be
@@ -404,9 +436,18 @@ pub fn lyapunov_inputs(
         .zip(results.par_iter())
         .map(|(inst, r)| {
             let start = *r.samples.last().filter(|_| r.status.is_ok())?;
+            let first = r.tail.as_ref().and_then(|t| {
+                let pair = t.pair.filter(|p| p.periods == set.lyapunov_revs)?;
+                Some(FirstRound {
+                    state: t.state,
+                    pair,
+                    xp: t.xp.iter().take(MAX_K01_SAMPLES).copied().collect(),
+                })
+            });
             Some(LyapunovInput {
                 start,
                 periodic: detect_period(&scaled(inst, &r.samples), &set.thresholds).is_some(),
+                first,
             })
         })
         .collect()
@@ -500,33 +541,58 @@ pub fn dense_spectrum(
     spectrum_of(&xp, steps_per_rev)
 }
 
+/// Highest order (frequency / (ω/2π)) of the waterfall's spectra.
+pub const WATERFALL_ORDER: f64 = 4.0;
+
+/// What a dense x_p window (m, one value per step of `steps_per_rev` a revolution) of `inst`
+/// leaves for the summary and the waterfall: the one reduction of every dense window, whether an
+/// engine ran it beside the record (`Tracking::dense`) or after it.
+pub fn dense_of(inst: &Instance, xp: &[f64], steps_per_rev: u32) -> DenseSpectrum {
+    let (f, a, pp) = spectrum_of(xp, steps_per_rev);
+    let f_rev = inst.omega / std::f64::consts::TAU;
+    let mut lines_hz = [(f64::NAN, f64::NAN); 2];
+    for (k, (fr, am)) in dominant_lines(&f, &a, 2).into_iter().enumerate() {
+        lines_hz[k] = (fr * f_rev, am);
+    }
+    DenseSpectrum {
+        xp_pp: pp,
+        lines_hz,
+        low: f
+            .into_iter()
+            .zip(a)
+            .filter(|p| p.0 <= WATERFALL_ORDER)
+            .collect(),
+    }
+}
+
 /// Most instances whose dense windows are on the host at once (DENSE_REVS × 256 values each).
 pub const DENSE_GROUP: usize = 256;
 
-/// What `keep` makes of the spectrum of each dense window of `revs` revolutions from each
-/// (instance, state at revolution `start_rev`), integrated by `engine` (`Engine::dense_xp`)
-/// DENSE_GROUP at a time; a spectrum is dropped as soon as `keep` has read it.
-fn dense_spectra<T: Send>(
+/// The dense window of `revs` revolutions from each (instance, state at revolution
+/// `start_rev`), integrated by `engine` (`Engine::dense_xp`) DENSE_GROUP at a time and reduced
+/// by `dense_of` as soon as it is on the host.
+fn dense_spectra(
     engine: &mut dyn Engine,
     insts: &[Instance],
     starts: &[State<f64>],
     start_rev: u64,
     revs: u64,
     steps_per_rev: u32,
-    keep: impl Fn(&Instance, Vec<f64>, Vec<f64>, f64) -> T + Sync,
-) -> Result<Vec<T>> {
+) -> Result<Vec<DenseSpectrum>> {
     let mut out = Vec::with_capacity(insts.len());
     for (gi, gs) in insts.chunks(DENSE_GROUP).zip(starts.chunks(DENSE_GROUP)) {
         let xps = engine.dense_xp(gi, gs, start_rev, revs, steps_per_rev)?;
-        out.par_extend(xps.into_par_iter().zip(gi.par_iter()).map(|(xp, inst)| {
-            let (f, a, pp) = spectrum_of(&xp, steps_per_rev);
-            keep(inst, f, a, pp)
-        }));
+        out.par_extend(
+            xps.into_par_iter()
+                .zip(gi.par_iter())
+                .map(|(xp, inst)| dense_of(inst, &xp, steps_per_rev)),
+        );
     }
     Ok(out)
 }
 
-/// Fills `lines_hz` and `xp_pp_dense` of each ok row from a dense window after the final sample.
+/// Fills `lines_hz` and `xp_pp_dense` of each ok row from its dense window: the one the engine
+/// kept beside the record where it did, else one integrated after the final sample.
 pub fn add_dense_lines(
     engine: &mut dyn Engine,
     insts: &[Instance],
@@ -538,61 +604,131 @@ pub fn add_dense_lines(
     let ok: Vec<usize> = (0..insts.len())
         .filter(|&i| results[i].status.is_ok() && !results[i].samples.is_empty())
         .collect();
-    let sel: Vec<Instance> = ok.iter().map(|&i| insts[i].clone()).collect();
-    let starts: Vec<State<f64>> = ok
+    let missing: Vec<usize> = ok
+        .iter()
+        .copied()
+        .filter(|&i| dense_of_result(&results[i]).is_none())
+        .collect();
+    let sel: Vec<Instance> = missing.iter().map(|&i| insts[i].clone()).collect();
+    let starts: Vec<State<f64>> = missing
         .iter()
         .map(|&i| *results[i].samples.last().expect("non-empty"))
         .collect();
-    let lines = dense_spectra(
-        engine,
-        &sel,
-        &starts,
-        start_rev,
-        DENSE_REVS,
-        steps_per_rev,
-        |inst, f, a, pp| {
-            let f_rev = inst.omega / std::f64::consts::TAU;
-            (
-                pp,
-                dominant_lines(&f, &a, 2)
-                    .into_iter()
-                    .map(|(fr, am)| (fr * f_rev, am))
-                    .collect::<Vec<Line>>(),
-            )
-        },
-    )?;
-    for (&i, (pp, l)) in ok.iter().zip(lines) {
-        rows[i].xp_pp_dense = pp;
-        for (k, line) in l.into_iter().enumerate() {
-            rows[i].lines_hz[k] = line;
+    let mut after =
+        dense_spectra(engine, &sel, &starts, start_rev, DENSE_REVS, steps_per_rev)?.into_iter();
+    for &i in &ok {
+        let fill = |rows: &mut [Summary], d: &DenseSpectrum| {
+            rows[i].xp_pp_dense = d.xp_pp;
+            rows[i].lines_hz = d.lines_hz;
+        };
+        match dense_of_result(&results[i]) {
+            Some(d) => fill(rows, d),
+            None => fill(rows, &after.next().expect("one window per missing row")),
         }
     }
     Ok(())
 }
 
-/// Dense x_p spectra up to 4 ω/2π of each picked (instance, final state), for the waterfall:
-/// (ω, [(frequency / (ω/2π), amplitude m)]).
+/// The dense window an engine kept in the tail of `r`'s run, if it did.
+pub fn dense_of_result(r: &InstanceResult) -> Option<&DenseSpectrum> {
+    r.tail.as_ref()?.dense.as_ref()
+}
+
+/// A waterfall speed: an instance and its final state, and its dense spectrum where the engine
+/// kept one beside the record.
+pub type Pick = (Instance, State<f64>, Option<Vec<Line>>);
+
+/// Dense x_p spectra up to WATERFALL_ORDER ω/2π of each pick, for the waterfall:
+/// (ω, [(frequency / (ω/2π), amplitude m)]); a pick without one gets a window of `revs`
+/// revolutions from its final state at revolution `start_rev`.
 pub fn waterfall_spectra(
     engine: &mut dyn Engine,
-    picks: &[(Instance, State<f64>)],
+    picks: &[Pick],
     start_rev: u64,
     revs: u64,
     steps_per_rev: u32,
 ) -> Result<Vec<(f64, Vec<Line>)>> {
-    let insts: Vec<Instance> = picks.iter().map(|p| p.0.clone()).collect();
-    let starts: Vec<State<f64>> = picks.iter().map(|p| p.1).collect();
-    dense_spectra(
-        engine,
-        &insts,
-        &starts,
-        start_rev,
-        revs,
-        steps_per_rev,
-        |inst, f, a, _| {
-            (
-                inst.omega,
-                f.into_iter().zip(a).filter(|p| p.0 <= 4.0).collect(),
-            )
-        },
-    )
+    let missing: Vec<&Pick> = picks.iter().filter(|p| p.2.is_none()).collect();
+    let insts: Vec<Instance> = missing.iter().map(|p| p.0.clone()).collect();
+    let starts: Vec<State<f64>> = missing.iter().map(|p| p.1).collect();
+    let mut after =
+        dense_spectra(engine, &insts, &starts, start_rev, revs, steps_per_rev)?.into_iter();
+    Ok(picks
+        .iter()
+        .map(|p| {
+            let low = match &p.2 {
+                Some(low) => low.clone(),
+                None => after.next().expect("one window per missing pick").low,
+            };
+            (p.0.omega, low)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::cpu::CpuEngine;
+    use crate::integrate::ensemble::{DenseWindow, Schedule, Tracking};
+    use crate::model::config::Config;
+
+    #[test]
+    fn the_runs_tail_gives_the_analysis_what_integrating_after_the_record_gave_bit_for_bit() {
+        // Default preset, short runs: some speeds leave λ1 open after the first round (extended
+        // from the tail's ends), 2400 rad/s does not.
+        let cfg = Config::preset();
+        let sched = Schedule {
+            steps_per_rev: 256,
+            transient_revs: 200,
+            record_revs: 40,
+        };
+        let insts: Vec<Instance> = [1955.0, 2200.0, 2205.0, 2400.0]
+            .iter()
+            .map(|&w| Instance::new(&cfg, w, 0, [0.0; DIM]))
+            .collect();
+        let set = AnalysisSettings {
+            max_revs: 320,
+            ..AnalysisSettings::for_precision(Precision::F64, 80)
+        };
+        let mut engine = CpuEngine::rk4_f64(sched, "test");
+        let reduce = |i: &Instance, xp: &[f64]| dense_of(i, xp, sched.steps_per_rev);
+        let track = Tracking {
+            revs: set.lyapunov_revs,
+            pair_d0: Some(set.d0),
+            dense: Some(DenseWindow {
+                revs: DENSE_REVS as u32,
+                reduce: &reduce,
+            }),
+        };
+        let p = AtomicU64::new(0);
+        let n = insts.len();
+        let after = engine.integrate(&insts, &p).unwrap().take(0..n).unwrap();
+        let tailed = engine
+            .integrate_tracking(&insts, &track, &p)
+            .unwrap()
+            .take(0..n)
+            .unwrap();
+        let rows = |results: &[InstanceResult], engine: &mut CpuEngine| {
+            let next = sched.total_revs();
+            let mut rows = analyze_chunk(engine, &insts, results, next, &set, &p).unwrap();
+            add_dense_lines(engine, &insts, results, &mut rows, next, 256).unwrap();
+            rows
+        };
+        let (ra, rb) = (rows(&after, &mut engine), rows(&tailed, &mut engine));
+        for ((a, b), (ta, tb)) in ra.iter().zip(&rb).zip(after.iter().zip(&tailed)) {
+            let tail = tb.tail.as_ref().expect("the CPU engine follows the tail");
+            assert!(ta.tail.is_none());
+            assert_eq!(tail.xp.len(), set.lyapunov_revs as usize);
+            assert!(tail.dense.is_some() && tail.pair.is_some_and(|p| p.ok));
+            // The record is the run's without a tail; the analysis the same to the bit (Debug
+            // prints every f64 exactly).
+            assert_eq!((&ta.samples, &ta.loads), (&tb.samples, &tb.loads));
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "{} rad/s", a.omega);
+        }
+        let revs: Vec<u32> = rb.iter().map(|r| r.lyapunov.unwrap().revs).collect();
+        assert!(
+            revs.contains(&80) && revs.iter().any(|&r| r > 80),
+            "both a first round alone and extensions from the tail's ends: {revs:?}"
+        );
+    }
 }

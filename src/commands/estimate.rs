@@ -167,8 +167,15 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             // Each analysed instance's summary, sets and diagram points, and the dense windows
             // of a group.
             memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
-            if n <= DENSE_LIMIT {
-                memory += n.min(DENSE_GROUP as u64) * DENSE_REVS * s.steps_per_rev as u64 * 8;
+            let window = DENSE_REVS * s.steps_per_rev as u64 * 8;
+            if engine.follows_tail() {
+                // Each result of a chunk holds its tail (x_p once a revolution, a reduced
+                // spectrum of about 4·DENSE_REVS lines); each worker one block of windows.
+                let lyap = spec.lyapunov_revs.unwrap_or(0) as u64;
+                memory += chunk * (lyap * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
+                memory += rayon::current_num_threads() as u64 * 8 * window;
+            } else if n <= DENSE_LIMIT {
+                memory += n.min(DENSE_GROUP as u64) * window;
             }
         } else {
             memory += n * (size_of::<Summary>() as u64 + 4000 + BASIN_MARK_BYTES);
@@ -216,7 +223,8 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         } else {
             0
         };
-    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs {
+    // A tail holds the dense window; an engine without one integrates it after the first round.
+    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs && !engine.follows_tail() {
         DENSE_REVS
     } else {
         0

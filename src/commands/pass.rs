@@ -16,7 +16,9 @@ use crate::analysis::torus::ball_pass_phase;
 use crate::engine::backend::Engine;
 use crate::error::Result;
 use crate::integrate::dop853::StepStats;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision};
+use crate::integrate::ensemble::{
+    DenseSpectrum, DenseWindow, Instance, InstanceResult, Precision, Tracking,
+};
 use crate::model::config::Config;
 use crate::model::equations::{self as eq, State};
 use crate::report::columnar::Format;
@@ -112,7 +114,12 @@ impl<'a> Pass<'a> {
         let mut samples = cp.samples_writer(&range)?;
         let mut d = PartData::default();
         let ph = &*self.phases;
-        let mut pending = ph.time(Phase::Integration, || engine.integrate(&insts, progress))?;
+        // λ1's partner and the dense window ride along the run itself where the engine can.
+        let reduce = |inst: &Instance, xp: &[f64]| summary::dense_of(inst, xp, sched.steps_per_rev);
+        let track = self.tracking(&reduce);
+        let mut pending = ph.time(Phase::Integration, || {
+            engine.integrate_tracking(&insts, &track, progress)
+        })?;
         // Whole groups per batch (a batch is what is on the host at once: bounded memory).
         let group = if self.direction.is_some() {
             self.per_speed
@@ -195,6 +202,35 @@ impl<'a> Pass<'a> {
         Ok((d, samples))
     }
 
+    /// The tail each run goes on with past its record (`Tracking`): λ1's first round of
+    /// `lyapunov_revs` revolutions and the dense window of DENSE_REVS at its start, the same
+    /// revolutions the analysis integrated after the record before, so that one integration
+    /// per instance serves the whole analysis.
+    fn tracking<'r>(
+        &self,
+        reduce: &'r (dyn Fn(&Instance, &[f64]) -> DenseSpectrum + Sync),
+    ) -> Tracking<'r> {
+        let Some(set) = &self.analysis else {
+            return Tracking::default();
+        };
+        let dense = self.n <= DENSE_LIMIT && !self.spec.map;
+        let revs = if set.lyapunov_revs > 0 {
+            set.lyapunov_revs
+        } else if dense {
+            DENSE_REVS as u32
+        } else {
+            0
+        };
+        Tracking {
+            revs,
+            pair_d0: (set.lyapunov_revs > 0).then_some(set.d0),
+            dense: (dense && DENSE_REVS <= revs as u64).then_some(DenseWindow {
+                revs: DENSE_REVS as u32,
+                reduce,
+            }),
+        }
+    }
+
     /// Instances [start, end) in the order this pass visits them (a down pass from the top).
     fn instances(&self, start: u64, end: u64) -> Vec<Instance> {
         let (n, m) = (self.n, self.per_speed);
@@ -237,7 +273,7 @@ impl<'a> Pass<'a> {
         more: &[Vec<f64>],
         start: u64,
         g: &mut PartData,
-        picks: &mut Vec<(Instance, State<f64>)>,
+        picks: &mut Vec<summary::Pick>,
     ) -> Result<()> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
@@ -267,6 +303,7 @@ impl<'a> Pass<'a> {
                 picks.push((
                     insts[k].clone(),
                     *res.samples.last().expect("ok has samples"),
+                    summary::dense_of_result(res).map(|d| d.low.clone()),
                 ));
             }
             // A double section where the class changes from the previous speed (a regime's

@@ -2,7 +2,7 @@
 //! description of the machine that ran, for run.json.
 
 use crate::error::Result;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
+use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Tracking};
 use crate::integrate::pairs::{Pairs, Round};
 use crate::integrate::reference::Tolerances;
 use crate::model::equations::{DIM, State, XP};
@@ -198,6 +198,22 @@ pub trait Engine: Send {
     /// returned Pending, at most `batch_size` at a time.
     fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
         Ok(Box::new(Ready(self.run_chunk(insts, progress)?)))
+    }
+    /// Whether `integrate_tracking` follows the tail it is given.
+    fn follows_tail(&self) -> bool {
+        false
+    }
+    /// `integrate`, following `track` in the same integration where this engine can (each
+    /// result's `pair` and `dense`). This default follows nothing: the results come back without
+    /// them, and the caller integrates them after the record.
+    fn integrate_tracking(
+        &mut self,
+        insts: &[Instance],
+        track: &Tracking,
+        progress: &AtomicU64,
+    ) -> Result<Box<dyn Pending>> {
+        let _ = track;
+        self.integrate(insts, progress)
     }
     /// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution
     /// with this engine's integrator; a state that fails becomes NaN.

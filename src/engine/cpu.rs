@@ -1,8 +1,8 @@
 //! The CPU engine: the SIMD fixed-step RK4 ensemble in either precision, or the DOP853 reference.
 
-use super::backend::{BackendInfo, Engine, Method};
+use super::backend::{BackendInfo, Engine, Method, Pending, Ready};
 use crate::error::Result;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
+use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Tracking};
 use crate::integrate::reference::{self, Tolerances};
 use crate::integrate::{cancel, fixed};
 use crate::model::equations::State;
@@ -61,5 +61,24 @@ impl Engine for CpuEngine {
         // The integrators return early on a stop request; what they hold then is incomplete.
         cancel::check()?;
         Ok(results)
+    }
+    fn follows_tail(&self) -> bool {
+        self.method == Method::Rk4
+    }
+    fn integrate_tracking(
+        &mut self,
+        insts: &[Instance],
+        track: &Tracking,
+        progress: &AtomicU64,
+    ) -> Result<Box<dyn Pending>> {
+        let (s, t) = (self.sched, *track);
+        let results = match (self.method, self.precision) {
+            // DOP853's steps do not fall on a fixed grid: it follows nothing.
+            (Method::Adaptive, _) => reference::run(insts, s, self.tol, progress),
+            (Method::Rk4, Precision::F64) => fixed::run_tracking::<f64>(insts, s, t, progress),
+            (Method::Rk4, Precision::F32) => fixed::run_tracking::<f32>(insts, s, t, progress),
+        };
+        cancel::check()?;
+        Ok(Box::new(Ready(results)))
     }
 }

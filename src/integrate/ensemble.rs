@@ -3,6 +3,7 @@
 
 use super::dop853::StepStats;
 use super::loads::Loads;
+use super::pairs::PairEnd;
 use crate::model::config::{Config, ModelParams};
 use crate::model::equations::State;
 use serde::Serialize;
@@ -201,6 +202,9 @@ pub struct InstanceResult {
     pub stats: StepStats,
     /// None when the record window has no instants (one sample) or the instance failed.
     pub loads: Option<Loads>,
+    /// What the run's tail left (`Tracking`), where the engine followed one (boxed: most
+    /// results of most runs have none).
+    pub tail: Option<Box<Tail>>,
 }
 
 impl InstanceResult {
@@ -210,6 +214,7 @@ impl InstanceResult {
             samples: Vec::new(),
             stats,
             loads: None,
+            tail: None,
         }
     }
 
@@ -220,8 +225,59 @@ impl InstanceResult {
             samples: Vec::with_capacity(record as usize),
             stats: StepStats::default(),
             loads: None,
+            tail: None,
         }
     }
+}
+
+/// What a pass follows beside each instance's run besides its record, in the same integration:
+/// a tail of `revs` revolutions past the record's last sample (t_N), along which the reference
+/// goes on (its x_p once a revolution continues the record for the 0–1 and ψ tests), its
+/// Benettin partner starts at t_N (the first round of λ1), and the first `dense.revs` are
+/// sampled at every step (the spectra). The record, its samples and loads are those of the run
+/// without a tail. An engine that cannot leaves `InstanceResult::tail` empty, and the pass
+/// integrates these after the record instead.
+#[derive(Clone, Copy, Default)]
+pub struct Tracking<'a> {
+    /// Revolutions past the record (0: no tail).
+    pub revs: u32,
+    /// The partner's scaled separation d0 (`pairs::scale`), renormalised after every
+    /// revolution; None: no partner.
+    pub pair_d0: Option<f64>,
+    pub dense: Option<DenseWindow<'a>>,
+}
+
+/// x_p (m) at the start of every step of the first `revs` revolutions of the tail (at most the
+/// tail), handed to `reduce` where it was integrated: a 64-revolution window is 16 384 values
+/// an instance, too many to keep for a whole chunk.
+#[derive(Clone, Copy)]
+pub struct DenseWindow<'a> {
+    pub revs: u32,
+    pub reduce: &'a (dyn Fn(&Instance, &[f64]) -> DenseSpectrum + Sync),
+}
+
+/// What the tail of one instance left (`Tracking`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tail {
+    /// x_p (m) at the end of each tail revolution, while the state stayed sane.
+    pub xp: Vec<f64>,
+    /// The reference's state at the tail's end, SI.
+    pub state: State<f64>,
+    /// The Benettin partner's first round (false `ok` where the tail's reference failed).
+    pub pair: Option<PairEnd>,
+    pub dense: Option<DenseSpectrum>,
+}
+
+/// What a dense window leaves (analysis::summary makes it): its peak-to-peak x_p, its two
+/// strongest spectral lines, and its amplitude spectrum up to a few ω/2π (the waterfall's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DenseSpectrum {
+    /// max − min of x_p over the window, m.
+    pub xp_pp: f64,
+    /// (frequency Hz, amplitude m) of the two strongest lines (NaN where fewer).
+    pub lines_hz: [(f64, f64); 2],
+    /// (frequency / (ω/2π), amplitude m) up to the waterfall's highest order.
+    pub low: Vec<(f64, f64)>,
 }
 
 /// Numeric precision of an integration path.

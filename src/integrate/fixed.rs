@@ -6,8 +6,11 @@
 //! arithmetic twin of the WGSL kernel: same tables, same rotations, same RK4 sequence.
 
 use super::dop853::StepStats;
-use super::ensemble::{Instance, InstanceResult, Schedule, Status, is_sane, table_groups};
+use super::ensemble::{
+    Instance, InstanceResult, Schedule, Status, Tail, Tracking, is_sane, table_groups,
+};
 use super::loads::{LaneLoads, LoadTotals};
+use super::pairs::{BLOCKS, PairEnd, Round, perturbed, renormalise, scale};
 use super::rk4::{RK4_C_HALF_STEPS, rk4_step};
 use crate::model::config::ModelParams;
 use crate::model::equations::{self as eq, Balls, Consts, DIM, Phase, State};
@@ -67,6 +70,8 @@ pub struct EnsembleSetup<'a, E> {
     pub cage_ratio: f64,
     pub sched: Schedule,
     pub progress: &'a AtomicU64,
+    /// What the run follows besides its samples (none for `advance`).
+    pub track: Tracking<'a>,
 }
 
 /// One instance's inputs in kernel precision (the CPU side of the GPU's per-instance buffer):
@@ -141,6 +146,20 @@ struct LaneBlock<E: Scalar, const L: usize> {
     s: State<Lanes<E, L>>,
 }
 
+/// Lane `l` of a lane state, in f64.
+#[inline(always)]
+fn lane<E: Scalar, const L: usize>(s: &State<Lanes<E, L>>, l: usize) -> State<f64> {
+    std::array::from_fn(|i| s[i].0[l].to_f64())
+}
+
+/// Sets lane `l` of a lane state (rounded to the kernel's precision).
+#[inline(always)]
+fn set_lane<E: Scalar, const L: usize>(s: &mut State<Lanes<E, L>>, l: usize, v: &State<f64>) {
+    for i in 0..DIM {
+        s[i].0[l] = E::from_f64(v[i]);
+    }
+}
+
 /// Packs up to L instances (unused lanes repeat the last) starting from `start` states.
 #[inline(always)]
 fn load_block<E: Scalar, const L: usize>(
@@ -167,35 +186,176 @@ fn load_block<E: Scalar, const L: usize>(
         b.h.0[l] = p.h;
         b.c0.0[l] = p.cage0.0;
         b.s0.0[l] = p.cage0.1;
-        for i in 0..DIM {
-            b.s[i].0[l] = E::from_f64(st[i]);
-        }
+        set_lane(&mut b.s, l, st);
     }
     b
 }
 
 impl<E: Scalar, const L: usize> LaneBlock<E, L> {
-    /// Integrates revolution `rev` (cage phase from the revolution count), adding the bearing
-    /// loads at every step end to `loads` when given.
+    /// Integrates revolution `rev` (cage phase from the revolution count) from `s` with this
+    /// block's constants; `on_step` sees every step end's state and cage orientation.
     #[inline(always)]
-    fn rev(&mut self, sh: &EnsembleSetup<E>, rev: u64, loads: Option<&mut LaneLoads<Lanes<E, L>>>) {
+    fn rev_of(
+        &self,
+        sh: &EnsembleSetup<E>,
+        rev: u64,
+        s: &mut State<Lanes<E, L>>,
+        on_step: impl FnMut(&State<Lanes<E, L>>, (Lanes<E, L>, Lanes<E, L>)),
+    ) {
         let (pc, ps) = rev_cage::<E>(sh.cage_ratio, rev);
         let (rc, rs) = rotate(self.c0, self.s0, Lanes::splat(pc), Lanes::splat(ps));
+        integrate_rev(&self.c, &sh.balls, sh.table, self.h, rc, rs, s, on_step);
+    }
+
+    /// Integrates revolution `rev` of the block's own state, adding the bearing loads at every
+    /// step end to `loads` when given.
+    #[inline(always)]
+    fn rev(&mut self, sh: &EnsembleSetup<E>, rev: u64, loads: Option<&mut LaneLoads<Lanes<E, L>>>) {
+        let mut s = self.s;
         let (c, balls) = (&self.c, &sh.balls);
         match loads {
-            None => integrate_rev(c, balls, sh.table, self.h, rc, rs, &mut self.s, |_, _| {}),
-            Some(acc) => integrate_rev(
-                c,
-                balls,
-                sh.table,
-                self.h,
-                rc,
-                rs,
-                &mut self.s,
-                |s, (cc, cs)| {
-                    acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
-                },
-            ),
+            None => self.rev_of(sh, rev, &mut s, |_, _| {}),
+            Some(acc) => self.rev_of(sh, rev, &mut s, |s, (cc, cs)| {
+                acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
+            }),
+        }
+        self.s = s;
+    }
+}
+
+/// The tail of one block (`Tracking`): where it begins, the partner lanes with their Benettin
+/// ends, the reference's x_p once a revolution and the dense window's x_p, per lane.
+struct Tracked<E: Scalar, const L: usize> {
+    /// The record's last revolution (the tail's first) and the tail's end.
+    from: u64,
+    to: u64,
+    partner: Option<State<Lanes<E, L>>>,
+    ends: Vec<PairEnd>,
+    /// Per lane: false once its reference left the sane range in the tail.
+    ok: Vec<bool>,
+    xp: Vec<Vec<f64>>,
+    dense_to: u64,
+    dense: Vec<Vec<f64>>,
+}
+
+impl<E: Scalar, const L: usize> Tracked<E, L> {
+    fn new(sh: &EnsembleSetup<E>, n: usize) -> Self {
+        let t = &sh.track;
+        let from = sh.sched.total_revs();
+        let to = from + t.revs as u64;
+        let dense_to = from + t.dense.map_or(0, |d| d.revs.min(t.revs)) as u64;
+        let len = ((dense_to - from) * sh.sched.steps_per_rev as u64) as usize + 1;
+        let paired = if t.pair_d0.is_some() { n } else { 0 };
+        Tracked {
+            from,
+            to,
+            partner: None,
+            ends: vec![
+                PairEnd {
+                    partner: [0.0; DIM],
+                    blocks: [0.0; BLOCKS],
+                    ok: true,
+                    periods: t.revs,
+                };
+                paired
+            ],
+            ok: vec![true; n],
+            xp: vec![Vec::with_capacity(t.revs as usize); if to > from { n } else { 0 }],
+            dense_to,
+            dense: vec![Vec::with_capacity(len); if dense_to > from { n } else { 0 }],
+        }
+    }
+
+    fn dense_on(&self, rev: u64) -> bool {
+        (self.from..self.dense_to).contains(&rev)
+    }
+
+    /// At the tail's start (`b` at t_N): starts the partner and the dense window.
+    fn begin(&mut self, sh: &EnsembleSetup<E>, insts: &[Instance], b: &LaneBlock<E, L>) {
+        if let Some(d0) = sh.track.pair_d0 {
+            let mut p = b.s;
+            for (l, inst) in insts.iter().enumerate() {
+                set_lane(&mut p, l, &perturbed(&lane(&b.s, l), &scale(inst), d0));
+            }
+            self.partner = Some(p);
+        }
+        for (l, v) in self.dense.iter_mut().enumerate() {
+            v.push(b.s[eq::XP].0[l].to_f64());
+        }
+    }
+
+    /// After tail revolution `rev` of the reference `b`: marks lanes whose reference failed,
+    /// keeps x_p, advances the partner through the same revolution and renormalises it against
+    /// the reference (in f64, as `Pairs` does on the host).
+    fn end_rev(
+        &mut self,
+        sh: &EnsembleSetup<E>,
+        insts: &[Instance],
+        b: &LaneBlock<E, L>,
+        rev: u64,
+        recorded: impl Fn(usize) -> bool,
+    ) {
+        for (l, (ok, xp)) in self.ok.iter_mut().zip(&mut self.xp).enumerate() {
+            *ok = *ok && recorded(l) && is_sane(lane(&b.s, l));
+            if *ok {
+                xp.push(b.s[eq::XP].0[l].to_f64());
+            }
+        }
+        let (Some(p), Some(d0)) = (self.partner.as_mut(), sh.track.pair_d0) else {
+            return;
+        };
+        b.rev_of(sh, rev, p, |_, _| {});
+        let block = Round::whole(sh.track.revs).block((rev - self.from) as u32);
+        for (l, (e, inst)) in self.ends.iter_mut().zip(insts).enumerate() {
+            if !self.ok[l] {
+                e.ok = false;
+            }
+            if !e.ok {
+                continue;
+            }
+            let mut q = lane(p, l);
+            match renormalise(&lane(&b.s, l), &mut q, &scale(inst), d0) {
+                Some(ln) => {
+                    e.blocks[block] += ln;
+                    set_lane(p, l, &q);
+                }
+                None => e.ok = false,
+            }
+        }
+    }
+
+    /// Hands each ok result its tail.
+    fn finish(
+        self,
+        sh: &EnsembleSetup<E>,
+        insts: &[Instance],
+        b: &LaneBlock<E, L>,
+        out: &mut [InstanceResult],
+    ) {
+        if self.to == self.from {
+            return;
+        }
+        let steps = ((self.dense_to - self.from) * sh.sched.steps_per_rev as u64) as usize;
+        let mut xp = self.xp.into_iter();
+        for (l, o) in out.iter_mut().enumerate() {
+            let xp = xp.next().expect("a tail per lane");
+            if !o.status.is_ok() {
+                continue;
+            }
+            let pair = self.ends.get(l).map(|e| PairEnd {
+                partner: self.partner.as_ref().map_or([0.0; DIM], |p| lane(p, l)),
+                ..*e
+            });
+            let dense = match (self.dense.get(l), sh.track.dense) {
+                (Some(v), Some(d)) if self.ok[l] => Some((d.reduce)(&insts[l], &v[..steps])),
+                _ => None,
+            };
+            o.tail = Some(Box::new(Tail {
+                xp,
+                state: lane(&b.s, l),
+                pair,
+                dense,
+            }));
         }
     }
 }
@@ -214,32 +374,52 @@ fn integrate_block<E: Scalar, const L: usize>(
     }
     let mut acc = LaneLoads::<Lanes<E, L>>::new();
     let mut totals = vec![LoadTotals::default(); n];
+    let mut tr = Tracked::<E, L>::new(sh, n);
     let total = sh.sched.total_revs();
-    for rev in 0..=total {
+    for rev in 0..=tr.to {
         // A stop asked for mid-chunk: the block's results are dropped with the chunk.
         if super::cancel::requested() {
             return;
         }
-        if rev >= sh.sched.transient_revs {
+        if (sh.sched.transient_revs..=total).contains(&rev) {
             for (l, o) in out.iter_mut().enumerate() {
                 if o.status.is_ok() {
-                    o.samples
-                        .push(std::array::from_fn(|i| b.s[i].0[l].to_f64()));
+                    o.samples.push(lane(&b.s, l));
                 }
             }
         }
-        if rev == total {
+        if rev == tr.to {
             break;
         }
-        if rev >= sh.sched.transient_revs {
-            b.rev(sh, rev, Some(&mut acc));
-            acc.flush(&mut totals);
-        } else {
-            b.rev(sh, rev, None);
+        if rev == total {
+            tr.begin(sh, insts, &b);
         }
-        for (l, o) in out.iter_mut().enumerate() {
-            if o.status.is_ok() && !is_sane((0..DIM).map(|i| b.s[i].0[l].to_f64())) {
-                *o = InstanceResult::failed(Status::Diverged { rev }, StepStats::default());
+        let recording = (sh.sched.transient_revs..total).contains(&rev);
+        if tr.dense_on(rev) {
+            let mut s = b.s;
+            let dense = &mut tr.dense;
+            b.rev_of(sh, rev, &mut s, |s, _| {
+                for (l, v) in dense.iter_mut().enumerate() {
+                    v.push(s[eq::XP].0[l].to_f64());
+                }
+            });
+            b.s = s;
+        } else {
+            b.rev(sh, rev, recording.then_some(&mut acc));
+        }
+        if recording {
+            acc.flush(&mut totals);
+        }
+        if rev < total {
+            for (l, o) in out.iter_mut().enumerate() {
+                if o.status.is_ok() && !is_sane(lane(&b.s, l)) {
+                    *o = InstanceResult::failed(Status::Diverged { rev }, StepStats::default());
+                }
+            }
+        } else {
+            tr.end_rev(sh, insts, &b, rev, |l| out[l].status.is_ok());
+            if tr.partner.is_some() {
+                sh.progress.fetch_add(n as u64, Ordering::Relaxed);
             }
         }
         sh.progress.fetch_add(n as u64, Ordering::Relaxed);
@@ -255,6 +435,7 @@ fn integrate_block<E: Scalar, const L: usize>(
             o.loads = t.finish();
         }
     }
+    tr.finish(sh, insts, &b, out);
 }
 
 /// What a block of lanes does: integrate the whole schedule, or advance given states by one
@@ -378,6 +559,7 @@ impl<'a, E: Scalar> EnsembleSetup<'a, E> {
         table: &'a PhaseTable<E>,
         sched: Schedule,
         progress: &'a AtomicU64,
+        track: Tracking<'a>,
     ) -> Self {
         EnsembleSetup {
             table,
@@ -385,6 +567,7 @@ impl<'a, E: Scalar> EnsembleSetup<'a, E> {
             cage_ratio: p.cage_ratio,
             sched,
             progress,
+            track,
         }
     }
 }
@@ -395,12 +578,13 @@ fn for_each_group<E: Scalar, T: Send>(
     per: &mut [T],
     sched: Schedule,
     progress: &AtomicU64,
+    track: Tracking,
     job: impl for<'b> Fn(&'b mut [T]) -> BlockJob<'b> + Sync,
 ) {
     for g in table_groups(insts) {
         let p = &insts[g.start].params;
         let table = PhaseTable::<E>::new(sched.steps_per_rev, p.cage_ratio);
-        let sh = EnsembleSetup::new(p, &table, sched, progress);
+        let sh = EnsembleSetup::new(p, &table, sched, progress, track);
         for_each_block(&sh, &insts[g.clone()], &mut per[g], &job);
     }
 }
@@ -418,9 +602,9 @@ pub fn advance<E: Scalar>(
         transient_revs: 0,
         record_revs: 1,
     };
-    for_each_group::<E, _>(instances, states, sched, &progress, |s| BlockJob::Advance {
-        states: s,
-        rev,
+    let none = Tracking::default();
+    for_each_group::<E, _>(instances, states, sched, &progress, none, |s| {
+        BlockJob::Advance { states: s, rev }
     });
 }
 
@@ -430,8 +614,22 @@ pub fn run<E: Scalar>(
     sched: Schedule,
     progress: &AtomicU64,
 ) -> Vec<InstanceResult> {
+    run_tracking::<E>(instances, sched, Tracking::default(), progress)
+}
+
+/// `run`, with the tail `track` in the same integration: each lane's reference goes on past the
+/// record with its Benettin partner beside it, its dense window reduced in the worker that
+/// integrated it (each result's `tail`).
+pub fn run_tracking<E: Scalar>(
+    instances: &[Instance],
+    sched: Schedule,
+    track: Tracking,
+    progress: &AtomicU64,
+) -> Vec<InstanceResult> {
     let mut out = vec![InstanceResult::failed(Status::Ok, StepStats::default()); instances.len()];
-    for_each_group::<E, _>(instances, &mut out, sched, progress, |o| BlockJob::Run(o));
+    for_each_group::<E, _>(instances, &mut out, sched, progress, track, |o| {
+        BlockJob::Run(o)
+    });
     out
 }
 
@@ -493,7 +691,7 @@ fn dense_with(
 pub fn run_scalar<E: Scalar>(inst: &Instance, sched: Schedule) -> InstanceResult {
     let progress = AtomicU64::new(0);
     let table = PhaseTable::<E>::new(sched.steps_per_rev, inst.params.cage_ratio);
-    let sh = EnsembleSetup::new(&inst.params, &table, sched, &progress);
+    let sh = EnsembleSetup::new(&inst.params, &table, sched, &progress, Tracking::default());
     let mut out = [InstanceResult::failed(Status::Ok, StepStats::default())];
     integrate_block::<E, 1>(&sh, std::slice::from_ref(inst), &mut out);
     let [o] = out;

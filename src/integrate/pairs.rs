@@ -20,10 +20,37 @@ pub struct Round {
 }
 
 impl Round {
+    /// The first round of a run of `periods` periods: BLOCKS blocks, the last taking any
+    /// remainder.
+    pub fn whole(periods: u32) -> Round {
+        Round {
+            first: 0,
+            periods,
+            per_block: (periods / BLOCKS as u32).max(1),
+            block0: 0,
+            n_blocks: BLOCKS as u32,
+        }
+    }
+
     /// The block period k of the round (0-based) adds to.
     pub fn block(&self, k: u32) -> usize {
         (self.block0 + (k / self.per_block).min(self.n_blocks - 1)) as usize
     }
+}
+
+/// Where a perturbed copy integrated alongside its reference's own run ended (the tracked
+/// partner of integrate::ensemble::Tracking): the first round of a Benettin run,
+/// `Round::whole(periods)`, done inside the integration, from which `Benettin::resumed` goes on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairEnd {
+    /// The copy's state when the run ended, SI.
+    pub partner: crate::model::equations::State<f64>,
+    /// Σ ln(d/d0) over each block.
+    pub blocks: [f64; BLOCKS],
+    /// False once the separation was not a positive finite number.
+    pub ok: bool,
+    /// Periods the copy was carried.
+    pub periods: u32,
 }
 
 /// The pairs of a Benettin run: `batch` holds the reference states first, then their perturbed
@@ -53,17 +80,11 @@ impl<const D: usize> Pairs<'_, D> {
     pub fn renormalise(&mut self, b: usize) {
         let n = self.len();
         for i in 0..n {
-            let (r, p) = (self.batch[i], self.batch[n + i]);
-            let d = (0..D)
-                .map(|c| ((p[c] - r[c]) / self.scales[i][c]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            if !(d.is_finite() && d > 0.0 && self.ok[i]) {
-                self.ok[i] = false;
-                continue;
+            let r = self.batch[i];
+            match renormalise(&r, &mut self.batch[n + i], &self.scales[i], self.d0) {
+                Some(ln) if self.ok[i] => self.blocks[i][b] += ln,
+                _ => self.ok[i] = false,
             }
-            self.blocks[i][b] += (d / self.d0).ln();
-            self.batch[n + i] = std::array::from_fn(|c| r[c] + (p[c] - r[c]) * (self.d0 / d));
         }
     }
 
@@ -80,6 +101,45 @@ impl<const D: usize> Pairs<'_, D> {
         }
         Ok(())
     }
+}
+
+/// Renormalises the perturbed copy `p` of reference `r` to the scaled separation `d0` and
+/// returns ln(d/d0), d the separation before; None (and `p` untouched) where d is not a positive
+/// finite number. The one copy of the host's arithmetic: `Pairs` and the CPU kernel's tracked
+/// partner (integrate::fixed) both call it.
+pub fn renormalise<const D: usize>(
+    r: &[f64; D],
+    p: &mut [f64; D],
+    scale: &[f64; D],
+    d0: f64,
+) -> Option<f64> {
+    let d = (0..D)
+        .map(|c| ((p[c] - r[c]) / scale[c]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    if !(d.is_finite() && d > 0.0) {
+        return None;
+    }
+    *p = std::array::from_fn(|c| r[c] + (p[c] - r[c]) * (d0 / d));
+    Some((d / d0).ln())
+}
+
+/// The perturbed copy of `state` a Benettin run starts from: `d0` (scaled) along the diagonal.
+pub fn perturbed<const D: usize>(state: &[f64; D], scale: &[f64; D], d0: f64) -> [f64; D] {
+    let dir = 1.0 / (D as f64).sqrt();
+    std::array::from_fn(|c| state[c] + d0 * dir * scale[c])
+}
+
+/// The scale that makes a state dimensionless: the clearance for displacements, γω for
+/// velocities (the separations of a Benettin run are measured in it).
+pub fn scale(inst: &crate::integrate::ensemble::Instance) -> crate::model::equations::State<f64> {
+    std::array::from_fn(|c| {
+        if c < 6 {
+            inst.params.gamma
+        } else {
+            inst.params.gamma * inst.omega
+        }
+    })
 }
 
 /// A block's log-stretch kept as a product m·2^(32·e) on a device without a logarithm: each

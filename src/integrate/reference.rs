@@ -167,6 +167,7 @@ pub fn integrate_instance(
         samples,
         stats,
         loads: totals.finish(),
+        tail: None,
     }
 }
 
