@@ -187,10 +187,12 @@ mod tests {
     fn a_phase_adds_its_wall_and_cpu_time_and_is_named_while_it_runs() {
         let ph = Phases::default();
         assert_eq!(ph.current(), None);
+        // Spins for at least `d` of wall time and of this thread's CPU time: on a loaded
+        // machine a wall-time spin alone may get a fraction of that CPU.
         let spin = |d: Duration| {
-            let t = Instant::now();
+            let (t, c) = (Instant::now(), cpu_time::ThreadTime::now());
             let mut x = 0u64;
-            while t.elapsed() < d {
+            while t.elapsed() < d || c.elapsed() < d {
                 x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
             }
             std::hint::black_box(x)
@@ -225,7 +227,7 @@ mod tests {
             "{l:?} {d:?}"
         );
         // Spinning is CPU time (the process's, so other threads' count too: no upper bound).
-        assert!(d.cpu_s >= 0.1, "{d:?}");
+        assert!(d.cpu_s >= 0.2, "{d:?}");
         assert_eq!(get("pages").wall_s, 0.0, "a phase never entered");
     }
 }

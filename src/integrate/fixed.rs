@@ -11,7 +11,7 @@ use super::ensemble::{
 };
 use super::loads::{LaneLoads, LoadTotals};
 use super::pairs::{BLOCKS, PairEnd, Round, perturbed, renormalise, scale};
-use super::rk4::{RK4_C_HALF_STEPS, rk4_step};
+use super::rk4::{RK4_C_HALF_STEPS, Rhs, rk4_step_rhs};
 use crate::model::config::ModelParams;
 use crate::model::equations::{self as eq, Balls, Consts, DIM, Phase, State};
 use crate::model::real::{Lanes, Real, Scalar};
@@ -95,6 +95,83 @@ impl<E: Scalar> KernelInputs<E> {
     }
 }
 
+/// The cage orientation (cos, sin) at half step `q` of a revolution that starts at (rc, rs).
+#[inline(always)]
+fn cage_at<T: Real>(table: &PhaseTable<T::Elem>, rc: T, rs: T, q: usize) -> (T, T) {
+    rotate(
+        rc,
+        rs,
+        T::splat(table.cage_cos[q]),
+        T::splat(table.cage_sin[q]),
+    )
+}
+
+/// The model's right-hand side within step `j` of a revolution that starts at cage (rc, rs):
+/// a struct, not a closure, so that it inlines into the SIMD block (see rk4::Rhs).
+struct ModelRhs<'a, T: Real> {
+    c: &'a Consts<T>,
+    balls: &'a Balls<T::Elem>,
+    table: &'a PhaseTable<T::Elem>,
+    rc: T,
+    rs: T,
+    j: usize,
+}
+
+impl<T: Real> Rhs<T, DIM> for ModelRhs<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: usize, y: &State<T>) -> State<T> {
+        let q = 2 * self.j + RK4_C_HALF_STEPS[stage];
+        let (cc, cs) = cage_at(self.table, self.rc, self.rs, q);
+        let ph = Phase {
+            fc: T::splat(self.table.force_cos[q]),
+            fs: T::splat(self.table.force_sin[q]),
+            cc,
+            cs,
+        };
+        eq::deriv(self.c, self.balls, &ph, y)
+    }
+}
+
+/// What sees the end of every step of `integrate_rev`: the state then and the cage orientation
+/// (cos, sin). Implemented on structs with an `#[inline(always)]` `step` for the reason of
+/// rk4::Rhs; any closure is one through `FnStep`.
+pub trait OnStep<T> {
+    fn step(&mut self, s: &State<T>, cage: (T, T));
+}
+
+/// Nothing at the step ends.
+pub struct NoStep;
+
+impl<T> OnStep<T> for NoStep {
+    #[inline(always)]
+    fn step(&mut self, _: &State<T>, _: (T, T)) {}
+}
+
+/// A closure at the step ends.
+pub struct FnStep<F>(pub F);
+
+impl<T, F: FnMut(&State<T>, (T, T))> OnStep<T> for FnStep<F> {
+    #[inline(always)]
+    fn step(&mut self, s: &State<T>, cage: (T, T)) {
+        (self.0)(s, cage)
+    }
+}
+
+/// The bearing loads at every step end, added to lane totals.
+struct LoadsAt<'a, T: Real> {
+    c: &'a Consts<T>,
+    balls: &'a Balls<T::Elem>,
+    acc: &'a mut LaneLoads<T>,
+}
+
+impl<E: Scalar, const L: usize> OnStep<Lanes<E, L>> for LoadsAt<'_, Lanes<E, L>> {
+    #[inline(always)]
+    fn step(&mut self, s: &State<Lanes<E, L>>, (cc, cs): (Lanes<E, L>, Lanes<E, L>)) {
+        self.acc
+            .add(&eq::contacts(self.c, self.balls, cc, cs, eq::journals(s)));
+    }
+}
+
 /// One revolution of `steps_per_rev` RK4 steps from the cage orientation (rc, rs) at its start;
 /// `on_step` sees the state at the end of each step with the cage orientation (cos, sin) then.
 #[inline(always)]
@@ -110,29 +187,20 @@ pub fn integrate_rev<T: Real>(
     rc: T,
     rs: T,
     s: &mut State<T>,
-    mut on_step: impl FnMut(&State<T>, (T, T)),
+    on_step: &mut impl OnStep<T>,
 ) {
-    let cage = |q: usize| {
-        rotate(
-            rc,
-            rs,
-            T::splat(table.cage_cos[q]),
-            T::splat(table.cage_sin[q]),
-        )
+    let mut rhs = ModelRhs {
+        c,
+        balls,
+        table,
+        rc,
+        rs,
+        j: 0,
     };
     for j in 0..table.steps_per_rev as usize {
-        *s = rk4_step(h, s, |stage, y| {
-            let q = 2 * j + RK4_C_HALF_STEPS[stage];
-            let (cc, cs) = cage(q);
-            let ph = Phase {
-                fc: T::splat(table.force_cos[q]),
-                fs: T::splat(table.force_sin[q]),
-                cc,
-                cs,
-            };
-            eq::deriv(c, balls, &ph, y)
-        });
-        on_step(s, cage(2 * j + 2));
+        rhs.j = j;
+        *s = rk4_step_rhs(h, s, &mut rhs);
+        on_step.step(s, cage_at(table, rc, rs, 2 * j + 2));
     }
 }
 
@@ -200,7 +268,7 @@ impl<E: Scalar, const L: usize> LaneBlock<E, L> {
         sh: &EnsembleSetup<E>,
         rev: u64,
         s: &mut State<Lanes<E, L>>,
-        on_step: impl FnMut(&State<Lanes<E, L>>, (Lanes<E, L>, Lanes<E, L>)),
+        on_step: &mut impl OnStep<Lanes<E, L>>,
     ) {
         let (pc, ps) = rev_cage::<E>(sh.cage_ratio, rev);
         let (rc, rs) = rotate(self.c0, self.s0, Lanes::splat(pc), Lanes::splat(ps));
@@ -212,12 +280,16 @@ impl<E: Scalar, const L: usize> LaneBlock<E, L> {
     #[inline(always)]
     fn rev(&mut self, sh: &EnsembleSetup<E>, rev: u64, loads: Option<&mut LaneLoads<Lanes<E, L>>>) {
         let mut s = self.s;
-        let (c, balls) = (&self.c, &sh.balls);
         match loads {
-            None => self.rev_of(sh, rev, &mut s, |_, _| {}),
-            Some(acc) => self.rev_of(sh, rev, &mut s, |s, (cc, cs)| {
-                acc.add(&eq::contacts(c, balls, cc, cs, eq::journals(s)));
-            }),
+            None => self.rev_of(sh, rev, &mut s, &mut NoStep),
+            Some(acc) => {
+                let mut at = LoadsAt {
+                    c: &self.c,
+                    balls: &sh.balls,
+                    acc,
+                };
+                self.rev_of(sh, rev, &mut s, &mut at)
+            }
         }
         self.s = s;
     }
@@ -304,7 +376,7 @@ impl<E: Scalar, const L: usize> Tracked<E, L> {
         let (Some(p), Some(d0)) = (self.partner.as_mut(), sh.track.pair_d0) else {
             return;
         };
-        b.rev_of(sh, rev, p, |_, _| {});
+        b.rev_of(sh, rev, p, &mut NoStep);
         let block = Round::whole(sh.track.revs).block((rev - self.from) as u32);
         for (l, (e, inst)) in self.ends.iter_mut().zip(insts).enumerate() {
             if !self.ok[l] {
@@ -398,11 +470,12 @@ fn integrate_block<E: Scalar, const L: usize>(
         if tr.dense_on(rev) {
             let mut s = b.s;
             let dense = &mut tr.dense;
-            b.rev_of(sh, rev, &mut s, |s, _| {
+            let mut keep = FnStep(|s: &State<Lanes<E, L>>, _| {
                 for (l, v) in dense.iter_mut().enumerate() {
                     v.push(s[eq::XP].0[l].to_f64());
                 }
             });
+            b.rev_of(sh, rev, &mut s, &mut keep);
             b.s = s;
         } else {
             b.rev(sh, rev, recording.then_some(&mut acc));
@@ -683,7 +756,16 @@ fn dense_with(
     for rev in rev0..rev0 + revs {
         let (pc, ps) = rev_cage::<f64>(cage_ratio, rev);
         let (rc, rs) = rotate(p.cage0.0, p.cage0.1, pc, ps);
-        integrate_rev(&p.consts, &balls, &table, p.h, rc, rs, &mut s, &mut on_step);
+        integrate_rev(
+            &p.consts,
+            &balls,
+            &table,
+            p.h,
+            rc,
+            rs,
+            &mut s,
+            &mut FnStep(&mut on_step),
+        );
     }
 }
 

@@ -12,24 +12,59 @@ pub const RK4_B: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
 /// Node c_i of RK4 in half steps (0, 1, 1, 2): fixed-step phase tables are tabulated at half steps.
 pub const RK4_C_HALF_STEPS: [usize; 4] = [0, 1, 1, 2];
 
+/// The right-hand side y' = f(stage, y) at RK4 node `stage`. The SIMD ensemble implements it on
+/// a struct whose `eval` is `#[inline(always)]`: a closure's body is a function of its own, which
+/// LLVM may leave out of line, and out of line it is compiled for the baseline instruction set,
+/// not the AVX-512/AVX2 of the `#[target_feature]` block that calls it (measured: the whole
+/// derivative ran in SSE2 registers, two f64 lanes an instruction, before this).
+pub trait Rhs<T, const D: usize> {
+    fn eval(&mut self, stage: usize, y: &[T; D]) -> [T; D];
+}
+
+/// A closure as a `Rhs`.
+struct FnRhs<F>(F);
+
+impl<T, const D: usize, F: FnMut(usize, &[T; D]) -> [T; D]> Rhs<T, D> for FnRhs<F> {
+    #[inline(always)]
+    fn eval(&mut self, stage: usize, y: &[T; D]) -> [T; D] {
+        (self.0)(stage, y)
+    }
+}
+
 /// One classical RK4 step of size `h` for y' = f(stage, y); `f` receives the stage index so a
 /// caller can supply tabulated time-dependent terms at node RK4_C[stage].
 #[inline(always)]
 pub fn rk4_step<T: Real, const D: usize>(
     h: T,
     y: &[T; D],
-    mut f: impl FnMut(usize, &[T; D]) -> [T; D],
+    f: impl FnMut(usize, &[T; D]) -> [T; D],
 ) -> [T; D] {
+    rk4_step_rhs(h, y, &mut FnRhs(f))
+}
+
+/// `rk4_step` for any `Rhs`: the one RK4 sequence.
+#[inline(always)]
+pub fn rk4_step_rhs<T: Real, const D: usize>(h: T, y: &[T; D], f: &mut impl Rhs<T, D>) -> [T; D] {
     let a = RK4_A.map(|v| T::splat(<T::Elem as Scalar>::from_f64(v)));
     let b = RK4_B.map(|v| T::splat(<T::Elem as Scalar>::from_f64(v)));
-    let k1 = f(0, y);
-    let y2: [T; D] = std::array::from_fn(|i| y[i] + h * a[0] * k1[i]);
-    let k2 = f(1, &y2);
-    let y3: [T; D] = std::array::from_fn(|i| y[i] + h * a[1] * k2[i]);
-    let k3 = f(2, &y3);
-    let y4: [T; D] = std::array::from_fn(|i| y[i] + h * a[2] * k3[i]);
-    let k4 = f(3, &y4);
-    std::array::from_fn(|i| y[i] + h * (b[0] * k1[i] + b[1] * k2[i] + b[2] * k3[i] + b[3] * k4[i]))
+    // Plain loops over a copy rather than array::from_fn, whose loop was not inlined for the
+    // SIMD ensemble's 64-byte lane elements (perf). Same operations, same order.
+    let stage = |k: &[T; D], ak: T| {
+        let mut out = *y;
+        for i in 0..D {
+            out[i] = y[i] + h * ak * k[i];
+        }
+        out
+    };
+    let k1 = f.eval(0, y);
+    let k2 = f.eval(1, &stage(&k1, a[0]));
+    let k3 = f.eval(2, &stage(&k2, a[1]));
+    let k4 = f.eval(3, &stage(&k3, a[2]));
+    let mut out = *y;
+    for i in 0..D {
+        out[i] = y[i] + h * (b[0] * k1[i] + b[1] * k2[i] + b[2] * k3[i] + b[3] * k4[i]);
+    }
+    out
 }
 
 #[cfg(test)]
