@@ -1,6 +1,7 @@
 //! Throughput benchmark: instance-steps per second of every integration path on a speed
 //! ensemble. Run with `cargo bench --bench throughput` (add `-- --gpu-only` or `-- --cpu-only`;
-//! `-- --spectrum N` times the kernel's Lyapunov spectrum against its two-trajectory λ1).
+//! `-- --spectrum N` times the kernel's Lyapunov spectrum against its two-trajectory λ1;
+//! `-- --bound` works out the CPU kernel's square-root bound and the fraction of it reached).
 
 use gpusweep::integrate::ensemble::{Instance, Schedule};
 use gpusweep::integrate::fixed;
@@ -41,6 +42,10 @@ fn main() {
         let n: usize = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(512);
         let backend = args.get(i + 2).map(|s| s.as_str()).unwrap_or("cpu");
         basin_bench(n, backend);
+        return;
+    }
+    if args.iter().any(|a| a == "--bound") {
+        bound_bench();
         return;
     }
     if let Some(i) = args.iter().position(|a| a == "--spectrum") {
@@ -313,5 +318,173 @@ fn spectrum_bench(n: usize) {
                 t / pair
             );
         }
+    }
+}
+
+/// Lane square roots a second on every thread: 16 independent chains of `sqrt(x + c)` per
+/// thread in the widest vectors of the kernel's blocks (8 f64 or 16 f32 lanes), so that the
+/// square-root unit, not a chain's latency, sets the rate.
+fn sqrt_rate<E: gpusweep::model::real::Scalar>() -> f64 {
+    use gpusweep::model::real::{Lanes, Real};
+    use rayon::prelude::*;
+    const L: usize = 64;
+    #[inline(always)]
+    fn chains<E: gpusweep::model::real::Scalar, const W: usize>(iters: usize) -> f64 {
+        let c = Lanes::<E, W>::splat(E::from_f64(0.75));
+        let mut v = [Lanes::<E, W>::splat(E::from_f64(2.0)); 16];
+        for _ in 0..iters {
+            for x in v.iter_mut() {
+                *x = (*x + c).sqrt();
+            }
+        }
+        v.iter().map(|x| x.0[0].to_f64()).sum()
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(unsafe_code, reason = "a target_feature function is unsafe to call")]
+    unsafe fn wide<E: gpusweep::model::real::Scalar, const W: usize>(iters: usize) -> f64 {
+        chains::<E, W>(iters)
+    }
+    let iters = 2_000_000;
+    let threads = rayon::current_num_threads();
+    let w = L / size_of::<E>();
+    let t = Instant::now();
+    let sink: f64 = (0..threads)
+        .into_par_iter()
+        .map(|_| {
+            #[allow(unsafe_code, reason = "avx512f is checked first")]
+            if fixed::simd_level() == "avx512f" {
+                // SAFETY: the feature was detected at run time.
+                unsafe {
+                    if w == 8 {
+                        wide::<E, 8>(iters)
+                    } else {
+                        wide::<E, 16>(iters)
+                    }
+                }
+            } else if w == 8 {
+                chains::<E, 8>(iters)
+            } else {
+                chains::<E, 16>(iters)
+            }
+        })
+        .sum();
+    std::hint::black_box(sink);
+    (threads * iters * 16 * w) as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Balls in contact per RK4 step of a block of `lanes` lanes: the kernel takes a ball's square
+/// root when it is in contact in any lane of the block (model::equations::contacts). Counted on
+/// the step-end states of `insts` (scalar f64, `revs` revolutions from rest, from `from_rev` on;
+/// the stages' states lie within a step of them), blocks of consecutive instances as the kernel
+/// packs them; returns (vector square roots per block-step, square roots per instance-step if
+/// every lane took only its own).
+fn contacts_per_step(insts: &[Instance], revs: u64, from_rev: u64, lanes: usize) -> (f64, f64) {
+    use gpusweep::integrate::fixed::{
+        FnStep, KernelInputs, PhaseTable, integrate_rev, rev_cage, rotate,
+    };
+    use gpusweep::model::equations::{self as eq, Balls};
+    let masks: Vec<Vec<u32>> = insts
+        .iter()
+        .map(|inst| {
+            let table = PhaseTable::<f64>::new(256, inst.params.cage_ratio);
+            let balls = Balls::<f64>::new(inst.params.n_b);
+            let k = KernelInputs::<f64>::new(inst, 256);
+            let mut s = inst.state0;
+            let mut out = Vec::new();
+            for rev in 0..revs {
+                let (pc, ps) = rev_cage::<f64>(inst.params.cage_ratio, rev);
+                let (rc, rs) = rotate(k.cage0.0, k.cage0.1, pc, ps);
+                let mut keep = FnStep(|st: &[f64; 12], (cc, cs): (f64, f64)| {
+                    if rev < from_rev {
+                        return;
+                    }
+                    let mut m = 0u32;
+                    for i in 0..balls.n {
+                        let (ci, si) = eq::ball_direction(&balls, i, cc, cs);
+                        for (j, xy) in eq::journals(st).into_iter().enumerate() {
+                            if eq::penetration(k.consts.gamma, xy, ci, si) > 0.0 {
+                                m |= 1 << (2 * i + j);
+                            }
+                        }
+                    }
+                    out.push(m);
+                });
+                integrate_rev(&k.consts, &balls, &table, k.h, rc, rs, &mut s, &mut keep);
+            }
+            out
+        })
+        .collect();
+    let steps = masks[0].len();
+    let (mut any, mut own, mut blocks) = (0u64, 0u64, 0u64);
+    for block in masks.chunks(lanes) {
+        for t in 0..steps {
+            any += block.iter().fold(0, |a, m| a | m[t]).count_ones() as u64;
+            own += block.iter().map(|m| m[t].count_ones() as u64).sum::<u64>();
+        }
+        blocks += 1;
+    }
+    let block_steps = (blocks * steps as u64) as f64;
+    (
+        any as f64 / block_steps,
+        own as f64 / (insts.len() * steps) as f64,
+    )
+}
+
+/// The CPU kernel's bound: each RK4 step evaluates the contact law 4 times, and each evaluation
+/// takes one vector square root per ball in contact in any lane; the square-root unit's rate
+/// (measured) over that count is the most instance-steps a second the machine can give. Prints
+/// it beside the kernel's measured rate on the same ensemble (fixed::run, 64 speeds, 200
+/// revolutions from rest) and the main sweep's packing (8 speeds 0.5 rad/s apart).
+fn bound_bench() {
+    let cfg = Config::preset();
+    let p = AtomicU64::new(0);
+    let threads = rayon::current_num_threads();
+    println!("machine: {threads} threads, SIMD {}", fixed::simd_level());
+    let insts = ensemble(&cfg, 64);
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 200,
+        record_revs: 1,
+    };
+    let steps = 64.0 * 200.0 * 256.0;
+    // The main sweep: 1601 speeds 0.5 rad/s apart, blocks of neighbours; a few blocks spread
+    // over the range, counted past 100 revolutions.
+    let main: Vec<Instance> = (0..8)
+        .flat_map(|b| (0..16).map(move |l| 1700.0 + 100.0 * b as f64 + 0.5 * l as f64))
+        .map(|w| Instance::new(&cfg, w, 0, [0.0; 12]))
+        .collect();
+    for (name, lanes, rate, t) in [
+        (
+            "f64",
+            8,
+            sqrt_rate::<f64>(),
+            best(3, || drop(fixed::run::<f64>(&insts, sched, &p))),
+        ),
+        (
+            "f32",
+            16,
+            sqrt_rate::<f32>(),
+            best(3, || drop(fixed::run::<f32>(&insts, sched, &p))),
+        ),
+    ] {
+        let (any, own) = contacts_per_step(&insts, 200, 0, lanes);
+        let (any_main, _) = contacts_per_step(&main, 300, 100, lanes);
+        let measured = steps / t;
+        // (rate / lanes) vector roots a second, 4·any of them a block-step, `lanes` instances a
+        // block: the lanes cancel.
+        let bound = rate / (4.0 * any);
+        let bound_own = rate / (4.0 * own);
+        println!(
+            "bound {name}: {:.0} M lane square roots/s ({threads} threads); {any:.2} balls in \
+                contact in some lane of {lanes} per step ({own:.2} per instance, {any_main:.2} in the \
+                main sweep's blocks); bound {:.1} M instance-steps/s ({:.1} if each lane took \
+                only its own); measured {:.1} M instance-steps/s = {:.0} % of the bound",
+            rate / 1e6,
+            bound / 1e6,
+            bound_own / 1e6,
+            measured / 1e6,
+            100.0 * measured / bound
+        );
     }
 }

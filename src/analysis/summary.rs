@@ -179,7 +179,7 @@ impl Summary {
     }
 }
 
-pub use crate::integrate::pairs::scale;
+pub use crate::integrate::ensemble::scale;
 
 /// `samples` divided by the instance's scale, component by component.
 pub fn scaled(inst: &Instance, samples: &[State<f64>]) -> Vec<State<f64>> {
@@ -539,6 +539,20 @@ pub fn dense_spectrum(
     let dense = fixed::dense(inst, start, start_rev, revs, steps_per_rev);
     let xp: Vec<f64> = dense[..dense.len() - 1].iter().map(|s| s[XP]).collect();
     spectrum_of(&xp, steps_per_rev)
+}
+
+/// The tail a pass asks of each run past its record (integrate::ensemble::Tracking): λ1's
+/// first round of `lyapunov_revs` revolutions, else the dense window alone (where `dense`); and
+/// whether the dense window lies in it (it needs DENSE_REVS revolutions).
+pub fn tail_plan(lyapunov_revs: u32, dense: bool) -> (u32, bool) {
+    let revs = if lyapunov_revs > 0 {
+        lyapunov_revs
+    } else if dense {
+        DENSE_REVS as u32
+    } else {
+        0
+    };
+    (revs, dense && DENSE_REVS <= revs as u64)
 }
 
 /// Highest order (frequency / (ω/2π)) of the waterfall's spectra.

@@ -3,7 +3,9 @@
 //! with the figure and the option to change, and the estimate is the first line on stderr.
 
 use super::spec::{SweepSpec, available_memory};
-use crate::analysis::summary::{DENSE_GROUP, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS};
+use crate::analysis::summary::{
+    DENSE_GROUP, DENSE_LIMIT, DENSE_REVS, Summary, WATERFALL_SPEEDS, tail_plan,
+};
 use crate::engine::backend::{BackendInfo, Engine, Method};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, Precision};
@@ -168,11 +170,12 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             // of a group.
             memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
             let window = DENSE_REVS * s.steps_per_rev as u64 * 8;
-            if engine.follows_tail() {
+            let lyap = spec.lyapunov_revs.unwrap_or(0);
+            let in_tail = engine.follows_tail() && tail_plan(lyap, n <= DENSE_LIMIT).1;
+            if in_tail {
                 // Each result of a chunk holds its tail (x_p once a revolution, a reduced
                 // spectrum of about 4·DENSE_REVS lines); each worker one block of windows.
-                let lyap = spec.lyapunov_revs.unwrap_or(0) as u64;
-                memory += chunk * (lyap * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
+                memory += chunk * (lyap as u64 * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
                 memory += rayon::current_num_threads() as u64 * 8 * window;
             } else if n <= DENSE_LIMIT {
                 memory += n.min(DENSE_GROUP as u64) * window;
@@ -224,7 +227,13 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             0
         };
     // A tail holds the dense window; an engine without one integrates it after the first round.
-    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs && !engine.follows_tail() {
+    let in_tail = engine.follows_tail()
+        && tail_plan(
+            spec.lyapunov_revs.unwrap_or(0),
+            n <= DENSE_LIMIT && sweep_outputs,
+        )
+        .1;
+    let dense = if analysed && n <= DENSE_LIMIT && sweep_outputs && !in_tail {
         DENSE_REVS
     } else {
         0

@@ -213,18 +213,12 @@ impl<'a> Pass<'a> {
         let Some(set) = &self.analysis else {
             return Tracking::default();
         };
-        let dense = self.n <= DENSE_LIMIT && !self.spec.map;
-        let revs = if set.lyapunov_revs > 0 {
-            set.lyapunov_revs
-        } else if dense {
-            DENSE_REVS as u32
-        } else {
-            0
-        };
+        let (revs, dense) =
+            summary::tail_plan(set.lyapunov_revs, self.n <= DENSE_LIMIT && !self.spec.map);
         Tracking {
             revs,
             pair_d0: (set.lyapunov_revs > 0).then_some(set.d0),
-            dense: (dense && DENSE_REVS <= revs as u64).then_some(DenseWindow {
+            dense: dense.then_some(DenseWindow {
                 revs: DENSE_REVS as u32,
                 reduce,
             }),

@@ -39,6 +39,18 @@ impl Instance {
     }
 }
 
+/// The scale that makes a state dimensionless: the clearance for displacements, γω for
+/// velocities (the separations of a Benettin run are measured in it).
+pub fn scale(inst: &Instance) -> State<f64> {
+    std::array::from_fn(|c| {
+        if c < 6 {
+            inst.params.gamma
+        } else {
+            inst.params.gamma * inst.omega
+        }
+    })
+}
+
 /// Consecutive runs of `insts` that share phase and ball tables (cage ratio and ball count), in
 /// order: a backend builds its tables once per run.
 pub fn table_groups(insts: &[Instance]) -> Vec<std::ops::Range<usize>> {
@@ -241,7 +253,7 @@ impl InstanceResult {
 pub struct Tracking<'a> {
     /// Revolutions past the record (0: no tail).
     pub revs: u32,
-    /// The partner's scaled separation d0 (`pairs::scale`), renormalised after every
+    /// The partner's scaled separation d0 (in `scale`), renormalised after every
     /// revolution; None: no partner.
     pub pair_d0: Option<f64>,
     pub dense: Option<DenseWindow<'a>>,

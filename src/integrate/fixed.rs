@@ -7,10 +7,10 @@
 
 use super::dop853::StepStats;
 use super::ensemble::{
-    Instance, InstanceResult, Schedule, Status, Tail, Tracking, is_sane, table_groups,
+    Instance, InstanceResult, Schedule, Status, Tail, Tracking, is_sane, scale, table_groups,
 };
 use super::loads::{LaneLoads, LoadTotals};
-use super::pairs::{BLOCKS, PairEnd, Round, perturbed, renormalise, scale};
+use super::pairs::{BLOCKS, PairEnd, Round, perturbed, renormalise};
 use super::rk4::{RK4_C_HALF_STEPS, Rhs, rk4_step_rhs};
 use crate::model::config::ModelParams;
 use crate::model::equations::{self as eq, Balls, Consts, DIM, Phase, State};

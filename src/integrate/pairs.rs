@@ -130,18 +130,6 @@ pub fn perturbed<const D: usize>(state: &[f64; D], scale: &[f64; D], d0: f64) ->
     std::array::from_fn(|c| state[c] + d0 * dir * scale[c])
 }
 
-/// The scale that makes a state dimensionless: the clearance for displacements, γω for
-/// velocities (the separations of a Benettin run are measured in it).
-pub fn scale(inst: &crate::integrate::ensemble::Instance) -> crate::model::equations::State<f64> {
-    std::array::from_fn(|c| {
-        if c < 6 {
-            inst.params.gamma
-        } else {
-            inst.params.gamma * inst.omega
-        }
-    })
-}
-
 /// A block's log-stretch kept as a product m·2^(32·e) on a device without a logarithm: each
 /// period multiplies m by d/d0 and rescales by 2^±32 (exact) when it leaves [2^-32, 2^32].
 /// ln of the product, for the host.
