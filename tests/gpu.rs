@@ -566,7 +566,7 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
     // A CPU driver's dispatches are shorter still (a stop request is seen within a second).
     let per_dispatch = if on_cpu_driver {
-        gpusweep::engine::gpu::engine::CPU_DRIVER_DISPATCH
+        gpusweep::engine::gpu::window::CPU_DRIVER_DISPATCH
     } else {
         1 << 26
     };
