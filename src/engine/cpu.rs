@@ -53,14 +53,7 @@ impl Engine for CpuEngine {
         insts: &[Instance],
         progress: &AtomicU64,
     ) -> Result<Vec<InstanceResult>> {
-        let results = match (self.method, self.precision) {
-            (Method::Adaptive, _) => reference::run(insts, self.sched, self.tol, progress),
-            (Method::Rk4, Precision::F64) => fixed::run::<f64>(insts, self.sched, progress),
-            (Method::Rk4, Precision::F32) => fixed::run::<f32>(insts, self.sched, progress),
-        };
-        // The integrators return early on a stop request; what they hold then is incomplete.
-        cancel::check()?;
-        Ok(results)
+        self.run(insts, Tracking::default(), progress)
     }
     fn follows_tail(&self) -> bool {
         self.method == Method::Rk4
@@ -71,14 +64,27 @@ impl Engine for CpuEngine {
         track: &Tracking,
         progress: &AtomicU64,
     ) -> Result<Box<dyn Pending>> {
-        let (s, t) = (self.sched, *track);
+        Ok(Box::new(Ready(self.run(insts, *track, progress)?)))
+    }
+}
+
+impl CpuEngine {
+    /// The chunk `insts` on this engine's integrator, with the tail `track` on the RK4 ones.
+    fn run(
+        &self,
+        insts: &[Instance],
+        track: Tracking,
+        progress: &AtomicU64,
+    ) -> Result<Vec<InstanceResult>> {
+        let (s, t) = (self.sched, track);
         let results = match (self.method, self.precision) {
-            // DOP853's steps do not fall on a fixed grid: it follows nothing.
+            // DOP853's steps do not fall on a fixed grid: it follows no tail.
             (Method::Adaptive, _) => reference::run(insts, s, self.tol, progress),
             (Method::Rk4, Precision::F64) => fixed::run_tracking::<f64>(insts, s, t, progress),
             (Method::Rk4, Precision::F32) => fixed::run_tracking::<f32>(insts, s, t, progress),
         };
+        // The integrators return early on a stop request; what they hold then is incomplete.
         cancel::check()?;
-        Ok(Box::new(Ready(results)))
+        Ok(results)
     }
 }
