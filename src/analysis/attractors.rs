@@ -53,7 +53,7 @@ pub struct Attractor {
     pub mean: Vec<f64>,
 }
 
-fn thin<const D: usize>(s: &[[f64; D]], comps: usize, max: usize) -> Vec<Vec<f64>> {
+pub(crate) fn thin<const D: usize>(s: &[[f64; D]], comps: usize, max: usize) -> Vec<Vec<f64>> {
     let step = s.len().div_ceil(max).max(1);
     s.iter()
         .step_by(step)
@@ -61,7 +61,7 @@ fn thin<const D: usize>(s: &[[f64; D]], comps: usize, max: usize) -> Vec<Vec<f64
         .collect()
 }
 
-fn extent(s: &[Vec<f64>]) -> f64 {
+pub(crate) fn extent(s: &[Vec<f64>]) -> f64 {
     (0..s[0].len())
         .map(|c| {
             let (lo, hi) = s
@@ -75,7 +75,7 @@ fn extent(s: &[Vec<f64>]) -> f64 {
 }
 
 /// Directed Hausdorff distance: the farthest point of `a` from the set `b`.
-fn directed(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+pub(crate) fn directed(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
     let d = |x: &Vec<f64>, y: &Vec<f64>| {
         x.iter()
             .zip(y)
@@ -107,7 +107,7 @@ struct Rep {
     members: Vec<usize>,
 }
 
-fn max_gap(p: &[Vec<f64>]) -> f64 {
+pub(crate) fn max_gap(p: &[Vec<f64>]) -> f64 {
     let d = |x: &Vec<f64>, y: &Vec<f64>| {
         x.iter()
             .zip(y)

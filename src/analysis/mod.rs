@@ -9,6 +9,7 @@ pub mod continuation;
 pub mod indicators;
 pub mod lyapunov;
 pub mod lyapunov_spectrum;
+pub mod recurrence;
 pub mod regimes;
 pub mod spectrum;
 pub mod summary;

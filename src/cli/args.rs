@@ -461,6 +461,10 @@ struct BasinArgs {
     out: PathBuf,
     #[command(flatten)]
     run: RunArgs,
+    /// Every point at full length (the schedule, then λ1 and the class) instead of stopping a
+    /// point once its returns stay on an attractor already confirmed at full length.
+    #[arg(long)]
+    full_length: bool,
     /// No progress bar or backend line on stderr.
     #[arg(long)]
     quiet: bool,
@@ -556,7 +560,11 @@ fn basin(a: BasinArgs) -> Result<()> {
         a.quiet,
     );
     a.run.apply(&mut sweep)?;
-    let r = run_basin(&cfg, &BasinSpec::new(sweep, x, y)?)?;
+    let spec = BasinSpec {
+        early_stop: !a.full_length,
+        ..BasinSpec::new(sweep, x, y)?
+    };
+    let r = run_basin(&cfg, &spec)?;
     if !a.quiet && !r.shard_only {
         for at in &r.attractors {
             eprintln!(
@@ -575,6 +583,16 @@ fn basin(a: BasinArgs) -> Result<()> {
             "gpusweep: {}×{} grid in {:.1} s, uncertainty exponent {u}",
             r.nx, r.ny, r.wall_time_s
         );
+        let e = &r.early_stop;
+        if let Some(rev) = e.mean_stop_rev {
+            eprintln!(
+                "gpusweep: {} of {} points stopped early (at revolution {rev:.0} on average), \
+                    {} ran at full length",
+                e.points_stopped,
+                r.nx * r.ny,
+                e.points_full_length
+            );
+        }
     }
     Ok(())
 }

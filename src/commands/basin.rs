@@ -1,7 +1,10 @@
 //! `gpusweep basin`: a grid of initial conditions over two state coordinates at one speed,
 //! integrated as one ensemble, each point labelled by the attractor it reaches; a map with a
-//! legend, the label grid, and how fractal the boundary is.
+//! legend, the label grid, and how fractal the boundary is. Points stop early once they settle
+//! on an attractor already confirmed at full length (commands::basin_points), unless the run asks
+//! for full length everywhere.
 
+use super::basin_points::{BasinPart, EarlyStop, Job, Settled, full_length, windowed};
 use super::chunks::{chunks, run_chunks};
 use super::key::RunKey;
 use super::phases::{Phase, PhaseTime, Phases};
@@ -9,15 +12,10 @@ use super::progress::Progress;
 use super::record::{BackendTally, PartBackend, ShardRecord, finish_shard, part_backends};
 use super::resume::{checkpoint_boundary, claim_out, failed_mid_run};
 use super::spec::SweepSpec;
-use crate::analysis::attractors::{
-    MARK_POINTS, Thinned, boundary_fraction, thinned, uncertainty_exponent,
-};
-use crate::analysis::classify::Motion;
-use crate::analysis::coexistence::{AttractorRow, COMPARED, attractor_rows, grouper};
-use crate::analysis::summary::{
-    AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk,
-};
-use crate::engine::backend::{BackendInfo, Engine};
+use crate::analysis::attractors::{boundary_fraction, uncertainty_exponent};
+use crate::analysis::coexistence::{AttractorRow, attractor_rows, grouper};
+use crate::analysis::summary::{AnalysisSettings, Summary};
+use crate::engine::backend::{BackendInfo, Engine, EngineSpec};
 use crate::engine::select::select_engines;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Axis, Instance};
@@ -26,10 +24,9 @@ use crate::model::equations::{STATE_COLUMNS, State};
 use crate::report::figures::{basin_svg, write_basin_map};
 use crate::report::parts::{Checkpoint, Header, Part};
 use crate::report::{atomic, csv, parts};
-use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 #[derive(Clone, Debug)]
@@ -38,10 +35,13 @@ pub struct BasinSpec {
     pub sweep: SweepSpec,
     pub x: Axis,
     pub y: Axis,
+    /// Stop points early where they settle on a confirmed attractor (false: every point at
+    /// full length, as `--full-length` asks).
+    pub early_stop: bool,
 }
 
 impl BasinSpec {
-    /// The basin of `sweep`'s single speed over the grid `x` × `y`.
+    /// The basin of `sweep`'s single speed over the grid `x` × `y`, with early stopping.
     pub fn new(sweep: SweepSpec, x: Axis, y: Axis) -> Result<BasinSpec> {
         let omega = sweep.speeds.lo;
         if !(omega.is_finite() && omega > 0.0) {
@@ -56,7 +56,20 @@ impl BasinSpec {
                 "must name a different coordinate than --x",
             ));
         }
-        Ok(BasinSpec { sweep, x, y })
+        Ok(BasinSpec {
+            sweep,
+            x,
+            y,
+            early_stop: true,
+        })
+    }
+
+    /// The early-stopping settings this basin runs with: none when it asks for full length or
+    /// its schedule leaves no room (EarlyStop::for_schedule).
+    pub fn early_settings(&self) -> Option<EarlyStop> {
+        self.early_stop
+            .then(|| EarlyStop::for_schedule(&self.sweep.engine.sched))
+            .flatten()
     }
 
     /// Grid point `k` (row-major, x fastest) as an instance.
@@ -87,6 +100,8 @@ pub struct BasinRecord {
     /// Where each attractor is drawn on the map: the last returns of its first grid point, as
     /// (x, y) in SI units of the two coordinates (none from a checkpoint older than the marks).
     pub marks: Vec<AttractorMark>,
+    /// How many points stopped early, and where.
+    pub early_stop: EarlyStopRecord,
     pub wall_time_s: f64,
     /// Wall and CPU seconds of each phase (commands::phases).
     pub phases: Vec<PhaseTime>,
@@ -104,6 +119,29 @@ pub struct BasinRecord {
     pub shard_only: bool,
 }
 
+/// What basin.json says of early stopping (commands::basin_points).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct EarlyStopRecord {
+    /// Whether points could stop early (false with --full-length or a schedule too short).
+    pub enabled: bool,
+    /// Revolutions per window and the returns in a neighbourhood that stop a point.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub settings: Option<EarlyStop>,
+    /// Points that stopped early, and the mean revolution at which they did (null: none).
+    pub points_stopped: u64,
+    pub mean_stop_rev: Option<f64>,
+    /// Points that ran the full schedule and analysis; of them, those run to confirm an
+    /// attractor not yet known (the rest reached the transient's end unsettled, or failed).
+    pub points_full_length: u64,
+    pub points_confirming: u64,
+    /// Point-revolutions integrated: in windows, at full length (schedule and Benettin pair,
+    /// with the rounds extended for an open verdict not counted), and what every point at full
+    /// length would have taken.
+    pub revs_in_windows: u64,
+    pub revs_full_length: u64,
+    pub revs_all_full_length: u64,
+}
+
 /// One attractor's mark on the basin map.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct AttractorMark {
@@ -117,75 +155,9 @@ struct BasinKey {
     run: RunKey,
     x: Axis,
     y: Axis,
-}
-
-/// What one completed part of a basin keeps: the summary rows of its grid points, what the
-/// grouping uses of each point's final set, and its last MARK_POINTS returns in the basin's two
-/// coordinates (SI), from which the map marks each attractor where its first point ends.
-#[derive(Default, serde::Serialize, serde::Deserialize)]
-struct BasinPart {
-    rows: Vec<Summary>,
-    sets: Vec<(Motion, Thinned)>,
-    /// Empty in a checkpoint written before the marks were kept: its map has none.
-    #[serde(default)]
-    ends: Vec<Vec<[f64; 2]>>,
-}
-
-/// Integrates and analyses grid points `range` on `engine` (device-sized chunks, results on
-/// the host one batch at a time, as in commands::pass).
-fn compute(
-    cfg: &Config,
-    spec: &BasinSpec,
-    engine: &mut dyn Engine,
-    set: &AnalysisSettings,
-    range: Range<u64>,
-    progress: &AtomicU64,
-    ph: &Phases,
-) -> Result<BasinPart> {
-    let insts: Vec<Instance> = (range.start..range.end)
-        .map(|k| spec.instance(cfg, k as usize))
-        .collect();
-    let next = spec.sweep.engine.sched.total_revs();
-    let batch = engine.batch_size().max(1);
-    let mut pending = ph.time(Phase::Integration, || engine.integrate(&insts, progress))?;
-    let batches: Vec<Range<usize>> = (0..insts.len())
-        .step_by(batch)
-        .map(|a| a..(a + batch).min(insts.len()))
-        .collect();
-    let mut inputs = Vec::with_capacity(insts.len());
-    for r in &batches {
-        let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
-        ph.time(Phase::Lyapunov, || {
-            inputs.extend(lyapunov_inputs(&insts[r.clone()], &results, set))
-        });
-    }
-    let (lyap, more) = ph.time(Phase::Lyapunov, || {
-        lyapunov_chunk(engine, &insts, &inputs, next, set, progress)
-    })?;
-    let mut part = BasinPart::default();
-    for r in batches {
-        let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
-        let _analysis = ph.enter(Phase::Analysis);
-        let batch_rows = summarize_chunk(
-            &insts[r.clone()],
-            &results,
-            &lyap[r.clone()],
-            &more[r.clone()],
-            set,
-        );
-        for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
-            part.sets
-                .push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
-            let last = &res.samples[res.samples.len().saturating_sub(MARK_POINTS)..];
-            part.ends.push(
-                last.iter()
-                    .map(|s| [s[spec.x.coord], s[spec.y.coord]])
-                    .collect(),
-            );
-        }
-        part.rows.extend(batch_rows);
-    }
-    Ok(part)
+    /// Absent in a full-length basin's key (and in every key written before early stopping).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    early_stop: Option<EarlyStop>,
 }
 
 /// Runs the grid and writes basin.csv, basin_attractors.csv, basin.{svg,png} and basin.json;
@@ -222,6 +194,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         run: RunKey::of(cfg, sw, precision, Some(set)),
         x: spec.x.clone(),
         y: spec.y.clone(),
+        early_stop: spec.early_settings(),
     };
     let command: Vec<String> = std::env::args().collect();
     let header = Header {
@@ -252,16 +225,48 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     );
     let chunk = sw
         .chunk
-        .unwrap_or_else(|| super::estimate::default_chunk(&*engines[0], mine.end - mine.start))
+        .unwrap_or_else(|| match spec.early_settings() {
+            Some(_) => super::basin_points::default_chunk(&*engines[0]),
+            None => super::estimate::default_chunk(&*engines[0], mine.end - mine.start),
+        })
         .max(1);
     let backends = part_backends(&engines);
+    // Early stopping integrates its windows on engines of their own (the same backend and
+    // devices, the window's schedule), one beside each of the run's engines.
+    let es = spec.early_settings();
+    let windows: Vec<Mutex<Box<dyn Engine>>> = match es {
+        Some(es) => select_engines(&EngineSpec {
+            sched: es.window_schedule(&sw.engine.sched),
+            ..sw.engine
+        })?
+        .into_iter()
+        .map(Mutex::new)
+        .collect(),
+        None => Vec::new(),
+    };
+    let job = Job {
+        sched: sw.engine.sched,
+        set: &set,
+        coords: (spec.x.coord, spec.y.coord),
+        progress: &progress,
+        phases: &phases,
+    };
     run_chunks(
         &mut engines,
         chunks(cp.missing(mine.clone()), chunk),
         &|engine, k, r| {
             checkpoint_boundary(&cp, &mine, &command)?;
-            let part = compute(cfg, spec, engine, &set, r.clone(), &progress, &phases)
-                .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
+            let insts: Vec<Instance> = (r.start..r.end)
+                .map(|p| spec.instance(cfg, p as usize))
+                .collect();
+            let part = match (es, windows.get(k)) {
+                (Some(es), Some(w)) => {
+                    let mut w = w.lock().unwrap_or_else(|p| p.into_inner());
+                    windowed(engine, w.as_mut(), &insts, r.start, es, &job)
+                }
+                _ => full_length(engine, &insts, &job),
+            }
+            .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
             let _commit = phases.enter(Phase::Checkpoint);
             cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
         },
@@ -297,6 +302,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             uncertainty_exponent: None,
             uncertainty_exponent_std_err: None,
             marks: Vec::new(),
+            early_stop: EarlyStopRecord::default(),
             wall_time_s: record.wall_time_s,
             phases: phases.record(),
             config: cfg.clone(),
@@ -328,48 +334,113 @@ fn finish(
     let mut g = grouper();
     let mut rows: Vec<Summary> = Vec::with_capacity(total);
     let mut ends: Vec<Vec<[f64; 2]>> = Vec::with_capacity(total);
+    // Each grid point's index among the full-length points, and the points that stopped early.
+    let mut full: Vec<Option<usize>> = vec![None; total];
+    let mut settled: Vec<Settled> = Vec::new();
+    let mut early = EarlyStopRecord {
+        enabled: spec.early_settings().is_some(),
+        settings: spec.early_settings(),
+        ..EarlyStopRecord::default()
+    };
     let mut computed_by = BackendTally::default();
     let reading = phases.enter(Phase::Checkpoint);
     for cp in cps {
         for r in cp.done() {
             let part: Part<BasinPart> = cp.part(&r)?;
-            // The basin's counts are what is assembled: each part holds one row per instance.
-            if part.data.rows.len() as u64 != r.end - r.start {
-                return Err(Error::arg(
+            let damaged = |what: String| {
+                Error::arg(
                     cp.dir.join(parts::name(&r, "mp")).display().to_string(),
-                    format!(
-                        "damaged: it holds {} rows for instances {}..{}",
-                        part.data.rows.len(),
-                        r.start,
-                        r.end
-                    ),
+                    format!("damaged: {what} for instances {}..{}", r.start, r.end),
+                )
+            };
+            let d = &part.data;
+            // The basin's counts are what is assembled: each part holds one row per point
+            // that ran at full length and one entry per point that stopped early.
+            if (d.rows.len() + d.settled.len()) as u64 != r.end - r.start
+                || d.sets.len() != d.rows.len()
+                || r.end > total as u64
+            {
+                return Err(damaged(format!(
+                    "it holds {} rows, {} sets and {} points stopped early",
+                    d.rows.len(),
+                    d.sets.len(),
+                    d.settled.len()
+                )));
+            }
+            let (mut stops, mut next) = (d.settled.iter().peekable(), rows.len());
+            for p in r.clone() {
+                if stops.next_if(|s| s.point == p).is_none() {
+                    full[p as usize] = Some(next);
+                    next += 1;
+                }
+            }
+            // Every stopped point lies in the part, in order, and takes the label of one that
+            // ran at full length there.
+            if stops.next().is_some()
+                || d.settled
+                    .iter()
+                    .any(|s| !(r.start..r.end).contains(&s.like) || full[s.like as usize].is_none())
+            {
+                return Err(damaged(
+                    "its points stopped early are out of order or refer to points \
+                    that did not run at full length"
+                        .into(),
                 ));
             }
             computed_by.add(&part);
-            for (m, t) in part.data.sets {
+            let data = part.data;
+            for (m, t) in data.sets {
                 g.add_thinned(t, m);
             }
-            let n = part.data.rows.len();
-            if part.data.ends.len() == n {
-                ends.extend(part.data.ends);
+            let n = data.rows.len();
+            if data.ends.len() == n {
+                ends.extend(data.ends);
             } else {
                 ends.extend(std::iter::repeat_n(Vec::new(), n));
             }
-            rows.extend(part.data.rows);
+            rows.extend(data.rows);
+            early.points_confirming += data.scouts;
+            early.revs_in_windows += data.window_revs;
+            settled.extend(data.settled);
         }
     }
-    if rows.len() != total {
+    if rows.len() + settled.len() != total {
         return Err(Error::arg(
             "checkpoint",
-            format!("the parts hold {} of the basin's {total} cells", rows.len()),
+            format!(
+                "the parts hold {} of the basin's {total} cells",
+                rows.len() + settled.len()
+            ),
         ));
     }
     drop(reading);
     let computed_by = computed_by.computed_by();
     let analysing = phases.enter(Phase::Analysis);
-    let (labels, atts) = g.finish();
-    let attractors = attractor_rows(&rows, &atts, total);
+    let (full_labels, atts) = g.finish();
+    // A point that stopped early has the label of the full-length point it settled beside.
+    let label_of = |p: u64| full[p as usize].map(|f| full_labels[f]);
+    let mut labels: Vec<usize> = (0..total as u64)
+        .map(|p| label_of(p).unwrap_or(usize::MAX))
+        .collect();
+    let mut attractors = attractor_rows(&rows, &atts, total);
+    for s in &settled {
+        let l = label_of(s.like).unwrap_or(usize::MAX);
+        labels[s.point as usize] = l;
+        if let Some(a) = attractors.get_mut(l) {
+            a.ics += 1;
+        }
+    }
+    for a in &mut attractors {
+        a.share = a.ics as f64 / total as f64;
+    }
     let marks: Vec<&[[f64; 2]]> = atts.iter().map(|a| &ends[a.members[0]][..]).collect();
+    let per = sw.engine.sched.total_revs().max(1) + 2 * sw.lyapunov_revs.unwrap_or(100) as u64;
+    early.points_stopped = settled.len() as u64;
+    early.mean_stop_rev = (!settled.is_empty())
+        .then(|| settled.iter().map(|s| s.rev as f64).sum::<f64>() / settled.len() as f64);
+    early.points_full_length = rows.len() as u64;
+    early.revs_full_length = rows.len() as u64 * per;
+    early.revs_all_full_length = total as u64 * per;
     let unc = uncertainty_exponent(&labels, nx, ny);
     let fractions = match &unc {
         Some(u) => u.points.clone(),
@@ -419,6 +490,7 @@ fn finish(
                 points: m.to_vec(),
             })
             .collect(),
+        early_stop: early,
         wall_time_s: started.elapsed().as_secs_f64(),
         phases: phases.record(),
         config: cfg.clone(),
@@ -462,7 +534,10 @@ pub fn merge(
     let key: BasinKey = serde_json::from_value(key.clone())
         .map_err(|e| Error::arg("merge", format!("unreadable basin key: {e}")))?;
     let sweep = key.run.spec(out.to_path_buf(), force, quiet);
-    let spec = BasinSpec::new(sweep, key.x, key.y)?;
+    let spec = BasinSpec {
+        early_stop: key.early_stop.is_some(),
+        ..BasinSpec::new(sweep, key.x, key.y)?
+    };
     finish(
         &key.run.config,
         &spec,

@@ -4,6 +4,7 @@
 
 pub mod assemble;
 pub mod basin;
+pub mod basin_points;
 pub mod chunks;
 pub mod continuation;
 pub mod driver;
