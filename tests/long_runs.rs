@@ -282,14 +282,20 @@ fn sharded_map_and_basin_merge_into_the_files_of_one_run() {
         "cpu",
         "--quiet",
     ];
-    for (name, args, n) in [("map", map, 4), ("basin", basin, 3)] {
+    // A basin's points stop early against the attractors their own chunk confirmed, so its
+    // whole run takes the shards' chunks (5 points, and each shard of 10 starts one).
+    for (name, args, n, chunk) in [("map", map, 4, "2"), ("basin", basin, 3, "5")] {
         let whole = t.path().join(format!("{name}-whole"));
-        ok(&run(args, &whole));
+        let same_chunks = [args, &["--chunk", chunk]].concat();
+        ok(&run(
+            if name == "basin" { &same_chunks } else { args },
+            &whole,
+        ));
         let mut shards: Vec<PathBuf> = Vec::new();
         for i in 0..n {
             let s = t.path().join(format!("{name}-s{i}"));
             ok(&run(
-                &[args, &["--shard", &format!("{i}/{n}"), "--chunk", "2"]].concat(),
+                &[args, &["--shard", &format!("{i}/{n}"), "--chunk", chunk]].concat(),
                 &s,
             ));
             shards.push(s);
@@ -760,10 +766,20 @@ fn a_stopped_basin_resumes_into_the_files_of_an_uninterrupted_one() {
         "cpu",
         "--quiet",
     ];
+    // Chunks of 8 in both runs: a basin's points stop early against the attractors their own
+    // chunk confirmed, and 8 points leave room for that (the whole run shows it did).
+    let basin: &[&str] = &[basin, &["--chunk", "8"]].concat();
     let whole = t.path().join("whole");
     ok(&run(basin, &whole));
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("basin.json")).unwrap()).unwrap();
+    assert!(
+        rec["early_stop"]["points_stopped"].as_u64().unwrap() > 0,
+        "{}",
+        rec["early_stop"]
+    );
     let cut = t.path().join("cut");
-    let child = start_until_parts(&[basin, &["--chunk", "2"]].concat(), &cut, 2);
+    let child = start_until_parts(basin, &cut, 2);
     assert!(
         Command::new("kill")
             .args(["-TERM", &child.id().to_string()])

@@ -114,6 +114,9 @@ pub struct BasinRecord {
     pub computed_by: Vec<PartBackend>,
     #[serde(skip)]
     pub labels: Vec<usize>,
+    /// Each grid point's revolution of stopping early (None: it ran at full length).
+    #[serde(skip)]
+    pub stop_revs: Vec<Option<u64>>,
     /// One shard of several: only its parts were written (merge writes the files).
     #[serde(skip)]
     pub shard_only: bool,
@@ -309,6 +312,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             shards: Vec::new(),
             computed_by: Vec::new(),
             labels: Vec::new(),
+            stop_revs: Vec::new(),
             shard_only: true,
         });
     }
@@ -423,7 +427,9 @@ fn finish(
         .map(|p| label_of(p).unwrap_or(usize::MAX))
         .collect();
     let mut attractors = attractor_rows(&rows, &atts, total);
+    let mut stop_revs = vec![None; total];
     for s in &settled {
+        stop_revs[s.point as usize] = Some(s.rev);
         let l = label_of(s.like).unwrap_or(usize::MAX);
         labels[s.point as usize] = l;
         if let Some(a) = attractors.get_mut(l) {
@@ -497,6 +503,7 @@ fn finish(
         shards,
         computed_by,
         labels,
+        stop_revs,
         shard_only: false,
     };
     files.push(atomic::write_json(&sw.out, "basin.json", &record)?);
