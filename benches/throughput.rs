@@ -37,10 +37,13 @@ fn best(reps: usize, mut f: impl FnMut()) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--basin") {
-        // --basin N BACKEND: an N × N basin at 2400 rad/s (two attractors), timed end to end.
+        // --basin N BACKEND [early]: an N × N basin at 2400 rad/s (two attractors), timed end to
+        // end, every point at full length (the instance-steps/s are then the integration's), or
+        // with early stopping (benches/basin_early_stop.sh compares the two).
         let n: usize = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(512);
         let backend = args.get(i + 2).map(|s| s.as_str()).unwrap_or("cpu");
-        basin_bench(n, backend);
+        let early = args.get(i + 3).is_some_and(|s| s == "early");
+        basin_bench(n, backend, early);
         return;
     }
     if let Some(i) = args.iter().position(|a| a == "--spectrum") {
@@ -187,7 +190,7 @@ fn gpusweep_gpu_bench(cfg: &Config) {
 
 /// Wall time of one N × N basin (300 transient + 32 recorded revolutions, the transient the 96 × 96
 /// maps needed to converge; 20 Lyapunov revolutions, f32, 256 steps/rev), printed with the figure.
-fn basin_bench(n: usize, backend: &str) {
+fn basin_bench(n: usize, backend: &str, early: bool) {
     use gpusweep::cli::values::parse_axis;
     use gpusweep::commands::basin::{BasinSpec, run_basin};
     use gpusweep::commands::spec::{SpeedGrid, SweepSpec};
@@ -226,7 +229,11 @@ fn basin_bench(n: usize, backend: &str) {
     let x = parse_axis("--x", &format!("x_p=-80e-6..20e-6:{n}")).unwrap();
     let y = parse_axis("--y", &format!("y_p=-60e-6..40e-6:{n}")).unwrap();
     let t = Instant::now();
-    let r = run_basin(&cfg, &BasinSpec::new(sweep, x, y).unwrap()).expect("basin");
+    let spec = BasinSpec {
+        early_stop: early,
+        ..BasinSpec::new(sweep, x, y).unwrap()
+    };
+    let r = run_basin(&cfg, &spec).expect("basin");
     let wall = t.elapsed().as_secs_f64();
     let steps = (n * n) as f64 * ((sched.total_revs() + 40) * 256) as f64;
     println!(
@@ -245,6 +252,11 @@ fn basin_bench(n: usize, backend: &str) {
             .collect::<Vec<_>>(),
         r.uncertainty_exponent
     );
+    if early {
+        // The instance-steps above are those of every point at full length: with early stopping
+        // they are what the run stood for, not what it integrated.
+        println!("early stop: {:?}", r.early_stop);
+    }
     let _ = std::fs::remove_dir_all(dir);
 }
 

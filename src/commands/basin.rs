@@ -176,7 +176,27 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         .collect();
     let info = engines[0].info();
     let total = (spec.x.n * spec.y.n) as u64;
-    let estimate = super::estimate::estimate_basin(sw, &*engines[0], total);
+    let mine = sw.shard.map_or(0..total, |s| s.units(total));
+    let chunk = sw
+        .chunk
+        .unwrap_or_else(|| match spec.early_settings() {
+            Some(_) => super::basin_points::default_chunk(&*engines[0]),
+            None => super::estimate::default_chunk(&*engines[0], mine.end - mine.start),
+        })
+        .max(1);
+    // An early-stopping basin's default chunk is larger than the estimate's own default: the
+    // estimate takes the chunk that runs. (Its time is that of every point at full length: an
+    // upper bound when points stop early.)
+    let estimate = match spec.early_settings() {
+        Some(_) => {
+            let sized = SweepSpec {
+                chunk: Some(chunk),
+                ..sw.clone()
+            };
+            super::estimate::estimate_basin(&sized, &*engines[0], total)
+        }
+        None => super::estimate::estimate_basin(sw, &*engines[0], total),
+    };
     if !sw.quiet {
         eprintln!("{}", estimate.line());
         eprintln!(
@@ -209,7 +229,6 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         command: command.clone(),
     };
     let cp = Checkpoint::open(&sw.out, header, sw.resume)?;
-    let mine = sw.shard.map_or(0..total, |s| s.units(total));
     let already = cp.done_in(&mine);
     if already > 0 && !sw.quiet {
         eprintln!(
@@ -226,13 +245,6 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         progress.clone(),
         phases.clone(),
     );
-    let chunk = sw
-        .chunk
-        .unwrap_or_else(|| match spec.early_settings() {
-            Some(_) => super::basin_points::default_chunk(&*engines[0]),
-            None => super::estimate::default_chunk(&*engines[0], mine.end - mine.start),
-        })
-        .max(1);
     let backends = part_backends(&engines);
     // Early stopping integrates its windows on engines of their own (the same backend and
     // devices, the window's schedule), one beside each of the run's engines.
