@@ -118,6 +118,7 @@ def main():
     d = os.path.dirname(os.path.abspath(svg_out))
     with tempfile.NamedTemporaryFile("w", dir=d, delete=False, suffix=".tmp") as f:
         f.write(svg(full, diff, nx, ny, title))
+    os.chmod(f.name, 0o644)  # a temporary file is private; the figure is not
     os.replace(f.name, svg_out)
 
 
