@@ -203,9 +203,9 @@ pub trait Engine: Send {
     fn follows_tail(&self) -> bool {
         false
     }
-    /// `integrate`, following `track` in the same integration where this engine can (each
-    /// result's `pair` and `dense`). This default follows nothing: the results come back without
-    /// them, and the caller integrates them after the record.
+    /// `integrate`, with the tail `track` in the same integration where this engine can (each
+    /// result's `tail`). This default follows none: the results come back without a tail, and
+    /// the caller integrates what it holds after the record.
     fn integrate_tracking(
         &mut self,
         insts: &[Instance],
