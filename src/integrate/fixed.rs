@@ -310,6 +310,11 @@ struct Tracked<E: Scalar, const L: usize> {
     dense: Vec<Vec<f64>>,
 }
 
+/// `n` empty buffers of capacity `cap`.
+fn lanes_of(n: usize, cap: usize) -> Vec<Vec<f64>> {
+    (0..n).map(|_| Vec::with_capacity(cap)).collect()
+}
+
 impl<E: Scalar, const L: usize> Tracked<E, L> {
     fn new(sh: &EnsembleSetup<E>, n: usize) -> Self {
         let t = &sh.track;
@@ -332,9 +337,11 @@ impl<E: Scalar, const L: usize> Tracked<E, L> {
                 paired
             ],
             ok: vec![true; n],
-            xp: vec![Vec::with_capacity(t.revs as usize); if to > from { n } else { 0 }],
+            // Each lane's buffer made with its capacity: vec![v; n] clones, and a clone of an
+            // empty Vec keeps none, so the dense window would reallocate as it fills.
+            xp: lanes_of(if to > from { n } else { 0 }, t.revs as usize),
             dense_to,
-            dense: vec![Vec::with_capacity(len); if dense_to > from { n } else { 0 }],
+            dense: lanes_of(if dense_to > from { n } else { 0 }, len),
         }
     }
 
