@@ -9,6 +9,8 @@
 #   differ_N.svg        the full-length basin with the points whose label differs in red
 #   compare_N.json      agreement, where the differing points lie, both uncertainty exponents
 # and prints one table row per run. Usage: benches/basin_early_stop.sh [OUT] [N...]
+# GPUSWEEP_BIN names a binary to time instead of building this checkout (a copy stays fixed while
+# the tree is rebuilt during an hour-long 512² run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-docs/basin-early-stop}
@@ -16,8 +18,11 @@ shift || true
 sizes=("$@")
 [ ${#sizes[@]} -gt 0 ] || sizes=(64 128)
 [ -x /usr/bin/time ] || { echo "benches/basin_early_stop.sh: needs GNU time (/usr/bin/time)" >&2; exit 1; }
-cargo build --release --locked >/dev/null
-bin=target/release/gpusweep
+bin=${GPUSWEEP_BIN:-}
+if [ -z "$bin" ]; then
+    cargo build --release --locked >/dev/null
+    bin=target/release/gpusweep
+fi
 mkdir -p "$out"
 echo "| grid | mode | wall s | peak MB | points stopped | mean stop rev | agreement % | uncertainty exponent |"
 echo "|---|---|---|---|---|---|---|---|"

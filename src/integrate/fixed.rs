@@ -365,7 +365,10 @@ impl<E: Scalar, const L: usize> Tracked<E, L> {
 
     /// After tail revolution `rev` of the reference `b`: marks lanes whose reference failed,
     /// keeps x_p, advances the partner through the same revolution and renormalises it against
-    /// the reference (in f64, as `Pairs` does on the host).
+    /// the reference (in f64, as `Pairs` does on the host). Inlined into the `#[target_feature]`
+    /// block like the reference's revolutions: out of line, the partner's revolution was
+    /// compiled for the baseline (SSE2, objdump) and took 24 % of the main job's CPU (perf).
+    #[inline(always)]
     fn end_rev(
         &mut self,
         sh: &EnsembleSetup<E>,
