@@ -51,17 +51,57 @@ fn k_for(phi: &[f64], mean: f64, c: f64, ncut: usize) -> f64 {
         p[j + 1] = p[j] + phi[j] * co;
         q[j + 1] = q[j] + phi[j] * s;
     }
-    let d: Vec<f64> = (1..=ncut)
-        .map(|m| {
-            let msd = (0..n - m)
-                .map(|j| (p[j + m] - p[j]).powi(2) + (q[j + m] - q[j]).powi(2))
-                .sum::<f64>()
-                / (n - m) as f64;
+    let d: Vec<f64> = displacement_sums(&p, &q, ncut)
+        .into_iter()
+        .zip(1..)
+        .map(|(sum, m)| {
+            let msd = sum / (n - m) as f64;
             msd - mean * mean * (1.0 - (m as f64 * c).cos()) / (1.0 - c.cos())
         })
         .collect();
     let xs: Vec<f64> = (1..=ncut).map(|m| m as f64).collect();
     correlation(&xs, &d)
+}
+
+/// Lags summed side by side: each lane is one lag's sum, added in the order of j.
+const LAGS: usize = 8;
+
+/// Σ_{j < n−m} (p_{j+m} − p_j)² + (q_{j+m} − q_j)² for m = 1 … ncut (p, q of length n + 1), each
+/// sum in the order of j. LAGS lags go side by side: one lag alone is a chain of dependent
+/// additions, and the 0–1 test was 7 % of the main job's CPU (perf) that way.
+fn displacement_sums(p: &[f64], q: &[f64], ncut: usize) -> Vec<f64> {
+    let n = p.len() - 1;
+    let term = |j: usize, m: usize| {
+        let (dp, dq) = (p[j + m] - p[j], q[j + m] - q[j]);
+        dp * dp + dq * dq
+    };
+    let mut sums = Vec::with_capacity(ncut);
+    let mut m0 = 1;
+    while m0 + LAGS - 1 <= ncut {
+        // j below n − (m0 + LAGS − 1) is in range for every lag of the group.
+        let common = n - (m0 + LAGS - 1);
+        // −0.0, where f64's Sum starts: an empty sum is −0.0 there too.
+        let mut acc = [-0.0f64; LAGS];
+        for j in 0..common {
+            let (pj, qj) = (p[j], q[j]);
+            let (pw, qw) = (&p[j + m0..j + m0 + LAGS], &q[j + m0..j + m0 + LAGS]);
+            for l in 0..LAGS {
+                let (dp, dq) = (pw[l] - pj, qw[l] - qj);
+                acc[l] += dp * dp + dq * dq;
+            }
+        }
+        for (l, a) in acc.iter_mut().enumerate() {
+            for j in common..n - (m0 + l) {
+                *a += term(j, m0 + l);
+            }
+        }
+        sums.extend(acc);
+        m0 += LAGS;
+    }
+    for m in m0..=ncut {
+        sums.push((0..n - m).fold(-0.0, |a, j| a + term(j, m)));
+    }
+    sums
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
@@ -150,6 +190,33 @@ fn centroid<const D: usize>(set: &[&[f64; D]]) -> [f64; D] {
 mod tests {
     use super::*;
     use std::f64::consts::TAU;
+
+    #[test]
+    fn lags_side_by_side_sum_each_lag_as_one_lag_alone_does_bit_for_bit() {
+        // A walk with steps of mixed magnitudes, so that rounding depends on the order of j.
+        let (mut p, mut q, mut x) = (vec![0.0], vec![0.0], 0.37f64);
+        for _ in 0..400 {
+            x = 3.9 * x * (1.0 - x);
+            p.push(p.last().unwrap() + (x - 0.5) * 1e3f64.powf(x));
+            q.push(q.last().unwrap() + (0.5 - x).powi(3));
+        }
+        for (len, ncut) in [(401, 40), (401, 17), (401, 5), (60, 59), (9, 8)] {
+            let (p, q) = (&p[..len], &q[..len]);
+            let n = len - 1;
+            let alone: Vec<f64> = (1..=ncut)
+                .map(|m| {
+                    (0..n - m)
+                        .map(|j| (p[j + m] - p[j]).powi(2) + (q[j + m] - q[j]).powi(2))
+                        .sum::<f64>()
+                })
+                .collect();
+            let side = displacement_sums(p, q, ncut);
+            assert_eq!(side.len(), ncut);
+            for (m, (a, b)) in alone.iter().zip(&side).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "lag {} of {ncut}, n = {n}", m + 1);
+            }
+        }
+    }
 
     #[test]
     fn zero_one_test_separates_periodic_quasi_periodic_and_chaotic_logistic_orbits() {

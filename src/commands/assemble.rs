@@ -22,8 +22,9 @@ use crate::report::figures::{write_bifurcation, write_double_sections, write_wat
 use crate::report::pages::{
     Report, config_differences, config_sentence, write_regimes_md, write_report,
 };
-use crate::report::parts::{Checkpoint, Part};
+use crate::report::parts::{Checkpoint, InstanceSamples, Part};
 use crate::report::{atomic, csv, samples::PoincareWriter};
+use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -49,18 +50,26 @@ enum SampleTable {
     Parquet(Box<SamplesParquet>),
 }
 
+/// Instances read before their rows are formatted side by side: a few MB of text at a time.
+const BATCH: usize = 64;
+
 impl SampleTable {
-    fn write_instance(
-        &mut self,
-        omega: f64,
-        ic: u32,
-        cell: u32,
-        samples: &[State<f64>],
-        sched: &Schedule,
-    ) -> Result<()> {
+    /// Writes the rows of `batch`, in its order.
+    fn write_batch(&mut self, batch: &[InstanceSamples], sched: &Schedule) -> Result<()> {
         match self {
-            SampleTable::Csv(w) => w.write_instance(omega, ic, cell, samples, sched),
-            SampleTable::Parquet(w) => w.write_instance(omega, ic, cell, samples, sched),
+            SampleTable::Csv(w) => {
+                let texts: Vec<String> = batch
+                    .par_iter()
+                    .map(|s| w.rows_text(s.omega, s.ic, s.cell, &s.samples, sched))
+                    .collect();
+                for (t, s) in texts.iter().zip(batch) {
+                    w.write_rows(t, s.samples.len() as u64)?;
+                }
+                Ok(())
+            }
+            SampleTable::Parquet(w) => batch
+                .iter()
+                .try_for_each(|s| w.write_instance(s.omega, s.ic, s.cell, &s.samples, sched)),
         }
     }
 
@@ -115,12 +124,18 @@ fn assemble_parts(
     for cp in cps {
         for r in cp.done() {
             let (mut got, mut got_rows) = (0u64, 0u64);
-            for s in cp.samples(&r)? {
+            let mut batch = Vec::with_capacity(BATCH);
+            let mut reader = cp.samples(&r)?.peekable();
+            while let Some(s) = reader.next() {
                 let s = s?;
                 got += 1;
                 got_rows += s.samples.len() as u64;
                 if let Some(w) = &mut writer {
-                    w.write_instance(s.omega, s.ic, s.cell, &s.samples, &sched)?;
+                    batch.push(s);
+                    if batch.len() == BATCH || reader.peek().is_none() {
+                        w.write_batch(&batch, &sched)?;
+                        batch.clear();
+                    }
                 }
             }
             let part: Part<PartData> = cp.part(&r)?;

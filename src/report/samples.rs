@@ -59,37 +59,47 @@ impl PoincareWriter {
         samples: &[State<f64>],
         sched: &Schedule,
     ) -> Result<()> {
+        let text = self.rows_text(omega, ic, cell, samples, sched);
+        self.write_rows(&text, samples.len() as u64)
+    }
+
+    /// The text of `write_instance`'s rows, which needs only `&self`: instances are formatted
+    /// side by side on every core and written in order (formatting is most of the time here).
+    pub fn rows_text(
+        &self,
+        omega: f64,
+        ic: u32,
+        cell: u32,
+        samples: &[State<f64>],
+        sched: &Schedule,
+    ) -> String {
+        use std::fmt::Write as _;
         let f32p = self.precision == Precision::F32;
-        let mut line = String::with_capacity(512);
+        let mut text = String::with_capacity(samples.len() * 320);
+        let fields = self.cols.fields(cell);
         for (n, s) in samples.iter().enumerate() {
-            use std::fmt::Write as _;
-            line.clear();
             let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega;
-            write!(
-                line,
-                "{},{}{},{},{}",
-                omega,
-                ic,
-                self.cols.fields(cell),
-                n,
-                t
-            )
-            .unwrap();
+            write!(text, "{omega},{ic}{fields},{n},{t}").unwrap();
             for v in s {
                 // Shortest round-trip text of the value in the precision it was computed in.
                 if f32p {
-                    write!(line, ",{:e}", *v as f32).unwrap()
+                    write!(text, ",{:e}", *v as f32).unwrap()
                 } else {
-                    write!(line, ",{v:e}").unwrap()
+                    write!(text, ",{v:e}").unwrap()
                 }
             }
-            line.push('\n');
-            self.file
-                .writer()
-                .write_all(line.as_bytes())
-                .map_err(|e| self.file.error(e))?;
-            self.rows += 1;
+            text.push('\n');
         }
+        text
+    }
+
+    /// Appends `rows` rows of `rows_text`.
+    pub fn write_rows(&mut self, text: &str, rows: u64) -> Result<()> {
+        self.file
+            .writer()
+            .write_all(text.as_bytes())
+            .map_err(|e| self.file.error(e))?;
+        self.rows += rows;
         Ok(())
     }
 
