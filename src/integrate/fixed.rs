@@ -132,6 +132,72 @@ impl<T: Real> Rhs<T, DIM> for ModelRhs<'_, T> {
     }
 }
 
+/// `ModelRhs` that also adds the bearing loads at the start of every step but a revolution's
+/// first. There the state and cage are those of the previous step's end, the instant the load
+/// statistics take (module loads), so one `contacts` serves both; the revolution's last step end
+/// is added after it (`integrate_rev_loads`). Same values, same order as evaluating the contacts
+/// again at every step end, at one contact evaluation a revolution instead of one a step.
+struct LoadsRhs<'a, T: Real> {
+    m: ModelRhs<'a, T>,
+    acc: &'a mut LaneLoads<T>,
+}
+
+impl<E: Scalar, const L: usize> Rhs<Lanes<E, L>, DIM> for LoadsRhs<'_, Lanes<E, L>> {
+    #[inline(always)]
+    fn eval(&mut self, stage: usize, y: &State<Lanes<E, L>>) -> State<Lanes<E, L>> {
+        let m = &self.m;
+        if stage != 0 || m.j == 0 {
+            return self.m.eval(stage, y);
+        }
+        let q = 2 * m.j;
+        let (cc, cs) = cage_at(m.table, m.rc, m.rs, q);
+        let k = eq::contacts(m.c, m.balls, cc, cs, eq::journals(y));
+        self.acc.add(&k);
+        let ph = Phase {
+            fc: Lanes::splat(m.table.force_cos[q]),
+            fs: Lanes::splat(m.table.force_sin[q]),
+            cc,
+            cs,
+        };
+        eq::deriv_with_forces(m.c, &ph, y, k.map(|k| (k.fx, k.fy)))
+    }
+}
+
+/// `integrate_rev` adding the bearing loads at every step end to `acc` (`LoadsRhs`).
+#[inline(always)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "integrate_rev's inputs, the loads in place of its step hook"
+)]
+fn integrate_rev_loads<E: Scalar, const L: usize>(
+    c: &Consts<Lanes<E, L>>,
+    balls: &Balls<E>,
+    table: &PhaseTable<E>,
+    h: Lanes<E, L>,
+    rc: Lanes<E, L>,
+    rs: Lanes<E, L>,
+    s: &mut State<Lanes<E, L>>,
+    acc: &mut LaneLoads<Lanes<E, L>>,
+) {
+    let n = table.steps_per_rev as usize;
+    let mut rhs = LoadsRhs {
+        m: ModelRhs {
+            c,
+            balls,
+            table,
+            rc,
+            rs,
+            j: 0,
+        },
+        acc,
+    };
+    for j in 0..n {
+        rhs.m.j = j;
+        *s = rk4_step_rhs(h, s, &mut rhs);
+    }
+    LoadsAt { c, balls, acc }.step(s, cage_at(table, rc, rs, 2 * n));
+}
+
 /// What sees the end of every step of `integrate_rev`: the state then and the cage orientation
 /// (cos, sin). Implemented on structs with an `#[inline(always)]` `step` for the reason of
 /// rk4::Rhs; any closure is one through `FnStep`.
@@ -270,9 +336,15 @@ impl<E: Scalar, const L: usize> LaneBlock<E, L> {
         s: &mut State<Lanes<E, L>>,
         on_step: &mut impl OnStep<Lanes<E, L>>,
     ) {
-        let (pc, ps) = rev_cage::<E>(sh.cage_ratio, rev);
-        let (rc, rs) = rotate(self.c0, self.s0, Lanes::splat(pc), Lanes::splat(ps));
+        let (rc, rs) = self.rev_start(sh, rev);
         integrate_rev(&self.c, &sh.balls, sh.table, self.h, rc, rs, s, on_step);
+    }
+
+    /// The cage orientation (cos, sin) of each lane at the start of revolution `rev`.
+    #[inline(always)]
+    fn rev_start(&self, sh: &EnsembleSetup<E>, rev: u64) -> (Lanes<E, L>, Lanes<E, L>) {
+        let (pc, ps) = rev_cage::<E>(sh.cage_ratio, rev);
+        rotate(self.c0, self.s0, Lanes::splat(pc), Lanes::splat(ps))
     }
 
     /// Integrates revolution `rev` of the block's own state, adding the bearing loads at every
@@ -283,12 +355,8 @@ impl<E: Scalar, const L: usize> LaneBlock<E, L> {
         match loads {
             None => self.rev_of(sh, rev, &mut s, &mut NoStep),
             Some(acc) => {
-                let mut at = LoadsAt {
-                    c: &self.c,
-                    balls: &sh.balls,
-                    acc,
-                };
-                self.rev_of(sh, rev, &mut s, &mut at)
+                let (rc, rs) = self.rev_start(sh, rev);
+                integrate_rev_loads(&self.c, &sh.balls, sh.table, self.h, rc, rs, &mut s, acc);
             }
         }
         self.s = s;
@@ -788,4 +856,67 @@ pub fn run_scalar<E: Scalar>(inst: &Instance, sched: Schedule) -> InstanceResult
     integrate_block::<E, 1>(&sh, std::slice::from_ref(inst), &mut out);
     let [o] = out;
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::config::Config;
+
+    #[test]
+    fn loads_from_each_steps_first_stage_equal_loads_evaluated_at_every_step_end_bit_for_bit() {
+        const L: usize = 8;
+        type T = Lanes<f64, L>;
+        let cfg = Config::preset();
+        let p = cfg.params();
+        let table = PhaseTable::<f64>::new(64, cfg.cage_ratio());
+        let balls = Balls::<f64>::new(p.n_b);
+        let omegas: [f64; L] = std::array::from_fn(|l| 1700.0 + 100.0 * l as f64);
+        let mut c = Consts::<T>::splat_from(&Consts::new(&p, omegas[0]));
+        let mut h = T::splat(0.0);
+        for (l, &w) in omegas.iter().enumerate() {
+            c.set_lane(l, &Consts::new(&p, w));
+            h.0[l] = TAU / (w * 64.0);
+        }
+        let cage = |rev: u64| {
+            let (pc, ps) = rev_cage::<f64>(cfg.cage_ratio(), rev);
+            (T::splat(pc), T::splat(ps))
+        };
+        // From rest the rotor falls into its clearance and rides on the balls.
+        let mut s: State<T> = [T::splat(0.0); DIM];
+        for rev in 0..30 {
+            let (rc, rs) = cage(rev);
+            integrate_rev(&c, &balls, &table, h, rc, rs, &mut s, &mut NoStep);
+        }
+        let (mut once, mut every) = (
+            vec![LoadTotals::default(); L],
+            vec![LoadTotals::default(); L],
+        );
+        let (mut s_once, mut s_every) = (s, s);
+        for rev in 30..33 {
+            let (rc, rs) = cage(rev);
+            let mut acc = LaneLoads::<T>::new();
+            integrate_rev_loads(&c, &balls, &table, h, rc, rs, &mut s_once, &mut acc);
+            acc.flush(&mut once);
+            let mut acc = LaneLoads::<T>::new();
+            let mut at = LoadsAt {
+                c: &c,
+                balls: &balls,
+                acc: &mut acc,
+            };
+            integrate_rev(&c, &balls, &table, h, rc, rs, &mut s_every, &mut at);
+            acc.flush(&mut every);
+        }
+        assert_eq!(once, every);
+        for i in 0..DIM {
+            assert_eq!(
+                s_once[i].0.map(f64::to_bits),
+                s_every[i].0.map(f64::to_bits)
+            );
+        }
+        for t in &once {
+            assert_eq!(t.instants, 3 * 64);
+            assert!(t.loaded[0] > 0.0 && t.loaded[1] > 0.0, "{t:?}");
+        }
+    }
 }

@@ -245,8 +245,25 @@ pub fn deriv<T: Real>(
     ph: &Phase<T>,
     s: &State<T>,
 ) -> State<T> {
+    deriv_with_forces(
+        c,
+        ph,
+        s,
+        bearing_forces(c, balls, ph.cc, ph.cs, journals(s)),
+    )
+}
+
+/// `deriv` with the bearings' contact forces `[(f_xR, f_yR), (f_xL, f_yL)]` (N) of `s` already
+/// evaluated: a caller that needs the full `contacts` of the same state (the load statistics)
+/// evaluates them once.
+#[inline(always)]
+pub fn deriv_with_forces<T: Real>(
+    c: &Consts<T>,
+    ph: &Phase<T>,
+    s: &State<T>,
+    [(fxr, fyr), (fxl, fyl)]: [(T, T); 2],
+) -> State<T> {
     let [xr, yr, xp, yp, xl, yl, vxr, vyr, vxp, vyp, vxl, vyl] = *s;
-    let [(fxr, fyr), (fxl, fyl)] = bearing_forces(c, balls, ph.cc, ph.cs, journals(s));
     let axr = (fxr - c.c_b * vxr - c.k * (xr - xp)) * c.inv_m_r;
     let ayr = (fyr - c.c_b * vyr - c.k * (yr - yp)) * c.inv_m_r - c.g;
     let axp = c.a_unb * ph.fc - (c.c_p * vxp + c.k * ((xp - xr) + (xp - xl))) * c.inv_m_p;
