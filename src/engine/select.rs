@@ -49,18 +49,21 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
                     "--backend auto: the adaptive integrator runs on the CPU".into(),
                 ));
             }
-            match Gpu::open(need_f64) {
-                // A CPU Vulkan driver (lavapipe) runs the kernel several times slower than the
-                // SIMD CPU path on the same cores (docs/PERFORMANCE.md), so auto skips it.
-                Ok(g) if g.info.device_type == wgpu::DeviceType::Cpu => Ok(cpu(format!(
+            // A CPU Vulkan driver (lavapipe) runs the kernel several times slower than the SIMD
+            // CPU path on the same cores (docs/PERFORMANCE.md), so auto skips it, unopened.
+            match Gpu::best(need_f64) {
+                Ok(a) if a.get_info().device_type == wgpu::DeviceType::Cpu => Ok(cpu(format!(
                     "--backend auto: only a CPU Vulkan driver ({}) found, and the SIMD CPU path is \
                         faster on the same cores; --backend gpu runs it anyway",
-                    g.info.name
+                    a.get_info().name
                 ))),
-                Ok(g) => {
-                    let reason = format!("--backend auto: found adapter {}", g.describe());
-                    gpu_engine(g, reason)
-                }
+                Ok(a) => match Gpu::open_adapter(a) {
+                    Ok(g) => {
+                        let reason = format!("--backend auto: found adapter {}", g.describe());
+                        gpu_engine(g, reason)
+                    }
+                    Err(r) => Ok(cpu(format!("--backend auto: {r}"))),
+                },
                 Err(r) => Ok(cpu(format!("--backend auto: {r}"))),
             }
         }

@@ -81,19 +81,24 @@ impl Gpu {
     /// Opens the best Vulkan adapter: a discrete or integrated GPU first, a CPU driver (lavapipe)
     /// otherwise. Err says why none could be used.
     pub fn open(need_f64: bool) -> std::result::Result<Gpu, OpenError> {
+        Gpu::open_adapter(Gpu::best(need_f64)?)
+    }
+
+    /// The adapter `open` opens, not yet opened: a device costs memory (lavapipe's takes 67 MB
+    /// at creation, heaptrack), which a caller that only needs to know the adapter's type saves.
+    pub fn best(need_f64: bool) -> std::result::Result<wgpu::Adapter, OpenError> {
         let adapters = Gpu::adapters();
         if adapters.is_empty() {
             return Err(OpenError::NoAdapter);
         }
-        let adapter = if need_f64 {
+        if need_f64 {
             adapters
                 .into_iter()
                 .find(|a| a.features().contains(wgpu::Features::SHADER_F64))
-                .ok_or(OpenError::NoF64Adapter)?
+                .ok_or(OpenError::NoF64Adapter)
         } else {
-            adapters.into_iter().next().expect("non-empty")
-        };
-        Gpu::open_adapter(adapter)
+            Ok(adapters.into_iter().next().expect("non-empty"))
+        }
     }
 
     /// Opens `adapter` as a device of its own (with SHADER_F64 and TIMESTAMP_QUERY where it
