@@ -50,20 +50,38 @@ enum SampleTable {
     Parquet(Box<SamplesParquet>),
 }
 
-/// Instances read before their rows are formatted side by side: a few MB of text at a time.
-const BATCH: usize = 64;
+/// Sample rows read before they are formatted and written: instances are gathered until they
+/// hold this many (an instance is never split across batches), so the text and samples held at
+/// once stay near 1.6 MB whatever the shape (commands::estimate counts them).
+pub const BATCH_ROWS: usize = 4096;
+/// Rows formatted as one piece of work.
+const PIECE_ROWS: usize = 512;
 
 impl SampleTable {
-    /// Writes the rows of `batch`, in its order.
+    /// Writes the rows of `batch`, in its order: on CSV, BATCH_ROWS rows at a time formatted in
+    /// pieces on every core.
     fn write_batch(&mut self, batch: &[InstanceSamples], sched: &Schedule) -> Result<()> {
         match self {
             SampleTable::Csv(w) => {
-                let texts: Vec<String> = batch
-                    .par_iter()
-                    .map(|s| w.rows_text(s.omega, s.ic, s.cell, &s.samples, sched))
+                let pieces: Vec<(&InstanceSamples, usize, usize)> = batch
+                    .iter()
+                    .flat_map(|s| {
+                        let n = s.samples.len();
+                        (0..n)
+                            .step_by(PIECE_ROWS)
+                            .map(move |a| (s, a, (a + PIECE_ROWS).min(n)))
+                    })
                     .collect();
-                for (t, s) in texts.iter().zip(batch) {
-                    w.write_rows(t, s.samples.len() as u64)?;
+                for window in pieces.chunks(BATCH_ROWS / PIECE_ROWS) {
+                    let texts: Vec<String> = window
+                        .par_iter()
+                        .map(|&(s, a, b)| {
+                            w.rows_text(s.omega, s.ic, s.cell, a, &s.samples[a..b], sched)
+                        })
+                        .collect();
+                    for (t, &(_, a, b)) in texts.iter().zip(window) {
+                        w.write_rows(t, (b - a) as u64)?;
+                    }
                 }
                 Ok(())
             }
@@ -124,17 +142,18 @@ fn assemble_parts(
     for cp in cps {
         for r in cp.done() {
             let (mut got, mut got_rows) = (0u64, 0u64);
-            let mut batch = Vec::with_capacity(BATCH);
+            let (mut batch, mut held) = (Vec::new(), 0);
             let mut reader = cp.samples(&r)?.peekable();
             while let Some(s) = reader.next() {
                 let s = s?;
                 got += 1;
                 got_rows += s.samples.len() as u64;
                 if let Some(w) = &mut writer {
+                    held += s.samples.len();
                     batch.push(s);
-                    if batch.len() == BATCH || reader.peek().is_none() {
+                    if held >= BATCH_ROWS || reader.peek().is_none() {
                         w.write_batch(&batch, &sched)?;
-                        batch.clear();
+                        (batch, held) = (Vec::new(), 0);
                     }
                 }
             }

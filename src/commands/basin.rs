@@ -5,12 +5,10 @@
 //! for full length everywhere.
 
 use super::basin_points::{BasinPart, EarlyStop, Job, Settled, full_length, windowed};
-use super::chunks::{chunks, run_chunks};
+use super::checkpointed::Checkpointed;
 use super::key::RunKey;
 use super::phases::{Phase, PhaseTime, Phases};
-use super::progress::Progress;
-use super::record::{BackendTally, PartBackend, ShardRecord, finish_shard, part_backends};
-use super::resume::{checkpoint_boundary, claim_out, failed_mid_run};
+use super::record::{BackendTally, PartBackend, ShardRecord};
 use super::spec::SweepSpec;
 use crate::analysis::attractors::{boundary_fraction, uncertainty_exponent};
 use crate::analysis::coexistence::{AttractorRow, attractor_rows, grouper};
@@ -25,7 +23,6 @@ use crate::report::figures::{basin_svg, write_basin_map};
 use crate::report::parts::{Checkpoint, Header, Part};
 use crate::report::{atomic, csv, parts};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -206,8 +203,6 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         );
     }
     estimate.check(&sw.out)?;
-    claim_out(sw)?;
-    let started = Instant::now();
     let precision = engines[0].precision();
     let set = AnalysisSettings {
         max_revs: sw.lyapunov_max_revs,
@@ -219,33 +214,25 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         y: spec.y.clone(),
         early_stop: spec.early_settings(),
     };
-    let command: Vec<String> = std::env::args().collect();
     let header = Header {
         kind: "basin".into(),
         key: serde_json::to_value(&key).expect("serialises"),
         instances: total,
         group: 1,
         shard: sw.shard,
-        command: command.clone(),
+        command: std::env::args().collect(),
     };
-    let cp = Checkpoint::open(&sw.out, header, sw.resume)?;
-    let already = cp.done_in(&mine);
-    if already > 0 && !sw.quiet {
-        eprintln!(
-            "gpusweep: resuming: {already} of {} grid points are in the checkpoint",
-            mine.end - mine.start
-        );
-    }
     let per = sw.engine.sched.total_revs().max(1) + 2 * set.lyapunov_revs as u64;
-    let progress = Arc::new(AtomicU64::new(already * per));
-    let phases = Arc::new(Phases::default());
-    let bar = Progress::start(
-        (mine.end - mine.start) * per,
-        sw.quiet,
-        progress.clone(),
-        phases.clone(),
-    );
-    let backends = part_backends(&engines);
+    let run = Checkpointed::start(
+        sw,
+        header,
+        mine,
+        per,
+        "grid points",
+        Arc::new(Phases::default()),
+        &engines,
+    )?;
+    let phases = &*run.phases;
     // Early stopping integrates its windows on engines of their own (the same backend and
     // devices, the window's schedule), one beside each of the run's engines.
     let es = spec.early_settings();
@@ -263,41 +250,26 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
         sched: sw.engine.sched,
         set: &set,
         coords: (spec.x.coord, spec.y.coord),
-        progress: &progress,
-        phases: &phases,
+        progress: &run.progress,
+        phases,
     };
-    run_chunks(
-        &mut engines,
-        chunks(cp.missing(mine.clone()), chunk),
-        &|engine, k, r| {
-            checkpoint_boundary(&cp, &mine, &command)?;
-            let insts: Vec<Instance> = (r.start..r.end)
-                .map(|p| spec.instance(cfg, p as usize))
-                .collect();
-            let part = match (es, windows.get(k)) {
-                (Some(es), Some(w)) => {
-                    let mut w = w.lock().unwrap_or_else(|p| p.into_inner());
-                    windowed(engine, w.as_mut(), &insts, r.start, es, &job)
-                }
-                _ => full_length(engine, &insts, &job),
+    run.run(&mut engines, chunk, &|engine, k, r| {
+        let insts: Vec<Instance> = (r.start..r.end)
+            .map(|p| spec.instance(cfg, p as usize))
+            .collect();
+        let part = match (es, windows.get(k)) {
+            (Some(es), Some(w)) => {
+                let mut w = w.lock().unwrap_or_else(|p| p.into_inner());
+                windowed(engine, w.as_mut(), &insts, r.start, es, &job)
             }
-            .map_err(|e| failed_mid_run(e, &info, &cp, &mine, &command))?;
-            let _commit = phases.enter(Phase::Checkpoint);
-            cp.commit(r.clone(), &backends[k], &part, cp.samples_writer(&r)?)
-        },
-    )?;
+            _ => full_length(engine, &insts, &job),
+        }?;
+        Ok((part, run.cp.samples_writer(&r)?))
+    })?;
     let info = engines[0].info();
-    if let Some(s) = sw.shard.filter(|s| s.count > 1) {
-        bar.finish();
-        let record = finish_shard(
-            &cp,
-            s,
-            sw,
-            command,
-            info.clone(),
-            started,
-            mine.end - mine.start,
-        )?;
+    if run.is_shard() {
+        let phases = phases.record();
+        let record = run.finish_shard(info.clone())?;
         let omega = sw.speeds.lo;
         let (x, y) = (
             STATE_COLUMNS[spec.x.coord].into(),
@@ -319,7 +291,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             marks: Vec::new(),
             early_stop: EarlyStopRecord::default(),
             wall_time_s: record.wall_time_s,
-            phases: phases.record(),
+            phases,
             config: cfg.clone(),
             shards: Vec::new(),
             computed_by: Vec::new(),
@@ -328,9 +300,9 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
             shard_only: true,
         });
     }
-    let record = finish(cfg, spec, &[&cp], info, Vec::new(), started, &phases)?;
-    bar.finish();
-    cp.remove()?;
+    let record = finish(cfg, spec, &[&run.cp], info, Vec::new(), run.started, phases)
+        .map_err(|e| run.stopped(e))?;
+    run.done()?;
     Ok(record)
 }
 

@@ -190,6 +190,10 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         ROW_BYTES_F64
     } + 12 * spec.params.len() as u64;
     let samples = if sweep_outputs { n * record * row } else { 0 };
+    if sweep_outputs {
+        // The sample rows being written: a batch's samples and their text (assemble::BATCH_ROWS).
+        memory += (n * record).min(super::assemble::BATCH_ROWS as u64) * (row + DIM as u64 * 8);
+    }
     // Measured file sizes (tests/safety.rs item7): run.json; with the analysis, the pages and
     // plots, a summary and attractor row per instance, the diagram's SVG (a mark per point until
     // the marks fill its plot) and a waterfall spectrum per picked speed.

@@ -5,6 +5,7 @@
 pub mod assemble;
 pub mod basin;
 pub mod basin_points;
+pub mod checkpointed;
 pub mod chunks;
 pub mod continuation;
 pub mod driver;

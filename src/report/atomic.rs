@@ -454,16 +454,17 @@ pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
     claim(dir, held)
 }
 
+/// Whether a file can be made in `dir`. The probe is a file without a name where the system
+/// offers one (Linux's O_TMPFILE, through tempfile), else one unlinked as soon as it is made:
+/// a named probe, created and then removed, stayed in the folder when a kill fell between the
+/// two (tests/safety.rs item6 found one).
 fn writable(dir: &Path) -> Result<()> {
-    let probe = dir.join(format!(".gpusweep-write-test-{}", std::process::id()));
-    if let Err(e) = File::create(&probe) {
-        return Err(Error::arg(
+    tempfile::tempfile_in(dir).map(drop).map_err(|e| {
+        Error::arg(
             "--out",
             format!("output folder {} is not writable: {e}", dir.display()),
-        ));
-    }
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
+        )
+    })
 }
 
 /// Creates the output folder `dir` if needed, checks that it is writable, locks it and claims

@@ -59,17 +59,19 @@ impl PoincareWriter {
         samples: &[State<f64>],
         sched: &Schedule,
     ) -> Result<()> {
-        let text = self.rows_text(omega, ic, cell, samples, sched);
+        let text = self.rows_text(omega, ic, cell, 0, samples, sched);
         self.write_rows(&text, samples.len() as u64)
     }
 
-    /// The text of `write_instance`'s rows, which needs only `&self`: instances are formatted
-    /// side by side on every core and written in order (formatting is most of the time here).
+    /// The text of `write_instance`'s rows for `samples`, the instance's from sample `first` on.
+    /// It needs only `&self`: pieces of rows are formatted side by side on every core and written
+    /// in order (formatting is most of the time here).
     pub fn rows_text(
         &self,
         omega: f64,
         ic: u32,
         cell: u32,
+        first: usize,
         samples: &[State<f64>],
         sched: &Schedule,
     ) -> String {
@@ -77,7 +79,7 @@ impl PoincareWriter {
         let f32p = self.precision == Precision::F32;
         let mut text = String::with_capacity(samples.len() * 320);
         let fields = self.cols.fields(cell);
-        for (n, s) in samples.iter().enumerate() {
+        for (n, s) in (first..).zip(samples) {
             let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega;
             write!(text, "{omega},{ic}{fields},{n},{t}").unwrap();
             for v in s {
