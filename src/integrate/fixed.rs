@@ -117,18 +117,25 @@ struct ModelRhs<'a, T: Real> {
     j: usize,
 }
 
-impl<T: Real> Rhs<T, DIM> for ModelRhs<'_, T> {
+impl<T: Real> ModelRhs<'_, T> {
+    /// The forcing and cage phases at RK4 node `stage` of step j.
     #[inline(always)]
-    fn eval(&mut self, stage: usize, y: &State<T>) -> State<T> {
+    fn phase(&self, stage: usize) -> Phase<T> {
         let q = 2 * self.j + RK4_C_HALF_STEPS[stage];
         let (cc, cs) = cage_at(self.table, self.rc, self.rs, q);
-        let ph = Phase {
+        Phase {
             fc: T::splat(self.table.force_cos[q]),
             fs: T::splat(self.table.force_sin[q]),
             cc,
             cs,
-        };
-        eq::deriv(self.c, self.balls, &ph, y)
+        }
+    }
+}
+
+impl<T: Real> Rhs<T, DIM> for ModelRhs<'_, T> {
+    #[inline(always)]
+    fn eval(&mut self, stage: usize, y: &State<T>) -> State<T> {
+        eq::deriv(self.c, self.balls, &self.phase(stage), y)
     }
 }
 
@@ -145,20 +152,12 @@ struct LoadsRhs<'a, T: Real> {
 impl<E: Scalar, const L: usize> Rhs<Lanes<E, L>, DIM> for LoadsRhs<'_, Lanes<E, L>> {
     #[inline(always)]
     fn eval(&mut self, stage: usize, y: &State<Lanes<E, L>>) -> State<Lanes<E, L>> {
-        let m = &self.m;
-        if stage != 0 || m.j == 0 {
+        if stage != 0 || self.m.j == 0 {
             return self.m.eval(stage, y);
         }
-        let q = 2 * m.j;
-        let (cc, cs) = cage_at(m.table, m.rc, m.rs, q);
-        let k = eq::contacts(m.c, m.balls, cc, cs, eq::journals(y));
+        let (m, ph) = (&self.m, self.m.phase(0));
+        let k = eq::contacts(m.c, m.balls, ph.cc, ph.cs, eq::journals(y));
         self.acc.add(&k);
-        let ph = Phase {
-            fc: Lanes::splat(m.table.force_cos[q]),
-            fs: Lanes::splat(m.table.force_sin[q]),
-            cc,
-            cs,
-        };
         eq::deriv_with_forces(m.c, &ph, y, k.map(|k| (k.fx, k.fy)))
     }
 }
