@@ -316,7 +316,7 @@ fn spectrum_bench(n: usize) {
                 ok: &mut ok,
             };
             let mut xp = vec![Vec::new(); n];
-            e.benettin_round(&insts, &mut pairs, rev0, round, &mut xp, 0)
+            e.benettin_round(&insts, &mut pairs, rev0, round, &mut xp, 0, None)
                 .expect("pairs");
         });
         println!("spectrum {precision:?} {n} instances x {revs} revs: λ1 pair {pair:.3} s");

@@ -44,6 +44,13 @@ struct Control {
     n_blocks: u32,
     // TANGENT: tangent vectors per instance, K.
     n_tangents: u32,
+    // PAIRS: x_p of the reference at the start of each of the round's first dense_steps steps
+    // goes to `tangents` (instance-major, dense_steps values an instance); 0: none.
+    dense_steps: u32,
+    // To a multiple of 16 bytes, as uniform layouts on every backend (std140 on GL) want.
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 };
 
 // One instance's inputs: its step, phases and every model constant (a mirror of model::Consts),
@@ -108,14 +115,18 @@ struct Loads {
 @group(0) @binding(8) var<storage, read_write> blocks: array<real>;
 // TANGENT: the K tangent vectors of each instance (m, m/s), vector j of instance idx at
 // (idx·K + j)·12, in state order; between revolutions they are orthogonal in scaled
-// coordinates.
+// coordinates. PAIRS with ctl.dense_steps > 0: the references' dense window (x_p, m), value d
+// of instance idx at idx·dense_steps + d, kept on the device until the round's end (the host
+// reads it back in groups of instances); no other binding, so the kernel stays within the
+// storage buffers every backend offers.
 @group(0) @binding(9) var<storage, read_write> tangents: array<real>;
 
 const DIVERGED: f32 = 1.0e3;
 const CUT_SHORT: u32 = 0xffffffffu;
 // Benettin mode: instance idx integrates its reference state idx and its perturbed copy
 // n_instances + idx, renormalises the pair after every period, multiplies the stretch into its
-// block, and samples the reference; no loads. A constant, so the other mode compiles away.
+// block, and samples the reference (and, for the round's first ctl.dense_steps steps, the
+// reference's x_p at every step); no loads. A constant, so the other mode compiles away.
 override PAIRS: bool = false;
 // Dense mode: x_p at the start of every step of the window goes to `samples` (step-major: step
 // l − step_begin of all instances, then the next), for the spectra; no stroboscopic samples, no
@@ -459,6 +470,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let q = 2u * j;
         if (DENSE) {
             samples[(l - ctl.step_begin) * ctl.n_instances + idx] = s.a.z;
+        }
+        if (PAIRS && ctl.dense_steps > 0u) {
+            // The reference integrates as in DENSE mode, so the window is the one a dense run
+            // from the round's start would capture.
+            let d = (rev - ctl.round_rev0) * n + j;
+            if (d < ctl.dense_steps) {
+                tangents[idx * ctl.dense_steps + d] = s.a.z;
+            }
         }
         if (TANGENT) {
             let st = rk4_step(s, q, rc, rs, inst);

@@ -772,7 +772,7 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
             };
             let before = e.counts();
             if in_kernel {
-                e.benettin_round(&insts, &mut p, 300, round, &mut xp, 1000)
+                e.benettin_round(&insts, &mut p, 300, round, &mut xp, 1000, None)
                     .unwrap();
             } else {
                 let both: Vec<Instance> = insts.iter().chain(&insts).cloned().collect();
@@ -871,6 +871,140 @@ fn dense_window_in_the_kernel_matches_the_cpu_window() {
                 g.len()
             );
             assert!(worst < bound, "{worst}");
+        }
+    }
+}
+
+#[test]
+fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit() {
+    // An engine that runs no tail keeps the dense window in the first Benettin round (x_p of
+    // each reference at every step of the round's first revolutions, on the device until the
+    // round ends): it must be the window a separate dense run from the same states gives, value
+    // for value, and leave the round itself untouched. f64 with 64 revolutions (about 16 MB on
+    // a CPU driver: the round runs in pieces), f32 with 32 (one piece, read back in groups).
+    use gpusweep::analysis::summary::{dense_of, scale};
+    use gpusweep::integrate::ensemble::{DenseSpectrum, DenseWindow};
+    use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
+    use std::sync::Mutex;
+    if gpu(true).is_none() {
+        return;
+    }
+    let cfg = Config::preset();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 1,
+        record_revs: 1,
+    };
+    let n = 300;
+    let insts: Vec<Instance> = (0..n)
+        .map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / (n - 1) as f64))
+        .collect();
+    let scales: Vec<[f64; DIM]> = insts.iter().map(scale).collect();
+    let d0 = 1e-6;
+    let dir = 1.0 / (DIM as f64).sqrt();
+    let starts: Vec<[f64; DIM]> = insts.iter().map(|i| i.state0).collect();
+    let pair_start: Vec<[f64; DIM]> = starts
+        .iter()
+        .cloned()
+        .chain(
+            starts
+                .iter()
+                .zip(&scales)
+                .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
+        )
+        .collect();
+    // Not 0: the window is counted from the round's first revolution.
+    let rev0 = 5;
+    for (precision, revs) in [(Precision::F64, 64u32), (Precision::F32, 32)] {
+        let mut e =
+            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+        let periods = 2 * revs;
+        let round = Round {
+            first: 0,
+            periods,
+            per_block: periods / BLOCKS as u32,
+            block0: 0,
+            n_blocks: BLOCKS as u32,
+        };
+        let seen: Mutex<Vec<(u64, Vec<f64>)>> = Mutex::new(Vec::new());
+        let reduce = |i: &Instance, xp: &[f64]| -> DenseSpectrum {
+            seen.lock().unwrap().push((i.omega.to_bits(), xp.to_vec()));
+            dense_of(i, xp, 256)
+        };
+        let mut run = |dense: Option<DenseWindow>| {
+            let (mut batch, mut blocks, mut ok, mut xp) = (
+                pair_start.clone(),
+                vec![[0.0; BLOCKS]; n],
+                vec![true; n],
+                vec![Vec::new(); n],
+            );
+            let mut p = Pairs {
+                batch: &mut batch,
+                scales: &scales,
+                d0,
+                blocks: &mut blocks,
+                ok: &mut ok,
+            };
+            let runs = e.counts().runs;
+            let kept = e
+                .benettin_round(&insts, &mut p, rev0, round, &mut xp, 1000, dense)
+                .unwrap();
+            (kept, batch, blocks, ok, xp, e.counts().runs - runs)
+        };
+        let window = DenseWindow {
+            revs,
+            reduce: &reduce,
+        };
+        let (kept, batch, blocks, ok, xp, runs) = run(Some(window));
+        let (none, batch0, blocks0, ok0, xp0, runs0) = run(None);
+        // Longer than the round: not kept.
+        let (longer, ..) = run(Some(DenseWindow {
+            revs: periods + 1,
+            reduce: &reduce,
+        }));
+        assert!(none.is_none() && longer.is_none());
+        let kept = kept.expect("the round covers the window");
+        let bits =
+            |v: &[[f64; DIM]]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+        assert_eq!(bits(&batch), bits(&batch0), "{precision:?}: pairs moved");
+        assert_eq!(
+            bits(
+                &blocks
+                    .iter()
+                    .map(|b| std::array::from_fn(|k| b[k % BLOCKS]))
+                    .collect::<Vec<_>>()
+            ),
+            bits(
+                &blocks0
+                    .iter()
+                    .map(|b| std::array::from_fn(|k| b[k % BLOCKS]))
+                    .collect::<Vec<_>>()
+            )
+        );
+        assert_eq!((&ok, &xp), (&ok0, &xp0));
+        let separate = e.dense_xp(&insts, &starts, rev0, revs as u64, 256).unwrap();
+        let seen = std::mem::take(&mut *seen.lock().unwrap());
+        assert_eq!(seen.len(), n, "one reduction per instance");
+        let mut equal = 0;
+        for (i, (inst, d)) in insts.iter().zip(&separate).enumerate() {
+            assert_eq!(d.len(), (revs * 256) as usize);
+            let got = &seen
+                .iter()
+                .find(|(w, _)| *w == inst.omega.to_bits())
+                .expect("instance reduced")
+                .1;
+            let b = |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+            assert_eq!(b(got), b(d), "{precision:?} ω {}", inst.omega);
+            assert_eq!(kept[i], dense_of(inst, d, 256), "window {i} out of place");
+            equal += d.len();
+        }
+        println!(
+            "{precision:?}: {n} instances x {revs} revolutions kept by the round, {equal} values \
+                equal to a dense run's bit for bit; {runs} kernel runs with the window, {runs0} \
+                without"
+        );
+        if precision == Precision::F64 && e.gpu.info.device_type == wgpu::DeviceType::Cpu {
+            assert!(runs > 1, "a 16 MB window on a CPU driver runs in pieces");
         }
     }
 }

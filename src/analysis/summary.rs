@@ -11,7 +11,7 @@ use super::spectrum::{amplitude_spectrum, dominant_lines};
 use super::torus::ball_pass_rotation;
 use crate::engine::backend::Engine;
 use crate::error::Result;
-use crate::integrate::ensemble::{DenseSpectrum, Instance, InstanceResult, Precision};
+use crate::integrate::ensemble::{DenseSpectrum, DenseWindow, Instance, InstanceResult, Precision};
 use crate::integrate::fixed;
 use crate::integrate::loads::Loads;
 use crate::integrate::pairs::{PairEnd, Pairs, Round};
@@ -288,7 +288,12 @@ pub const MAX_K01_SAMPLES: usize = 2000;
 /// open (`lyapunov_open`) or positive against a regular 0–1 test, runs doubled until decided or
 /// `set.max_revs`. Also returns the
 /// reference trajectory's scaled x_p once per revolution: it continues the recorded samples on
-/// the attractor, so the 0–1 test gets a longer sequence at no cost.
+/// the attractor, so the 0–1 test gets a longer sequence at no cost; and where `dense` is given
+/// and the engine keeps it in the first round, each reference's dense window from that round.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the chunk, the instances to run and where they start, the settings, the dense window to keep and the progress counter are each separate inputs"
+)]
 fn lyapunov_rounds(
     engine: &mut dyn Engine,
     insts: &[Instance],
@@ -296,10 +301,11 @@ fn lyapunov_rounds(
     idx: &[usize],
     next_rev: u64,
     set: &AnalysisSettings,
+    dense: Option<DenseWindow>,
     progress: &AtomicU64,
 ) -> Result<Lyapunovs> {
     if idx.is_empty() {
-        return Ok((Vec::new(), Vec::new()));
+        return Ok(Lyapunovs::default());
     }
     let input = |i: usize| inputs[i].as_ref().expect("idx lists instances with inputs");
     let scales: Vec<State<f64>> = idx.iter().map(|&i| scale(&insts[i])).collect();
@@ -327,6 +333,7 @@ fn lyapunov_rounds(
     };
     // Positions (into idx) of the instances still in `b`.
     let mut live: Vec<usize> = (0..idx.len()).collect();
+    let mut kept: Vec<Option<DenseSpectrum>> = Vec::new();
     let mut est = if firsts.is_some() {
         b.estimates()
     } else {
@@ -364,10 +371,18 @@ fn lyapunov_rounds(
         }
         let refs: Vec<Instance> = live.iter().map(|&j| insts[idx[j]].clone()).collect();
         let mut xp_live: Vec<Vec<f64>> = live.iter().map(|&j| std::mem::take(&mut xp[j])).collect();
+        // The first round starts where a dense window after the record would: the engine may
+        // keep that window from it.
+        let ask = dense.filter(|_| revs == 0);
         // Whole rounds on the engine: the GPU renormalises in its kernel, with no host round trip
         // per revolution.
         let mut round = |p: &mut Pairs<DIM>, r: Round| -> Result<()> {
-            engine.benettin_round(&refs, p, next_rev, r, &mut xp_live, MAX_K01_SAMPLES)?;
+            let got =
+                engine.benettin_round(&refs, p, next_rev, r, &mut xp_live, MAX_K01_SAMPLES, ask)?;
+            if let Some(got) = got {
+                // The first round runs every position of idx, in order.
+                kept = got.into_iter().map(Some).collect();
+            }
             progress.fetch_add(2 * p.len() as u64 * r.periods as u64, Ordering::Relaxed);
             Ok(())
         };
@@ -397,12 +412,25 @@ fn lyapunov_rounds(
         let g = insts[i].params.gamma;
         v.iter_mut().for_each(|x| *x /= g);
     }
-    Ok((est, xp))
+    if kept.is_empty() {
+        kept = vec![None; idx.len()];
+    }
+    Ok(Lyapunovs {
+        est,
+        xp,
+        dense: kept,
+    })
 }
 
-/// Per instance: λ1 (None where not computed or failed) and the continued stroboscopic x_p in
-/// units of the clearance.
-pub type Lyapunovs = (Vec<Option<LyapunovEstimate>>, Vec<Vec<f64>>);
+/// Per instance: λ1 (None where not computed or failed), the continued stroboscopic x_p in
+/// units of the clearance, and the dense window the first Benettin round kept (None where it
+/// kept none).
+#[derive(Clone, Debug, Default)]
+pub struct Lyapunovs {
+    pub est: Vec<Option<LyapunovEstimate>>,
+    pub xp: Vec<Vec<f64>>,
+    pub dense: Vec<Option<DenseSpectrum>>,
+}
 
 /// What λ1 needs from one instance's record: where the Benettin run starts (the final state, on
 /// the attractor) and whether the record is already periodic (then no extended rounds).
@@ -462,21 +490,25 @@ pub fn lyapunov_chunk(
     inputs: &[Option<LyapunovInput>],
     next_rev: u64,
     set: &AnalysisSettings,
+    dense: Option<DenseWindow>,
     progress: &AtomicU64,
 ) -> Result<Lyapunovs> {
     let ok: Vec<usize> = (0..insts.len()).filter(|&i| inputs[i].is_some()).collect();
-    let mut lyap = vec![None; insts.len()];
-    let mut more = vec![Vec::new(); insts.len()];
+    let mut out = Lyapunovs {
+        est: vec![None; insts.len()],
+        xp: vec![Vec::new(); insts.len()],
+        dense: vec![None; insts.len()],
+    };
     if set.lyapunov_revs > 0 {
         // The continued x_p is on the host for a whole group: groups of LYAPUNOV_GROUP bound it.
         for group in ok.chunks(LYAPUNOV_GROUP) {
-            let (est, xp) = lyapunov_rounds(engine, insts, inputs, group, next_rev, set, progress)?;
-            for ((&i, e), x) in group.iter().zip(est).zip(xp) {
-                (lyap[i], more[i]) = (e, x);
+            let l = lyapunov_rounds(engine, insts, inputs, group, next_rev, set, dense, progress)?;
+            for (((&i, e), x), d) in group.iter().zip(l.est).zip(l.xp).zip(l.dense) {
+                (out.est[i], out.xp[i], out.dense[i]) = (e, x, d);
             }
         }
     }
-    Ok((lyap, more))
+    Ok(out)
 }
 
 /// Classes, extents and stroboscopic lines of each instance, given its λ1 and continued x_p.
@@ -506,8 +538,8 @@ pub fn analyze_chunk(
     progress: &AtomicU64,
 ) -> Result<Vec<Summary>> {
     let inputs = lyapunov_inputs(insts, results, set);
-    let (lyap, more) = lyapunov_chunk(engine, insts, &inputs, next_rev, set, progress)?;
-    Ok(summarize_chunk(insts, results, &lyap, &more, set))
+    let l = lyapunov_chunk(engine, insts, &inputs, next_rev, set, None, progress)?;
+    Ok(summarize_chunk(insts, results, &l.est, &l.xp, set))
 }
 
 /// Sweeps up to this many instances get dense spectral lines in summary.csv (a CPU cost of
@@ -606,11 +638,17 @@ fn dense_spectra(
 }
 
 /// Fills `lines_hz` and `xp_pp_dense` of each ok row from its dense window: the one the engine
-/// kept beside the record where it did, else one integrated after the final sample.
+/// kept beside the record (or, `kept`, in the first Benettin round) where it did, else one
+/// integrated after the final sample.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the batch (instances, results, rows, kept windows) and where a missing window starts"
+)]
 pub fn add_dense_lines(
     engine: &mut dyn Engine,
     insts: &[Instance],
     results: &[InstanceResult],
+    kept: &[Option<DenseSpectrum>],
     rows: &mut [Summary],
     start_rev: u64,
     steps_per_rev: u32,
@@ -618,10 +656,11 @@ pub fn add_dense_lines(
     let ok: Vec<usize> = (0..insts.len())
         .filter(|&i| results[i].status.is_ok() && !results[i].samples.is_empty())
         .collect();
+    let window = |i: usize| dense_of_result(&results[i]).or(kept.get(i)?.as_ref());
     let missing: Vec<usize> = ok
         .iter()
         .copied()
-        .filter(|&i| dense_of_result(&results[i]).is_none())
+        .filter(|&i| window(i).is_none())
         .collect();
     let sel: Vec<Instance> = missing.iter().map(|&i| insts[i].clone()).collect();
     let starts: Vec<State<f64>> = missing
@@ -635,7 +674,7 @@ pub fn add_dense_lines(
             rows[i].xp_pp_dense = d.xp_pp;
             rows[i].lines_hz = d.lines_hz;
         };
-        match dense_of_result(&results[i]) {
+        match window(i) {
             Some(d) => fill(rows, d),
             None => fill(rows, &after.next().expect("one window per missing row")),
         }
@@ -725,7 +764,7 @@ mod tests {
         let rows = |results: &[InstanceResult], engine: &mut CpuEngine| {
             let next = sched.total_revs();
             let mut rows = analyze_chunk(engine, &insts, results, next, &set, &p).unwrap();
-            add_dense_lines(engine, &insts, results, &mut rows, next, 256).unwrap();
+            add_dense_lines(engine, &insts, results, &[], &mut rows, next, 256).unwrap();
             rows
         };
         let (ra, rb) = (rows(&after, &mut engine), rows(&tailed, &mut engine));

@@ -170,8 +170,8 @@ fn full_length_kept(
             inputs.extend(lyapunov_inputs(&insts[r.clone()], &results, set))
         });
     }
-    let (lyap, more) = ph.time(Phase::Lyapunov, || {
-        lyapunov_chunk(engine, insts, &inputs, next, set, progress)
+    let l = ph.time(Phase::Lyapunov, || {
+        lyapunov_chunk(engine, insts, &inputs, next, set, None, progress)
     })?;
     let mut part = BasinPart::default();
     let mut records = Vec::new();
@@ -182,8 +182,8 @@ fn full_length_kept(
         let batch_rows = summarize_chunk(
             &insts[r.clone()],
             &results,
-            &lyap[r.clone()],
-            &more[r.clone()],
+            &l.est[r.clone()],
+            &l.xp[r.clone()],
             set,
         );
         for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {

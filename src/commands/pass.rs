@@ -164,8 +164,17 @@ impl<'a> Pass<'a> {
         // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
         // of each batch for the classes.
         if let Some(set) = &self.analysis {
-            let (lyap, more) = ph.time(Phase::Lyapunov, || {
-                summary::lyapunov_chunk(engine, &insts, &inputs, sched.total_revs(), set, progress)
+            // An engine that ran no tail may keep the dense window from the first round.
+            let l = ph.time(Phase::Lyapunov, || {
+                summary::lyapunov_chunk(
+                    engine,
+                    &insts,
+                    &inputs,
+                    sched.total_revs(),
+                    set,
+                    track.dense,
+                    progress,
+                )
             })?;
             let mut picks = Vec::new();
             for r in &batches {
@@ -176,8 +185,9 @@ impl<'a> Pass<'a> {
                         set,
                         &insts[r.clone()],
                         &results,
-                        &lyap[r.clone()],
-                        &more[r.clone()],
+                        &l.est[r.clone()],
+                        &l.xp[r.clone()],
+                        &l.dense[r.clone()],
                         range.start + r.start as u64,
                         &mut d,
                         &mut picks,
@@ -252,10 +262,10 @@ impl<'a> Pass<'a> {
     }
 
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
-    /// each and its continued x_p, into `g`.
+    /// each, its continued x_p and the dense window its first Benettin round kept, into `g`.
     #[allow(
         clippy::too_many_arguments,
-        reason = "one chunk's inputs (instances, results, λ1, continued x_p) and the two accumulators it adds to"
+        reason = "one chunk's inputs (instances, results, λ1, continued x_p, kept dense windows) and the two accumulators it adds to"
     )]
     fn analyze(
         &self,
@@ -265,6 +275,7 @@ impl<'a> Pass<'a> {
         results: &[InstanceResult],
         lyap: &[Option<LyapunovEstimate>],
         more: &[Vec<f64>],
+        kept: &[Option<DenseSpectrum>],
         start: u64,
         g: &mut PartData,
         picks: &mut Vec<summary::Pick>,
@@ -277,6 +288,7 @@ impl<'a> Pass<'a> {
                     engine,
                     insts,
                     results,
+                    kept,
                     &mut rows,
                     sched.total_revs(),
                     sched.steps_per_rev,
@@ -297,7 +309,9 @@ impl<'a> Pass<'a> {
                 picks.push((
                     insts[k].clone(),
                     *res.samples.last().expect("ok has samples"),
-                    summary::dense_of_result(res).map(|d| d.low.clone()),
+                    summary::dense_of_result(res)
+                        .or(kept[k].as_ref())
+                        .map(|d| d.low.clone()),
                 ));
             }
             // A double section where the class changes from the previous speed (a regime's

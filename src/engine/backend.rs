@@ -2,7 +2,9 @@
 //! description of the machine that ran, for run.json.
 
 use crate::error::Result;
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Tracking};
+use crate::integrate::ensemble::{
+    DenseSpectrum, DenseWindow, Instance, InstanceResult, Precision, Schedule, Tracking,
+};
 use crate::integrate::pairs::{Pairs, Round};
 use crate::integrate::reference::Tolerances;
 use crate::model::equations::{DIM, State, XP};
@@ -243,8 +245,16 @@ pub trait Engine: Send {
     /// Advances the Benettin `pairs` of `insts` through `round`; the run started at revolution
     /// `rev0`, so period k of the run is revolution rev0 + k. After every period each
     /// reference's x_p (m) is appended to `xp[i]` until it holds `xp_cap` values (the 0–1
-    /// test's continuation). This default advances one period at a time through `advance` and
-    /// renormalises on the host; the GPU engine runs the whole round in its kernel.
+    /// test's continuation). Where `dense` is given and the engine can keep it, the references'
+    /// dense window of the round's first `dense.revs` revolutions comes back reduced, one per
+    /// instance, from the same integration; None where it cannot (the caller integrates the
+    /// window after). This default advances one period at a time through `advance` and
+    /// renormalises on the host, and keeps no dense window; the GPU engine runs the whole round
+    /// in its kernel, the dense window with it.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "a round's inputs (instances, pairs, its place in the run) and the two things it keeps of the references beside the pairs (the continuation and the dense window)"
+    )]
     fn benettin_round(
         &mut self,
         insts: &[Instance],
@@ -253,7 +263,9 @@ pub trait Engine: Send {
         round: Round,
         xp: &mut [Vec<f64>],
         xp_cap: usize,
-    ) -> Result<()> {
+        dense: Option<DenseWindow>,
+    ) -> Result<Option<Vec<DenseSpectrum>>> {
+        let _ = dense;
         let both: Vec<Instance> = insts.iter().chain(insts).cloned().collect();
         pairs.by_period(round, |batch, k| {
             self.advance(&both, batch, rev0 + k as u64)?;
@@ -263,6 +275,7 @@ pub trait Engine: Send {
                 }
             }
             Ok(())
-        })
+        })?;
+        Ok(None)
     }
 }

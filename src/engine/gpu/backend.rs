@@ -4,11 +4,12 @@
 use super::engine::GpuEngine;
 use super::mode::Mode;
 use super::resident::{GpuPending, Part};
-use super::rounds::two_scales;
+use super::rounds::{RoundRun, two_scales};
 use crate::engine::backend::{BackendInfo, Engine, Pending};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{
-    Instance, InstanceResult, Precision, Schedule, is_sane, table_groups,
+    DenseSpectrum, DenseWindow, Instance, InstanceResult, Precision, Schedule, is_sane,
+    table_groups,
 };
 use crate::integrate::pairs::{Pairs, Round};
 use crate::model::equations::{DIM, State};
@@ -152,7 +153,8 @@ impl Engine for GpuEngine {
         round: Round,
         xp: &mut [Vec<f64>],
         xp_cap: usize,
-    ) -> Result<()> {
+        dense: Option<DenseWindow>,
+    ) -> Result<Option<Vec<DenseSpectrum>>> {
         if !two_scales(pairs.scales) {
             return Err(Error::Gpu(
                 "Benettin pairs on the GPU need one displacement scale and one \
@@ -160,44 +162,53 @@ impl Engine for GpuEngine {
                     .into(),
             ));
         }
+        // The dense window is kept where the round covers it.
+        let dense = dense.filter(|d| d.revs > 0 && d.revs <= round.periods);
+        let dense_steps = dense.map_or(0, |d| d.revs * self.sched.steps_per_rev);
+        let piece = match dense {
+            Some(_) => self.dense_piece(dense_steps),
+            None => usize::MAX,
+        };
         let n = insts.len();
+        let mut kept = Vec::with_capacity(if dense.is_some() { n } else { 0 });
         for g in table_groups(insts) {
-            // The group's pairs, as a contiguous Pairs of their own.
-            let mut batch: Vec<State<f64>> = pairs.batch[g.clone()]
-                .iter()
-                .chain(&pairs.batch[n + g.start..n + g.end])
-                .copied()
-                .collect();
-            let mut sub = Pairs {
-                batch: &mut batch,
-                scales: &pairs.scales[g.clone()],
-                d0: pairs.d0,
-                blocks: &mut pairs.blocks[g.clone()],
-                ok: &mut pairs.ok[g.clone()],
-            };
-            match self.precision {
-                Precision::F32 => self.round_typed::<f32>(
-                    &insts[g.clone()],
-                    &mut sub,
+            for a in (g.start..g.end).step_by(piece.min(g.len()).max(1)) {
+                let g = a..(a + piece).min(g.end);
+                // The piece's pairs, as a contiguous Pairs of their own.
+                let mut batch: Vec<State<f64>> = pairs.batch[g.clone()]
+                    .iter()
+                    .chain(&pairs.batch[n + g.start..n + g.end])
+                    .copied()
+                    .collect();
+                let mut sub = Pairs {
+                    batch: &mut batch,
+                    scales: &pairs.scales[g.clone()],
+                    d0: pairs.d0,
+                    blocks: &mut pairs.blocks[g.clone()],
+                    ok: &mut pairs.ok[g.clone()],
+                };
+                let round = RoundRun {
                     rev0,
                     round,
-                    &mut xp[g.clone()],
+                    xp: &mut xp[g.clone()],
                     xp_cap,
-                )?,
-                Precision::F64 => self.round_typed::<f64>(
-                    &insts[g.clone()],
-                    &mut sub,
-                    rev0,
-                    round,
-                    &mut xp[g.clone()],
-                    xp_cap,
-                )?,
+                    dense: dense.map(|d| (d, dense_steps)),
+                };
+                let got = match self.precision {
+                    Precision::F32 => {
+                        self.round_typed::<f32>(&insts[g.clone()], &mut sub, round)?
+                    }
+                    Precision::F64 => {
+                        self.round_typed::<f64>(&insts[g.clone()], &mut sub, round)?
+                    }
+                };
+                kept.extend(got);
+                let m = g.len();
+                pairs.batch[g.clone()].copy_from_slice(&batch[..m]);
+                pairs.batch[n + g.start..n + g.end].copy_from_slice(&batch[m..]);
             }
-            let m = g.len();
-            pairs.batch[g.clone()].copy_from_slice(&batch[..m]);
-            pairs.batch[n + g.start..n + g.end].copy_from_slice(&batch[m..]);
         }
-        Ok(())
+        Ok(dense.map(|_| kept))
     }
     fn batch_size(&self) -> usize {
         self.host_batch

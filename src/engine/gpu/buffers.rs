@@ -66,9 +66,9 @@ pub(super) struct Buffers {
     pub(super) control: wgpu::Buffer,
     /// The cage phase at each revolution start of the current dispatch.
     pub(super) revs: wgpu::Buffer,
-    /// Spectrum mode: the tangent vectors (a placeholder otherwise); only the kernel reads
-    /// them, and the bind group keeps them alive.
-    _tangents: wgpu::Buffer,
+    /// Spectrum mode: the tangent vectors; Benettin pairs with a dense window: the references'
+    /// x_p at every step of it, read back at the run's end (a placeholder otherwise).
+    pub(super) tangents: wgpu::Buffer,
     /// Benettin pairs and spectra: the block products (a placeholder otherwise).
     pub(super) blocks: wgpu::Buffer,
     pub(super) bind: wgpu::BindGroup,
@@ -97,7 +97,7 @@ impl Drop for Buffers {
             self.loads.clone(),
             self.control.clone(),
             self.revs.clone(),
-            self._tangents.clone(),
+            self.tangents.clone(),
             self.blocks.clone(),
         ];
         back.extend(self.sample_staging.iter().cloned());
@@ -186,7 +186,15 @@ impl Buffers {
                 .collect(),
             _ => vec![E::zero(); 4],
         };
-        let tangents = gpu.storage("tangents", bytemuck::cast_slice(&tangent_init), copy);
+        let tangents = match mode {
+            // Every value is written by the kernel before it is read back: no upload.
+            Mode::Pairs { dense_steps, .. } if dense_steps > 0 => gpu.buffer(
+                "dense",
+                n as u64 * dense_steps as u64 * size_of::<E>() as u64,
+                wgpu::BufferUsages::STORAGE | copy,
+            ),
+            _ => gpu.storage("tangents", bytemuck::cast_slice(&tangent_init), copy),
+        };
         let buffer = |label: &str, size, usage| gpu.buffer(label, size, usage);
         // Cleared as a new buffer would be: a pooled one holds another run's samples.
         let samples = buffer(
@@ -246,7 +254,7 @@ impl Buffers {
             loads,
             control,
             revs,
-            _tangents: tangents,
+            tangents,
             blocks,
             bind,
             timer,

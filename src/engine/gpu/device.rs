@@ -226,10 +226,17 @@ impl Gpu {
         self.pool.take(&self.device, label, size, usage)
     }
 
-    /// Copies `size` bytes of `src` back to the host through a staging buffer of the pool.
+    /// Copies the first `size` bytes of `src` back to the host through a staging buffer of the
+    /// pool.
     pub fn read_back(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        self.read_back_at(src, 0, size)
+    }
+
+    /// Copies `size` bytes of `src` from byte `offset` on (both multiples of 4) back to the
+    /// host through a staging buffer of the pool.
+    pub fn read_back_at(&self, src: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
         let staging = self.staging(size);
-        let data = self.read_back_via(src, &staging, size)?;
+        let data = self.read_back_via(src, offset, &staging, size)?;
         // Unmapped again by a read that completed: safe to hand out.
         self.pool.give(staging);
         Ok(data)
@@ -245,16 +252,17 @@ impl Gpu {
         )
     }
 
-    /// Copies the first `size` bytes of `src` back to the host through `staging` (at least
-    /// `size` bytes, MAP_READ | COPY_DST), which is unmapped again afterwards.
+    /// Copies `size` bytes of `src` from byte `offset` on back to the host through `staging` (at
+    /// least `size` bytes, MAP_READ | COPY_DST), which is unmapped again afterwards.
     pub fn read_back_via(
         &self,
         src: &wgpu::Buffer,
+        offset: u64,
         staging: &wgpu::Buffer,
         size: u64,
     ) -> Result<Vec<u8>> {
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, staging, 0, size);
+        enc.copy_buffer_to_buffer(src, offset, staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..size);
         let (tx, rx) = std::sync::mpsc::channel();

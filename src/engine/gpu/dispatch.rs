@@ -202,6 +202,11 @@ impl GpuEngine {
                 Mode::Tangent { k, .. } => k,
                 _ => 0,
             },
+            dense_steps: match mode {
+                Mode::Pairs { dense_steps, .. } => dense_steps,
+                _ => 0,
+            },
+            _pad: [0; 3],
         };
         let gpu = &self.gpu;
         gpu.queue

@@ -116,6 +116,29 @@ impl GpuEngine {
         Ok(engine)
     }
 
+    /// Instances per Benettin kernel run that keeps a dense window of `dense_steps` values an
+    /// instance on the device: the window within a quarter of the device budget, and (the pool
+    /// may hand out a buffer up to twice the size asked) within half the binding limit.
+    pub(super) fn dense_piece(&self, dense_steps: u32) -> usize {
+        let size = match self.precision {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        };
+        let per = (dense_steps as u64 * size).max(1);
+        let gpu = &self.gpu;
+        let budget = if gpu.info.device_type == wgpu::DeviceType::Cpu {
+            CPU_DRIVER_DEVICE_BUDGET
+        } else {
+            DEVICE_BUDGET / 4
+        };
+        let binding = gpu
+            .limits
+            .max_storage_buffer_binding_size
+            .min(gpu.limits.max_buffer_size)
+            / 2;
+        (budget.min(binding) / per).max(1) as usize
+    }
+
     /// Kernel runs and dispatches so far.
     pub fn counts(&self) -> GpuCounts {
         *self.counts.borrow()

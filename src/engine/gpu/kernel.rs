@@ -44,6 +44,11 @@ pub struct Control {
     pub n_blocks: u32,
     /// Spectrum mode: tangent vectors per instance (K).
     pub n_tangents: u32,
+    /// Benettin pairs: steps from the round's start whose reference x_p is kept (the dense
+    /// window), 0 for none.
+    pub dense_steps: u32,
+    /// To a multiple of 16 bytes (uniform layouts, std140 on GL).
+    pub _pad: [u32; 3],
 }
 
 /// Per-instance inputs (WGSL `Instance`): step h in s, unbalance acceleration e·ω² in m/s²,
@@ -201,7 +206,8 @@ mod tests {
 
     #[test]
     fn control_layout_is_pinned_and_matches_wgsl() {
-        assert_eq!(size_of::<Control>(), 64);
+        assert_eq!(size_of::<Control>(), 80);
+        assert_eq!(offset_of!(Control, dense_steps), 64);
         assert_eq!(offset_of!(Control, step_begin), 12);
         assert_eq!(offset_of!(Control, sample_rev_begin), 24);
         assert_eq!(offset_of!(Control, off_cage_sin), 44);

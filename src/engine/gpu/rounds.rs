@@ -5,23 +5,45 @@ use super::engine::GpuEngine;
 use super::kernel::GpuReal;
 use super::mode::Mode;
 use crate::error::{Error, Result};
-use crate::integrate::ensemble::{Instance, Precision, Schedule, table_groups};
+use crate::integrate::ensemble::{
+    DenseSpectrum, DenseWindow, Instance, Precision, Schedule, table_groups,
+};
 use crate::integrate::pairs::{BLOCKS, Pairs, Round, log_of_product};
 use crate::integrate::tangent::{SpectrumEstimate, estimate_from_blocks};
 use crate::model::equations::{DIM, State, XP};
+use rayon::prelude::*;
 use std::sync::atomic::AtomicU64;
 
+/// Instances whose dense windows are read back from the device at once (DENSE_REVS × 256
+/// values each: 33 MB in f64).
+const DENSE_READ_GROUP: usize = 256;
+
+/// One Benettin round of a piece of a table group: where it lies in the run, the continuation
+/// it appends to, and the dense window it keeps (with its length in steps), if any.
+pub(super) struct RoundRun<'a, 'r> {
+    pub(super) rev0: u64,
+    pub(super) round: Round,
+    pub(super) xp: &'a mut [Vec<f64>],
+    pub(super) xp_cap: usize,
+    pub(super) dense: Option<(DenseWindow<'r>, u32)>,
+}
+
 impl GpuEngine {
-    /// One Benettin round of one table group in the kernel (see Engine::benettin_round).
+    /// One Benettin round of one piece of a table group in the kernel (see
+    /// Engine::benettin_round): the dense window of each instance reduced, where asked.
     pub(super) fn round_typed<E: GpuReal>(
         &self,
         insts: &[Instance],
         pairs: &mut Pairs<DIM>,
-        rev0: u64,
-        round: Round,
-        xp: &mut [Vec<f64>],
-        xp_cap: usize,
-    ) -> Result<()> {
+        run: RoundRun,
+    ) -> Result<Vec<DenseSpectrum>> {
+        let RoundRun {
+            rev0,
+            round,
+            xp,
+            xp_cap,
+            dense,
+        } = run;
         let n = insts.len();
         let begin = rev0 + round.first as u64;
         let total = begin + round.periods as u64;
@@ -32,11 +54,13 @@ impl GpuEngine {
             record_revs: round.periods,
             ..self.sched
         };
+        let dense_steps = dense.map_or(0, |d| d.1);
         let mode = Mode::Pairs {
             round,
             rev0,
             scales: pairs.scales,
             d0: pairs.d0,
+            dense_steps,
         };
         let mut take_xp = |v: &[E], sampled: usize| {
             for slot in 0..sampled {
@@ -47,7 +71,7 @@ impl GpuEngine {
                 }
             }
         };
-        let (f, _) = self.run_window::<E>(
+        let (f, bufs) = self.run_window::<E>(
             insts,
             pairs.batch,
             begin,
@@ -69,7 +93,30 @@ impl GpuEngine {
                     log_of_product(f.blocks[at].to_f64(), f.blocks[at + 1].to_f64());
             }
         }
-        Ok(())
+        let mut kept = Vec::new();
+        if let Some((window, steps)) = dense {
+            // As a dense run's window is kept whatever the instance's status: the reference's
+            // x_p is the same in both.
+            let per = steps as usize * size_of::<E>();
+            kept.reserve(n);
+            for a in (0..n).step_by(DENSE_READ_GROUP) {
+                let b = (a + DENSE_READ_GROUP).min(n);
+                let bytes = self.gpu.read_back_at(
+                    &bufs.tangents,
+                    (a * per) as u64,
+                    ((b - a) * per) as u64,
+                )?;
+                let vals: &[E] = bytemuck::cast_slice(&bytes);
+                kept.par_extend((a..b).into_par_iter().map(|i| {
+                    let xp: Vec<f64> = vals[(i - a) * steps as usize..][..steps as usize]
+                        .iter()
+                        .map(|v| v.to_f64())
+                        .collect();
+                    (window.reduce)(&insts[i], &xp)
+                }));
+            }
+        }
+        Ok(kept)
     }
 
     /// The leading `k` Lyapunov exponents of each instance over `revs` revolutions from
