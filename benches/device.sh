@@ -11,7 +11,8 @@
 #   2. the main sweep with analysis (--speeds 1700:2500:0.5 --backend gpu);
 #   3. a 512 x 512 basin (the benchmark's --basin 512 gpu);
 #   4. the main sweep on every GPU (--devices all), and a device fault then --resume;
-#   5. the GPU accuracy tests (tests/gpu.rs, CI=true: a missing adapter or f64 fails);
+#   5. the GPU accuracy tests (tests/gpu.rs, CI=true: a missing adapter or f64 fails), then the
+#      main sweep through every API the machine offers (Vulkan, GL) and the GPU tests on GL;
 #   6. the host's CPU path: the kernel's square-root bound and the fraction reached (throughput
 #      --bound), and the main sweep on --backend cpu (one integration per instance: the run's
 #      tail holds λ1's first round and the dense windows).
@@ -81,9 +82,13 @@ run() {
     # A device lost mid-run keeps the checkpoint; the same command with --resume finishes it.
     step fault-resume 180 bash -c "GPUSWEEP_FAULT=device-lost:3 $BIN/gpusweep --speeds $speeds --backend gpu --chunk 200 --quiet --force --out $out/fault; echo exit \$?; $BIN/gpusweep --speeds $speeds --backend gpu --chunk 200 --quiet --out $out/fault --resume && echo resumed && cmp $out/fault/summary.csv $out/main-sweep/summary.csv && echo summary.csv identical to the main sweep's"
     step gpu-tests 150 env CI=true "$BIN/gpu-tests" --nocapture --test-threads 1
+    # Every API the machine offers besides the first (issue 23): the main sweep through each
+    # (f32), its summary against the first API's, and the GPU tests again through GL where the
+    # driver offers it (NVIDIA's EGL; skipped, said so, where it does not).
+    step apis 240 bash -c "for api in vulkan gl; do echo \"== \$api\"; /usr/bin/time -f '%e s wall, %M KB peak' $BIN/gpusweep --speeds $speeds --backend gpu --gpu-backend \$api --quiet --force --out $out/api-\$api || { echo \"\$api: no adapter or failed\"; continue; }; cmp $out/api-\$api/poincare.csv $out/api-vulkan/poincare.csv && echo \"\$api: poincare.csv identical to vulkan's\"; done; WGPU_BACKEND=gl timeout 100 $BIN/gpu-tests --test-threads 1 2>&1 | tail -n 5"
     step cpu-bound 90 "$BIN/throughput" --bound
     step main-sweep-cpu 120 /usr/bin/time -v "$BIN/gpusweep" --speeds $speeds --backend cpu --quiet --force --out "$out/main-sweep-cpu"
-    rm -f "$out/main-sweep/poincare.csv" "$out/devices/poincare.csv" "$out/fault/poincare.csv" "$out/main-sweep-cpu/poincare.csv"
+    rm -f "$out"/api-*/poincare.csv "$out/main-sweep/poincare.csv" "$out/devices/poincare.csv" "$out/fault/poincare.csv" "$out/main-sweep-cpu/poincare.csv"
     {
         echo "{"
         echo "  \"commit\": \"$(cat "$BIN/commit" 2>/dev/null || echo unknown)\","

@@ -221,6 +221,7 @@ fn basin_bench(n: usize, backend: &str, early: bool) {
         tol: Tolerances::DEFAULT,
         dispatch_steps: None,
         devices: None,
+        gpu_api: Default::default(),
     };
     let sweep = SweepSpec::analysed(
         SpeedGrid::single(2400.0),

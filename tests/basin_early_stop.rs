@@ -36,6 +36,7 @@ fn basin(base: State<f64>, x: &str, y: &str, early: bool, out: &Path) -> BasinRe
         tol: Tolerances::DEFAULT,
         dispatch_steps: None,
         devices: None,
+        gpu_api: Default::default(),
     };
     let sweep = SweepSpec::analysed(
         SpeedGrid::single(OMEGA),

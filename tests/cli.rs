@@ -1104,3 +1104,52 @@ fn each_command_shows_its_own_defaults() {
         assert!(!h.contains("basin: "), "no other command's defaults");
     }
 }
+
+#[test]
+fn a_gpu_api_without_an_adapter_is_refused_by_gpu_and_left_by_auto() {
+    // On Linux no Metal adapter exists (and on a Mac no DX12 one): `--backend gpu` refuses with
+    // the API named and writes nothing; `--backend auto` runs on the CPU and says why.
+    let api = if cfg!(target_os = "macos") {
+        "dx12"
+    } else {
+        "metal"
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let args = |backend: &'static str| {
+        vec![
+            "--speeds",
+            "2000:2000:1",
+            "--transient-revs",
+            "2",
+            "--record-revs",
+            "2",
+            "--no-analysis",
+            "--backend",
+            backend,
+            "--gpu-backend",
+            api,
+            "--out",
+            out.to_str().unwrap(),
+        ]
+    };
+    let (ok, err) = gpusweep(&args("gpu"));
+    assert!(!ok);
+    assert!(
+        err.contains(&format!(
+            "gpusweep: --backend: gpu: no GPU adapter found through {api}"
+        )),
+        "{err}"
+    );
+    assert!(files_in(&out).is_empty(), "{:?}", files_in(&out));
+    let (ok, err) = gpusweep(&args("auto"));
+    assert!(ok, "{err}");
+    assert!(
+        err.contains(&format!(
+            "--backend auto: no GPU adapter found through {api}"
+        )),
+        "{err}"
+    );
+    let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--gpu-backend", "opengl"]);
+    assert!(!ok && err.contains("--gpu-backend"), "{err}");
+}

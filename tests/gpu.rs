@@ -1,11 +1,13 @@
-//! The WGSL kernel against its CPU twin and the adaptive reference, on whatever Vulkan adapter
-//! exists (lavapipe in CI). Without an adapter these tests skip with a notice, except under a
-//! non-empty CI, where a missing adapter is a failure (tests/common/mod.rs).
+//! The WGSL kernel against its CPU twin and the adaptive reference, on the first adapter the
+//! APIs under test offer (lavapipe through Vulkan in CI, then llvmpipe through GL with
+//! WGPU_BACKEND=gl, where the f64 tests skip: GL has no f64). Without an adapter these tests skip
+//! with a notice, except under a non-empty CI, where a missing adapter is a failure
+//! (tests/common/mod.rs).
 
 mod common;
 
 use common::compare::{attractor_distance, max_pointwise};
-use common::gpu;
+use common::{gpu, gpu_precisions};
 use gpusweep::engine::backend::Engine;
 use gpusweep::engine::gpu::device::Gpu;
 use gpusweep::engine::gpu::engine::GpuEngine;
@@ -280,6 +282,66 @@ fn gpu_sweep_matches_cpu_sweep() {
 }
 
 #[test]
+fn every_gpu_api_on_this_machine_gives_the_samples_of_the_cpu_path() {
+    // The one WGSL kernel through each API wgpu reaches here (SPIR-V for Vulkan, GLSL for GL,
+    // MSL for Metal, HLSL for DX12), f32, against the CPU f64 path at speeds where the motion is
+    // regular (period-1 below 2100 rad/s), and against each other. CI installs lavapipe and
+    // llvmpipe's EGL: there both Vulkan and GL must run.
+    use gpusweep::engine::gpu::device::GpuApi;
+    let apis: Vec<GpuApi> = [GpuApi::Vulkan, GpuApi::Metal, GpuApi::Dx12, GpuApi::Gl]
+        .into_iter()
+        .filter(|a| Gpu::best(*a, false).is_ok())
+        .collect();
+    if apis.len() < 2 {
+        assert!(
+            !common::ci(),
+            "CI is set but only {apis:?} offer an adapter"
+        );
+        eprintln!("NOTICE: cross-API test skipped: only {apis:?} offer an adapter");
+        return;
+    }
+    let cfg = Config::preset();
+    let sched = Schedule {
+        steps_per_rev: 256,
+        transient_revs: 200,
+        record_revs: 20,
+    };
+    let insts: Vec<Instance> = (0..5)
+        .map(|i| inst(&cfg, 1700.0 + 100.0 * i as f64))
+        .collect();
+    let cpu = fixed::run::<f64>(&insts, sched, &AtomicU64::new(0));
+    let mut first: Option<(GpuApi, Vec<InstanceResult>)> = None;
+    for api in apis {
+        let g = Gpu::open_on(api, false).unwrap();
+        assert_eq!(
+            wgpu::Backends::from(g.info.backend),
+            api.backends(),
+            "{api:?} opened an adapter of another API"
+        );
+        let name = g.describe();
+        let res = run_gpu(g, Precision::F32, sched, &insts);
+        let worst = (0..insts.len())
+            .map(|i| max_pointwise(&xp(&res[i]), &xp(&cpu[i])))
+            .fold(0.0, f64::max);
+        println!(
+            "{api:?} on {name}: max |Δx_p| from the CPU f64 path {:.3} nm",
+            worst * 1e9
+        );
+        assert!(worst < 20e-9, "{api:?}: {worst}");
+        match &first {
+            None => first = Some((api, res)),
+            Some((a0, r0)) => {
+                let d = (0..insts.len())
+                    .map(|i| max_pointwise(&xp(&res[i]), &xp(&r0[i])))
+                    .fold(0.0, f64::max);
+                println!("  {api:?} against {a0:?}: max |Δx_p| {:.3} nm", d * 1e9);
+                assert!(d < 20e-9, "{api:?} vs {a0:?}: {d}");
+            }
+        }
+    }
+}
+
+#[test]
 fn lyapunov_exponent_on_gpu_matches_cpu() {
     use gpusweep::analysis::summary::{AnalysisSettings, analyze_chunk};
     use gpusweep::engine::cpu::CpuEngine;
@@ -363,6 +425,7 @@ fn basin_labels_on_gpu_match_cpu() {
             tol: Tolerances::DEFAULT,
             dispatch_steps: None,
             devices: None,
+            gpu_api: Default::default(),
         };
         let sweep = SweepSpec::analysed(
             SpeedGrid::single(2400.0),
@@ -706,6 +769,20 @@ fn steps_past_2_to_the_32_are_numbered_without_wrapping() {
     }
 }
 
+/// Benettin pairs' starting states: the references, then each one's copy `d0` away (in the
+/// units of its `scales`) along the diagonal.
+fn pair_starts(refs: &[[f64; DIM]], scales: &[[f64; DIM]], d0: f64) -> Vec<[f64; DIM]> {
+    let dir = 1.0 / (DIM as f64).sqrt();
+    refs.iter()
+        .cloned()
+        .chain(
+            refs.iter()
+                .zip(scales)
+                .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
+        )
+        .collect()
+}
+
 #[test]
 fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
     // The same GPU engine two ways: whole rounds in the kernel (pairs advanced and renormalised
@@ -714,9 +791,9 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
     // renormalises in f32, the host in f64.
     use gpusweep::analysis::summary::scale;
     use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
-    if gpu(true).is_none() {
+    let Some(precisions) = gpu_precisions() else {
         return;
-    }
+    };
     let cfg = Config::preset();
     let sched = Schedule {
         steps_per_rev: 256,
@@ -734,28 +811,20 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
         .collect();
     let scales: Vec<[f64; DIM]> = insts.iter().map(scale).collect();
     let n = insts.len();
-    for (precision, d0, tol) in [(Precision::F64, 1e-6, 1e-12), (Precision::F32, 1e-3, 2e-7)] {
-        let mut e =
-            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+    for (precision, d0, tol) in [(Precision::F64, 1e-6, 1e-12), (Precision::F32, 1e-3, 2e-7)]
+        .into_iter()
+        .filter(|c| precisions.contains(&c.0))
+    {
+        let mut e = GpuEngine::new(
+            Gpu::open(precision == Precision::F64).unwrap(),
+            precision,
+            sched,
+            "test".into(),
+        )
+        .unwrap();
         let periods = 40u32;
-        let round = Round {
-            first: 0,
-            periods,
-            per_block: periods / BLOCKS as u32,
-            block0: 0,
-            n_blocks: BLOCKS as u32,
-        };
-        let dir = 1.0 / (DIM as f64).sqrt();
-        let start: Vec<[f64; DIM]> = settled
-            .iter()
-            .cloned()
-            .chain(
-                settled
-                    .iter()
-                    .zip(&scales)
-                    .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
-            )
-            .collect();
+        let round = Round::whole(periods);
+        let start = pair_starts(&settled, &scales, d0);
         let mut run = |in_kernel: bool| {
             let (mut batch, mut blocks, mut ok, mut xp) = (
                 start.clone(),
@@ -819,10 +888,21 @@ fn benettin_rounds_in_the_kernel_match_renormalisation_on_the_host() {
                 insts[i].omega
             );
             assert_eq!(kxp[i].len(), periods as usize);
-            assert!(
-                worst_block < tol * periods as f64 && (lk - lh).abs() < tol,
-                "{lk} vs {lh}"
-            );
+            // The references are one integration either way.
+            assert_eq!(dxp, 0.0, "ω {}: references differ", insts[i].omega);
+            if e.gpu.info.backend == wgpu::Backend::Gl && precision == Precision::F32 {
+                // Through GLSL the renormalisation's divisions may round otherwise than the
+                // advance kernel's host path (GLSL allows 2.5 ulp), and an f32 pair 1e-3 apart
+                // amplifies a rounding near a contact change (at 2200 rad/s λ1 moved 0.8 %):
+                // the bound is then the f32 pair's own error, 2 % of λ1 (f32 against f64 on
+                // Vulkan: 1.7 % at 2200 rad/s).
+                assert!((lk - lh).abs() < 0.02 * lh.abs(), "{lk} vs {lh}");
+            } else {
+                assert!(
+                    worst_block < tol * periods as f64 && (lk - lh).abs() < tol,
+                    "{lk} vs {lh}"
+                );
+            }
         }
     }
 }
@@ -832,9 +912,9 @@ fn dense_window_in_the_kernel_matches_the_cpu_window() {
     // The spectra's dense window (x_p at every step) captured in the kernel, streamed window by
     // window, against the CPU's f64 RK4 window from the same states.
     use gpusweep::engine::cpu::CpuEngine;
-    if gpu(true).is_none() {
+    let Some(precisions) = gpu_precisions() else {
         return;
-    }
+    };
     let cfg = Config::preset();
     let sched = Schedule {
         steps_per_rev: 256,
@@ -852,9 +932,17 @@ fn dense_window_in_the_kernel_matches_the_cpu_window() {
     let cpu = CpuEngine::rk4_f64(sched, "test")
         .dense_xp(&insts, &starts, 300, 8, 256)
         .unwrap();
-    for (precision, bound) in [(Precision::F64, 1e-18), (Precision::F32, 2e-10)] {
-        let mut e =
-            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+    for (precision, bound) in [(Precision::F64, 1e-18), (Precision::F32, 2e-10)]
+        .into_iter()
+        .filter(|c| precisions.contains(&c.0))
+    {
+        let mut e = GpuEngine::new(
+            Gpu::open(precision == Precision::F64).unwrap(),
+            precision,
+            sched,
+            "test".into(),
+        )
+        .unwrap();
         e.dispatch_steps = Some(300);
         let on_gpu = e.dense_xp(&insts, &starts, 300, 8, 256).unwrap();
         for (i, (g, c)) in on_gpu.iter().zip(&cpu).enumerate() {
@@ -886,9 +974,9 @@ fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit(
     use gpusweep::integrate::ensemble::{DenseSpectrum, DenseWindow};
     use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
     use std::sync::Mutex;
-    if gpu(true).is_none() {
+    let Some(precisions) = gpu_precisions() else {
         return;
-    }
+    };
     let cfg = Config::preset();
     let sched = Schedule {
         steps_per_rev: 256,
@@ -901,31 +989,23 @@ fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit(
         .collect();
     let scales: Vec<[f64; DIM]> = insts.iter().map(scale).collect();
     let d0 = 1e-6;
-    let dir = 1.0 / (DIM as f64).sqrt();
     let starts: Vec<[f64; DIM]> = insts.iter().map(|i| i.state0).collect();
-    let pair_start: Vec<[f64; DIM]> = starts
-        .iter()
-        .cloned()
-        .chain(
-            starts
-                .iter()
-                .zip(&scales)
-                .map(|(s, sc)| std::array::from_fn(|c| s[c] + d0 * dir * sc[c])),
-        )
-        .collect();
+    let pair_start = pair_starts(&starts, &scales, d0);
     // Not 0: the window is counted from the round's first revolution.
     let rev0 = 5;
-    for (precision, revs) in [(Precision::F64, 64u32), (Precision::F32, 32)] {
-        let mut e =
-            GpuEngine::new(Gpu::open(true).unwrap(), precision, sched, "test".into()).unwrap();
+    for (precision, revs) in [(Precision::F64, 64u32), (Precision::F32, 32)]
+        .into_iter()
+        .filter(|c| precisions.contains(&c.0))
+    {
+        let mut e = GpuEngine::new(
+            Gpu::open(precision == Precision::F64).unwrap(),
+            precision,
+            sched,
+            "test".into(),
+        )
+        .unwrap();
         let periods = 2 * revs;
-        let round = Round {
-            first: 0,
-            periods,
-            per_block: periods / BLOCKS as u32,
-            block0: 0,
-            n_blocks: BLOCKS as u32,
-        };
+        let round = Round::whole(periods);
         let seen: Mutex<Vec<(u64, Vec<f64>)>> = Mutex::new(Vec::new());
         let reduce = |i: &Instance, xp: &[f64]| -> DenseSpectrum {
             seen.lock().unwrap().push((i.omega.to_bits(), xp.to_vec()));

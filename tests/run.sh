@@ -3,8 +3,10 @@
 # Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh), then checks
 # the house rules (rustfmt, clippy with every warning an
 # error) and runs every test, with the GPU fault hook built in (feature fault-injection).
-# GPU tests run on the first Vulkan adapter found; on a machine without a GPU that is Mesa's
-# lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is present.
+# GPU tests run on the first adapter found (Vulkan first); on a machine without a GPU that is
+# Mesa's lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is
+# present. The GPU tests then run a second time on the GL backend (WGPU_BACKEND=gl: naga's GLSL
+# instead of SPIR-V), on Mesa's llvmpipe through headless EGL, also installed here when missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,6 +31,22 @@ if ! have_vulkan_driver; then
 fi
 
 # GNU time measures the peak memory the estimate is held to (tests/safety.rs).
+have_gl_driver() {
+    ldconfig -p 2>/dev/null | grep -q 'libEGL\.so\.1' &&
+        compgen -G '/usr/share/glvnd/egl_vendor.d/*mesa*.json' >/dev/null &&
+        compgen -G '/usr/lib/*/dri/swrast_dri.so' >/dev/null
+}
+if ! have_gl_driver; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        echo "tests/run.sh: installing Mesa's EGL and llvmpipe for the GPU tests on the GL backend"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq
+        apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 >/dev/null
+    else
+        echo "tests/run.sh: no Mesa EGL and no root apt-get: the GL pass of the GPU tests will skip (it fails under CI)" >&2
+    fi
+fi
+
 if [ ! -x /usr/bin/time ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
         echo "tests/run.sh: installing GNU time for the memory-estimate test"
@@ -60,6 +78,11 @@ if [ $# = 0 ]; then
     cargo clippy --release --locked --all-targets --features fault-injection -- -D warnings
 fi
 cargo test --release --locked --features fault-injection "$@"
+# The GPU tests again through GL (naga's GLSL output, llvmpipe via EGL): f32 only, GL has no
+# f64, and the f64 tests say so and skip.
+if [ $# = 0 ]; then
+    WGPU_BACKEND=gl cargo test --release --locked --features fault-injection --test gpu
+fi
 # The whole suite also checks that the docs quote docs/FIGURES.md as benches/figures.sh wrote it,
 # and proves the shards on a real Slurm: a localhost slurmctld and slurmd, a 3-task array,
 # merged (tests/slurm.sh; root only, skips otherwise).

@@ -6,7 +6,7 @@ use super::values::{
     shard_from_slurm,
 };
 use crate::cli::choices::{
-    BackendArg, ContinuationArg, FormatArg, MethodArg, PrecisionArg, SpectrumBackendArg,
+    BackendArg, ContinuationArg, FormatArg, GpuApiArg, MethodArg, PrecisionArg, SpectrumBackendArg,
 };
 use crate::commands::basin::{BasinSpec, run_basin};
 use crate::commands::map::run_map;
@@ -230,10 +230,15 @@ struct EngineArgs {
     #[arg(long)]
     dispatch_steps: Option<u32>,
     /// GPU: split the run's chunks across these adapters, `all` (every GPU) or indices N,M,…
-    /// (from 0, GPUs first, CPU drivers last; an index twice opens that adapter as two
-    /// devices) [default: one adapter].
+    /// (from 0, GPUs first, CPU drivers last, then by API as --gpu-backend ranks them; an index
+    /// twice opens that adapter as two devices) [default: one adapter].
     #[arg(long, value_name = "all|N,M,…")]
     devices: Option<String>,
+    /// GPU: the graphics API adapters are taken through; `auto` ranks every adapter of every
+    /// API by type (discrete, integrated, virtual, CPU), then by API (Vulkan, Metal, DX12,
+    /// GL), and honours wgpu's WGPU_BACKEND variable.
+    #[arg(long, value_enum, default_value_t = GpuApiArg::Auto)]
+    gpu_backend: GpuApiArg,
 }
 
 impl EngineArgs {
@@ -261,6 +266,7 @@ impl EngineArgs {
             tol,
             dispatch_steps: self.dispatch_steps,
             devices,
+            gpu_api: self.gpu_backend.into(),
         })
     }
 }

@@ -4,6 +4,7 @@
 use crate::commands::orbit::SpectrumBackend;
 use crate::commands::spec::Continuation;
 use crate::engine::backend::{BackendChoice, Method};
+use crate::engine::gpu::device::GpuApi;
 use crate::integrate::ensemble::Precision;
 use crate::report::columnar::Format;
 
@@ -48,6 +49,23 @@ choice! {
         Auto,
         Cpu,
         Gpu,
+    }
+}
+
+choice! {
+    /// `--gpu-backend`.
+    GpuApiArg => GpuApi {
+        /// Every API this platform offers (or those wgpu's WGPU_BACKEND variable names), the
+        /// best adapter first.
+        Auto,
+        /// Vulkan (Linux, Windows, Android; lavapipe without a GPU).
+        Vulkan,
+        /// Metal (macOS, iOS): no f64.
+        Metal,
+        /// Direct3D 12 (Windows).
+        Dx12,
+        /// OpenGL / OpenGL ES (compute shaders, GL 4.3 or ES 3.1): no f64.
+        Gl,
     }
 }
 
@@ -97,6 +115,7 @@ mod tests {
         same_names::<MethodArg, Method>();
         same_names::<PrecisionArg, Precision>();
         same_names::<BackendArg, BackendChoice>();
+        same_names::<GpuApiArg, GpuApi>();
         same_names::<FormatArg, Format>();
         same_names::<ContinuationArg, Continuation>();
         same_names::<SpectrumBackendArg, SpectrumBackend>();

@@ -520,6 +520,7 @@ mod tests {
             tol: Tolerances::DEFAULT,
             dispatch_steps: None,
             devices: None,
+            gpu_api: Default::default(),
         };
         let sweep = |params| {
             SweepSpec::analysed(

@@ -56,8 +56,12 @@ const HOST_RECORD: u64 = 224;
 /// kernel gained its spectrum mode, which every pipeline compiles beside its own).
 const CPU_DRIVER_MEMORY: u64 = 91_000_000;
 /// What listing the Vulkan adapters leaves loaded when the run then uses the CPU (`--backend
-/// auto`): 75 MB peak for the one-instance sweep that peaks at 7.7 MB with `--backend cpu`.
+/// auto`): 68 MB peak (WGPU_BACKEND=vulkan) for the one-instance sweep that peaks at 7.7 MB with
+/// `--backend cpu`.
 const DRIVER_PROBE_MEMORY: u64 = 70_000_000;
+/// What listing the GL adapters adds (EGL and Mesa's GL driver): the same sweep peaks at 79.0 MB
+/// with Vulkan and GL listed, and lavapipe's 21-instance sweep at 105.6 MB against 94.7 MB.
+const GL_PROBE_MEMORY: u64 = 12_000_000;
 /// The analysis: fixed costs (plots, report), and on a GPU its pairs and dense pipelines
 /// (121 MB peak for the same lavapipe sweep analysed).
 const ANALYSIS_MEMORY: u64 = 4_000_000;
@@ -137,6 +141,10 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     } else if crate::engine::gpu::device::probed() && !gpu {
         // `--backend auto` listed the adapters before it chose the CPU.
         DRIVER_PROBE_MEMORY
+    } else {
+        0
+    } + if crate::engine::gpu::device::probed_gl() {
+        GL_PROBE_MEMORY
     } else {
         0
     };

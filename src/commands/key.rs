@@ -62,6 +62,7 @@ impl RunKey {
             tol: self.tolerances.unwrap_or(Tolerances::DEFAULT),
             dispatch_steps: None,
             devices: None,
+            gpu_api: Default::default(),
         };
         let lyap = self
             .analysis

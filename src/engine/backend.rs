@@ -1,6 +1,7 @@
 //! The `Engine` trait every backend implements, the settings an engine is built from, and the
 //! description of the machine that ran, for run.json.
 
+use super::gpu::device::GpuApi;
 use crate::error::Result;
 use crate::integrate::ensemble::{
     DenseSpectrum, DenseWindow, Instance, InstanceResult, Precision, Schedule, Tracking,
@@ -42,14 +43,17 @@ pub struct EngineSpec {
     pub dispatch_steps: Option<u32>,
     /// GPU adapters to split a run's chunks across (--devices); None: one.
     pub devices: Option<Devices>,
+    /// The graphics APIs GPU adapters are taken through (--gpu-backend).
+    pub gpu_api: GpuApi,
 }
 
 /// Which GPU adapters a run uses (--devices all|N,M,…): indices into the adapter list in the
-/// order `Gpu::adapters` gives (GPUs before CPU drivers). An index may repeat: the adapter is
-/// then opened as that many devices.
+/// order `Gpu::adapters_on` gives (GPUs before CPU drivers, then by API). An index may repeat:
+/// the adapter is then opened as that many devices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Devices {
-    /// Every GPU adapter (CPU drivers only when there is nothing else).
+    /// Every GPU adapter through the first-ranked API that has one, so that no GPU is taken
+    /// twice through two APIs (CPU drivers only when there is nothing else).
     All,
     /// The first `n` of `idx`.
     List { n: u8, idx: [u8; MAX_DEVICES] },
@@ -76,6 +80,8 @@ pub struct BackendInfo {
     pub kind: String,
     /// GPU adapter name, driver and device type, when a GPU ran.
     pub adapter: Option<String>,
+    /// The graphics API the GPU was reached through: vulkan, metal, dx12 or gl.
+    pub api: Option<String>,
     pub driver: Option<String>,
     pub device_type: Option<String>,
     /// CPU: SIMD instruction set and worker threads.
@@ -109,6 +115,7 @@ impl BackendInfo {
         BackendInfo {
             kind: "cpu".into(),
             adapter: None,
+            api: None,
             driver: None,
             device_type: None,
             simd: Some(simd.into()),
@@ -130,6 +137,7 @@ impl BackendInfo {
         BackendInfo {
             kind: "gpu".into(),
             adapter: Some(a.name.clone()),
+            api: Some(a.backend.to_str().into()),
             driver,
             device_type,
             simd: None,

@@ -1,10 +1,10 @@
 //! Choosing the engine: `gpu` without a usable adapter is an error; `auto` takes a real GPU when
-//! Vulkan offers one and otherwise the CPU, and says why; `--devices` opens one GPU engine per
-//! listed device.
+//! an API (Vulkan, Metal, DX12, GL; --gpu-backend narrows them) offers one and otherwise the CPU,
+//! and says why; `--devices` opens one GPU engine per listed device.
 
 use super::backend::{BackendChoice, Devices, Engine, EngineSpec, Method};
 use super::cpu::CpuEngine;
-use super::gpu::device::Gpu;
+use super::gpu::device::{Gpu, adapter_label, unfit};
 use super::gpu::engine::GpuEngine;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::Precision;
@@ -38,8 +38,8 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
                         rk4)",
                 ));
             }
-            let g =
-                Gpu::open(need_f64).map_err(|r| Error::arg("--backend", format!("gpu: {r}")))?;
+            let g = Gpu::open_on(spec.gpu_api, need_f64)
+                .map_err(|r| Error::arg("--backend", format!("gpu: {r}")))?;
             let reason = format!("--backend gpu: {}", g.describe());
             gpu_engine(g, reason)
         }
@@ -49,13 +49,13 @@ pub fn select_engine(spec: &EngineSpec) -> Result<Box<dyn Engine>> {
                     "--backend auto: the adaptive integrator runs on the CPU".into(),
                 ));
             }
-            // A CPU Vulkan driver (lavapipe) runs the kernel several times slower than the SIMD
-            // CPU path on the same cores (docs/PERFORMANCE.md), so auto skips it, unopened.
-            match Gpu::best(need_f64) {
+            // A CPU driver (lavapipe, llvmpipe) runs the kernel several times slower than the
+            // SIMD CPU path on the same cores (docs/PERFORMANCE.md), so auto skips it, unopened.
+            match Gpu::best(spec.gpu_api, need_f64) {
                 Ok(a) if a.get_info().device_type == wgpu::DeviceType::Cpu => Ok(cpu(format!(
-                    "--backend auto: only a CPU Vulkan driver ({}) found, and the SIMD CPU path is \
+                    "--backend auto: only a CPU driver ({}) found, and the SIMD CPU path is \
                         faster on the same cores; --backend gpu runs it anyway",
-                    a.get_info().name
+                    adapter_label(&a.get_info())
                 ))),
                 Ok(a) => match Gpu::open_adapter(a) {
                     Ok(g) => {
@@ -82,35 +82,48 @@ pub fn select_engines(spec: &EngineSpec) -> Result<Vec<Box<dyn Engine>>> {
             "splits a run across GPU adapters: it needs --backend gpu (or auto) and --method rk4",
         ));
     }
-    let adapters = Gpu::adapters();
+    let adapters = Gpu::adapters_on(spec.gpu_api);
     let names: Vec<String> = adapters
         .iter()
         .enumerate()
-        .map(|(i, a)| {
-            format!(
-                "{i}: {} ({:?})",
-                a.get_info().name,
-                a.get_info().device_type
-            )
-        })
+        .map(|(i, a)| format!("{i}: {}", adapter_label(&a.get_info())))
         .collect();
     let picks: Vec<usize> = match devices {
         Devices::All => {
-            let gpus: Vec<usize> = (0..adapters.len())
+            let usable: Vec<usize> = (0..adapters.len())
+                .filter(|&i| unfit(&adapters[i]).is_none())
+                .collect();
+            let gpus: Vec<usize> = usable
+                .iter()
+                .copied()
                 .filter(|&i| adapters[i].get_info().device_type != wgpu::DeviceType::Cpu)
                 .collect();
-            if gpus.is_empty() {
-                (0..adapters.len()).collect()
-            } else {
-                gpus
-            }
+            // One API: a GPU that Vulkan and GL both reach is one device, not two.
+            let pool = if gpus.is_empty() { usable } else { gpus };
+            let api = pool.first().map(|&i| adapters[i].get_info().backend);
+            pool.into_iter()
+                .filter(|&i| Some(adapters[i].get_info().backend) == api)
+                .collect()
         }
         Devices::List { n, idx } => idx[..n as usize].iter().map(|&i| i as usize).collect(),
     };
     if adapters.is_empty() {
         return Err(Error::arg(
             "--devices",
-            "no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)",
+            format!(
+                "no GPU adapter found through {} (install a GPU driver, or mesa-vulkan-drivers \
+                    for lavapipe)",
+                spec.gpu_api.names()
+            ),
+        ));
+    }
+    if picks.is_empty() {
+        return Err(Error::arg(
+            "--devices",
+            format!(
+                "all: the kernel runs on none of the adapters ({})",
+                names.join(", ")
+            ),
         ));
     }
     if let Some(bad) = picks.iter().find(|&&i| i >= adapters.len()) {
@@ -126,6 +139,12 @@ pub fn select_engines(spec: &EngineSpec) -> Result<Vec<Box<dyn Engine>>> {
     let mut engines: Vec<Box<dyn Engine>> = Vec::new();
     for (k, &i) in picks.iter().enumerate() {
         let adapter = adapters[i].clone();
+        if let Some(why) = unfit(&adapter) {
+            return Err(Error::arg(
+                "--devices",
+                format!("adapter {}: {why}; the kernel cannot run on it", names[i]),
+            ));
+        }
         if precision == Precision::F64 && !adapter.features().contains(wgpu::Features::SHADER_F64) {
             return Err(Error::arg(
                 "--devices",

@@ -1,5 +1,5 @@
-//! Opening a Vulkan adapter through wgpu and the device-side plumbing every kernel run needs:
-//! pipelines, storage buffers, read-back and the workgroup grid.
+//! Opening a GPU adapter through wgpu (Vulkan, Metal, DX12 or GL) and the device-side plumbing
+//! every kernel run needs: pipelines, storage buffers, read-back and the workgroup grid.
 
 use super::kernel::WORKGROUP;
 use super::pool::Pool;
@@ -25,22 +25,70 @@ pub struct Gpu {
 const POOL_LIMIT: u64 = 3 << 30;
 const CPU_DRIVER_POOL_LIMIT: u64 = 16 << 20;
 
+/// The graphics APIs adapters are taken from (--gpu-backend): one, or every one wgpu reaches on
+/// this platform (`Auto`, which wgpu's own WGPU_BACKEND variable narrows where it is set).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GpuApi {
+    #[default]
+    Auto,
+    Vulkan,
+    Metal,
+    Dx12,
+    Gl,
+}
+
+impl GpuApi {
+    /// The wgpu backends this choice enumerates.
+    pub fn backends(self) -> wgpu::Backends {
+        use wgpu::Backends as B;
+        match self {
+            GpuApi::Auto => B::from_env().unwrap_or(B::VULKAN | B::METAL | B::DX12 | B::GL),
+            GpuApi::Vulkan => B::VULKAN,
+            GpuApi::Metal => B::METAL,
+            GpuApi::Dx12 => B::DX12,
+            GpuApi::Gl => B::GL,
+        }
+    }
+
+    /// The backends as the user names them ("vulkan, gl"), for messages.
+    pub fn names(self) -> String {
+        let b = self.backends();
+        let names: Vec<&str> = wgpu::Backend::ALL
+            .iter()
+            .filter(|k| b.contains(wgpu::Backends::from(**k)))
+            .map(|k| k.to_str())
+            .collect();
+        names.join(", ")
+    }
+}
+
 /// Why no GPU could be opened. The first two mean there is nothing to open (a test may skip on
-/// them); `Device` is a failure of an adapter that exists.
+/// them); `Device` is a failure of an adapter that exists, `Unfit` one the kernel cannot run on.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum OpenError {
-    #[error("no Vulkan adapter found (install a GPU driver, or mesa-vulkan-drivers for lavapipe)")]
-    NoAdapter,
-    #[error("no Vulkan adapter supports SHADER_F64 (use --precision f32)")]
-    NoF64Adapter,
+    #[error(
+        "no GPU adapter found through {apis} (install a GPU driver, or mesa-vulkan-drivers for \
+            lavapipe)"
+    )]
+    NoAdapter { apis: String },
+    #[error(
+        "no GPU adapter through {apis} supports SHADER_F64 (the GL and Metal backends offer \
+            none; use --precision f32)"
+    )]
+    NoF64Adapter { apis: String },
     #[error("adapter {adapter}: request_device failed: {msg}")]
     Device { adapter: String, msg: String },
+    #[error("adapter {adapter}: {why}; the kernel cannot run on it")]
+    Unfit { adapter: String, why: String },
 }
 
 impl OpenError {
     /// Whether the error says that no (suitable) adapter exists, as opposed to one failing.
     pub fn is_missing_adapter(&self) -> bool {
-        matches!(self, OpenError::NoAdapter | OpenError::NoF64Adapter)
+        matches!(
+            self,
+            OpenError::NoAdapter { .. } | OpenError::NoF64Adapter { .. }
+        )
     }
 }
 
@@ -54,50 +102,139 @@ fn type_rank(t: wgpu::DeviceType) -> u32 {
     }
 }
 
-/// Set once the Vulkan drivers have been loaded (to list the adapters): they stay in memory,
-/// which the memory estimate counts even for a run that then chose the CPU.
-static PROBED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// Within a device type, the API the kernel is taken through first: the native compute APIs,
+/// then GL (no f64, and a translation to GLSL).
+fn api_rank(b: wgpu::Backend) -> u32 {
+    match b {
+        wgpu::Backend::Vulkan => 0,
+        wgpu::Backend::Metal => 1,
+        wgpu::Backend::Dx12 => 2,
+        wgpu::Backend::Gl => 3,
+        _ => 4,
+    }
+}
 
-/// Whether this process has loaded the Vulkan drivers.
+/// Where an adapter comes in the list: by device type, then by API.
+fn rank(a: &wgpu::AdapterInfo) -> (u32, u32) {
+    (type_rank(a.device_type), api_rank(a.backend))
+}
+
+/// Storage buffers the kernel binds at once (shaders/rk4.wgsl, bindings 1 to 9).
+pub const KERNEL_STORAGE_BUFFERS: u32 = 9;
+
+/// What `adapter` lacks for the kernel to run at all (binding and workgroup limits, compute
+/// shaders), if anything: checked per adapter, since GL and mobile adapters may offer less
+/// than wgpu's defaults.
+pub fn unfit(adapter: &wgpu::Adapter) -> Option<String> {
+    let l = adapter.limits();
+    if l.max_storage_buffers_per_shader_stage < KERNEL_STORAGE_BUFFERS {
+        return Some(format!(
+            "{} storage buffers per shader stage, the kernel binds {KERNEL_STORAGE_BUFFERS}",
+            l.max_storage_buffers_per_shader_stage
+        ));
+    }
+    let group = l
+        .max_compute_workgroup_size_x
+        .min(l.max_compute_invocations_per_workgroup);
+    if group < WORKGROUP {
+        return Some(format!(
+            "workgroups of at most {group} invocations, the kernel's are {WORKGROUP}"
+        ));
+    }
+    if !adapter
+        .get_downlevel_capabilities()
+        .flags
+        .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+    {
+        return Some("no compute shaders".into());
+    }
+    None
+}
+
+/// One adapter as --devices and the messages list it: "name (type, api)".
+pub fn adapter_label(a: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {})", a.name, a.device_type, a.backend)
+}
+
+/// The backends whose drivers have been loaded to list adapters (wgpu::Backends bits): they
+/// stay in memory, which the memory estimate counts even for a run that then chose the CPU.
+static PROBED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+
+/// Whether this process has loaded GPU drivers.
 pub fn probed() -> bool {
-    PROBED.load(std::sync::atomic::Ordering::Relaxed)
+    PROBED.load(std::sync::atomic::Ordering::Relaxed) != 0
+}
+
+/// Whether this process has loaded the GL drivers (EGL and a GL driver come on top of Vulkan's).
+pub fn probed_gl() -> bool {
+    wgpu::Backends::from_bits_truncate(PROBED.load(std::sync::atomic::Ordering::Relaxed))
+        .contains(wgpu::Backends::GL)
 }
 
 impl Gpu {
-    /// The Vulkan adapters, GPUs first (discrete, integrated, virtual), CPU drivers last: the
-    /// order --devices indexes.
+    /// The adapters of every API `GpuApi::Auto` reaches (see `adapters_on`).
     pub fn adapters() -> Vec<wgpu::Adapter> {
+        Gpu::adapters_on(GpuApi::Auto)
+    }
+
+    /// The adapters reached through `api`, GPUs first (discrete, integrated, virtual), CPU
+    /// drivers last, and within a type by API (Vulkan, Metal, DX12, GL): the order --devices
+    /// indexes.
+    pub fn adapters_on(api: GpuApi) -> Vec<wgpu::Adapter> {
+        let backends = api.backends();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = wgpu::Backends::VULKAN;
+        desc.backends = backends;
         let instance = wgpu::Instance::new(desc);
-        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN));
-        adapters.sort_by_key(|a| type_rank(a.get_info().device_type));
-        if !adapters.is_empty() {
-            PROBED.store(true, std::sync::atomic::Ordering::Relaxed);
-        }
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        adapters.sort_by_key(|a| rank(&a.get_info()));
+        // A backend that found an adapter has loaded its drivers.
+        let found = adapters.iter().fold(wgpu::Backends::empty(), |b, a| {
+            b | wgpu::Backends::from(a.get_info().backend)
+        });
+        PROBED.fetch_or(found.bits(), std::sync::atomic::Ordering::Relaxed);
         adapters
     }
 
-    /// Opens the best Vulkan adapter: a discrete or integrated GPU first, a CPU driver (lavapipe)
-    /// otherwise. Err says why none could be used.
+    /// Opens the best adapter of every API: a discrete or integrated GPU first, a CPU driver
+    /// (lavapipe) otherwise. Err says why none could be used.
     pub fn open(need_f64: bool) -> std::result::Result<Gpu, OpenError> {
-        Gpu::open_adapter(Gpu::best(need_f64)?)
+        Gpu::open_on(GpuApi::Auto, need_f64)
     }
 
-    /// The adapter `open` opens, not yet opened: a device costs memory (lavapipe's takes 67 MB
-    /// at creation, heaptrack), which a caller that only needs to know the adapter's type saves.
-    pub fn best(need_f64: bool) -> std::result::Result<wgpu::Adapter, OpenError> {
-        let adapters = Gpu::adapters();
+    /// `open` through `api` only.
+    pub fn open_on(api: GpuApi, need_f64: bool) -> std::result::Result<Gpu, OpenError> {
+        Gpu::open_adapter(Gpu::best(api, need_f64)?)
+    }
+
+    /// The adapter `open_on` opens, not yet opened: a device costs memory (lavapipe's takes 67
+    /// MB at creation, heaptrack), which a caller that only needs to know the adapter's type
+    /// saves. Adapters the kernel cannot run on (`unfit`) are passed over; if every one is,
+    /// the first one's reason is the error.
+    pub fn best(api: GpuApi, need_f64: bool) -> std::result::Result<wgpu::Adapter, OpenError> {
+        let adapters = Gpu::adapters_on(api);
+        let apis = api.names();
         if adapters.is_empty() {
-            return Err(OpenError::NoAdapter);
+            return Err(OpenError::NoAdapter { apis });
+        }
+        let first_unfit = adapters.iter().find_map(|a| {
+            unfit(a).map(|why| OpenError::Unfit {
+                adapter: adapter_label(&a.get_info()),
+                why,
+            })
+        });
+        let fit: Vec<wgpu::Adapter> = adapters
+            .into_iter()
+            .filter(|a| unfit(a).is_none())
+            .collect();
+        if fit.is_empty() {
+            return Err(first_unfit.expect("an adapter was unfit"));
         }
         if need_f64 {
-            adapters
-                .into_iter()
+            fit.into_iter()
                 .find(|a| a.features().contains(wgpu::Features::SHADER_F64))
-                .ok_or(OpenError::NoF64Adapter)
+                .ok_or(OpenError::NoF64Adapter { apis })
         } else {
-            Ok(adapters.into_iter().next().expect("non-empty"))
+            Ok(fit.into_iter().next().expect("non-empty"))
         }
     }
 
@@ -163,10 +300,28 @@ impl Gpu {
         }
     }
 
+    /// The adapter, its type and API, its driver, and what it lacks that the kernel can use
+    /// (f64, timestamps), in one line.
     pub fn describe(&self) -> String {
+        let mut lacks = Vec::new();
+        if !self.has_f64 {
+            lacks.push("no SHADER_F64: f32 only");
+        }
+        if !self.has_timestamps {
+            lacks.push("no timestamp queries: no device-busy time");
+        }
+        let lacks = if lacks.is_empty() {
+            String::new()
+        } else {
+            format!("; {}", lacks.join(", "))
+        };
         format!(
-            "{} ({:?}, driver {} {})",
-            self.info.name, self.info.device_type, self.info.driver, self.info.driver_info
+            "{} ({:?}, {}, driver {} {}{lacks})",
+            self.info.name,
+            self.info.device_type,
+            self.info.backend,
+            self.info.driver,
+            self.info.driver_info
         )
     }
 
@@ -349,5 +504,69 @@ impl Gpu {
         let maxd = self.limits.max_compute_workgroups_per_dimension.max(1);
         let x = groups.min(maxd);
         (x, groups.div_ceil(x))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(device_type: wgpu::DeviceType, backend: wgpu::Backend) -> wgpu::AdapterInfo {
+        wgpu::AdapterInfo {
+            name: format!("{device_type:?} {backend}"),
+            vendor: 0,
+            device: 0,
+            device_type,
+            device_pci_bus_id: String::new(),
+            driver: String::new(),
+            driver_info: String::new(),
+            backend,
+            subgroup_min_size: 0,
+            subgroup_max_size: 0,
+            transient_saves_memory: None,
+            limit_bucket: None,
+        }
+    }
+
+    #[test]
+    fn adapters_rank_by_type_then_by_api() {
+        use wgpu::Backend as A;
+        use wgpu::DeviceType as T;
+        let mut v = [
+            info(T::Cpu, A::Vulkan),
+            info(T::IntegratedGpu, A::Gl),
+            info(T::Cpu, A::Gl),
+            info(T::DiscreteGpu, A::Gl),
+            info(T::IntegratedGpu, A::Metal),
+            info(T::DiscreteGpu, A::Vulkan),
+            info(T::DiscreteGpu, A::Dx12),
+        ];
+        v.sort_by_key(rank);
+        let names: Vec<String> = v.iter().map(|a| a.name.clone()).collect();
+        assert_eq!(
+            names,
+            [
+                "DiscreteGpu vulkan",
+                "DiscreteGpu dx12",
+                "DiscreteGpu gl",
+                "IntegratedGpu metal",
+                "IntegratedGpu gl",
+                "Cpu vulkan",
+                "Cpu gl",
+            ]
+        );
+    }
+
+    #[test]
+    fn each_api_choice_enumerates_its_own_backend() {
+        for (api, b, name) in [
+            (GpuApi::Vulkan, wgpu::Backends::VULKAN, "vulkan"),
+            (GpuApi::Metal, wgpu::Backends::METAL, "metal"),
+            (GpuApi::Dx12, wgpu::Backends::DX12, "dx12"),
+            (GpuApi::Gl, wgpu::Backends::GL, "gl"),
+        ] {
+            assert_eq!(api.backends(), b);
+            assert_eq!(api.names(), name);
+        }
     }
 }
