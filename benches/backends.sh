@@ -5,9 +5,10 @@
 #   bash benches/backends.sh [OUT_MD] [SPEEDS]
 #
 # Each API runs `gpusweep --speeds SPEEDS --backend gpu --gpu-backend API --precision f32` (with
-# the default analysis) under /usr/bin/time -v; the CPU f64 path runs the same sweep with
+# the default analysis) under /usr/bin/time -v, once with Mesa's shader cache off (cold) and
+# twice with it (warm, the second timed); the CPU f64 path runs the same sweep with
 # `--backend cpu`. An API with no adapter here is listed as such. OUT_MD (default
-# docs/backends/README.md) gets the table; the runs stay in a temporary folder. Mesa's shader cache is off for every API. GPUSWEEP_BIN
+# docs/backends/README.md) gets the table; the runs stay in a temporary folder. GPUSWEEP_BIN
 # picks the binary (default target/release/gpusweep, built here when missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,9 +17,6 @@ speeds=${2:-2000:2400:10}
 bin=${GPUSWEEP_BIN:-target/release/gpusweep}
 [ -x "$bin" ] || cargo build --release --locked
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
-# Every API compiles its pipelines afresh: Mesa would otherwise take them from its disk cache
-# (the GL run of the default sweep took 1.1 s warm against 1.7 s cold here).
-export MESA_SHADER_CACHE_DISABLE=true
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
@@ -34,6 +32,10 @@ run() {
 
 run cpu --backend cpu --precision f64
 for api in vulkan metal dx12 gl; do
+    # Cold: every pipeline compiled afresh (Mesa's disk cache off); warm: the second run with
+    # the cache, as a user's later runs go. The warm run's files are the ones compared.
+    MESA_SHADER_CACHE_DISABLE=true run "$api-cold" --backend gpu --gpu-backend "$api" --precision f32
+    run "$api-prime" --backend gpu --gpu-backend "$api" --precision f32
     run "$api" --backend gpu --gpu-backend "$api" --precision f32
 done
 
@@ -67,13 +69,14 @@ print(f"Written by `benches/backends.sh` at {commit}: `gpusweep --speeds {speeds
       "default analysis, `--backend gpu --gpu-backend API --precision f32` against "
       "`--backend cpu --precision f64` (the same fixed-step RK4 in f64). Differences are the "
       "largest over every Poincaré sample of poincare.csv (displacements in m, velocities in "
-      "m/s); times and memory are whole-process figures from `/usr/bin/time -v`.")
+      "m/s); times and memory are whole-process figures from `/usr/bin/time -v` (warm: the second run "
+      "with Mesa's shader cache; cold: the cache off, every pipeline compiled afresh).")
 print()
-print("| API | adapter | wall s | peak RSS MB | max \\|Δ\\| displacement from CPU f64, m "
-      "| max \\|Δ\\| velocity, m/s | samples as the first API's |")
-print("|---|---|---|---|---|---|---|")
+print("| API | adapter | wall s, warm | wall s, cold | peak RSS MB | max \\|Δ\\| displacement "
+      "from CPU f64, m | max \\|Δ\\| velocity, m/s | samples as the first API's |")
+print("|---|---|---|---|---|---|---|---|")
 w, r = wall_rss("cpu")
-print(f"| CPU f64 (reference) | {os.cpu_count()} threads | {w:.2f} | {r:.0f} | 0 | 0 | |")
+print(f"| CPU f64 (reference) | {os.cpu_count()} threads | {w:.2f} | | {r:.0f} | 0 | 0 | |")
 first = None
 for api in ["vulkan", "metal", "dx12", "gl"]:
     status = open(os.path.join(work, api + ".status")).read().strip()
@@ -81,7 +84,7 @@ for api in ["vulkan", "metal", "dx12", "gl"]:
         log = open(os.path.join(work, api + ".log")).read().strip().splitlines()
         why = log[-1] if log else "failed"
         why = why.replace("|", "/")
-        print(f"| {api} | none here: {why} | | | | | |")
+        print(f"| {api} | none here: {why} | | | | | | |")
         continue
     h, s = samples(api)
     assert h == head and len(s) == len(cpu), api
@@ -95,7 +98,8 @@ for api in ["vulkan", "metal", "dx12", "gl"]:
         d = worst(s, first[1], range(len(head)))
         same = "byte-identical" if open(os.path.join(work, api, "poincare.csv")).read() == \
             open(os.path.join(work, first[0], "poincare.csv")).read() else f"max |Δ| {d:.2e}"
-    print(f"| {api} | {info['adapter']} ({info['device_type']}) | {w:.2f} | {r:.0f} | "
+    cold, _ = wall_rss(api + "-cold")
+    print(f"| {api} | {info['adapter']} ({info['device_type']}) | {w:.2f} | {cold:.2f} | {r:.0f} | "
           f"{worst(s, cpu, disp):.2e} | {worst(s, cpu, vel):.2e} | {same} |")
 EOF
 mv "$out_md.tmp" "$out_md"
