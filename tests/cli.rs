@@ -1152,4 +1152,30 @@ fn a_gpu_api_without_an_adapter_is_refused_by_gpu_and_left_by_auto() {
     );
     let (ok, err) = gpusweep(&["--speeds", "2000:2000:1", "--gpu-backend", "opengl"]);
     assert!(!ok && err.contains("--gpu-backend"), "{err}");
+    let list = |api: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_gpusweep"))
+            .args(["devices", "--gpu-backend", api])
+            .output()
+            .expect("binary runs");
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    assert_eq!(
+        list(api).trim(),
+        format!("no GPU adapter found through {api}")
+    );
+    // Every adapter listed under auto is numbered in order and names its API.
+    let all = list("auto");
+    for (i, line) in all.lines().enumerate() {
+        if line.starts_with("no GPU adapter") {
+            break;
+        }
+        assert!(line.starts_with(&format!("{i}: ")), "{all}");
+        assert!(
+            ["vulkan)", "metal)", "dx12)", "gl)"]
+                .iter()
+                .any(|a| line.contains(a)),
+            "{all}"
+        );
+    }
 }

@@ -59,6 +59,16 @@ enum Command {
     /// Print the embedded default configuration (configs/jis6306.toml, SI units, the source of
     /// every value in its comments) on stdout: a starting point for --config.
     Preset,
+    /// List the GPU adapters in the order --devices indexes them: type, API, f64, timestamp
+    /// queries, and why the kernel cannot run on one where it cannot.
+    Devices(DevicesArgs),
+}
+
+#[derive(Args, Debug)]
+struct DevicesArgs {
+    /// The graphics API to list adapters of [auto: every one, or those WGPU_BACKEND names].
+    #[arg(long, value_enum, default_value_t = GpuApiArg::Auto)]
+    gpu_backend: GpuApiArg,
 }
 
 #[derive(Args, Debug)]
@@ -709,6 +719,17 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Merge(a)) => merge(a),
         Some(Command::Preset) => {
             print!("{}", crate::model::config::DEFAULT_TOML);
+            Ok(())
+        }
+        Some(Command::Devices(a)) => {
+            let api = a.gpu_backend.into();
+            let lines = crate::engine::gpu::device::adapter_list(api);
+            if lines.is_empty() {
+                println!("no GPU adapter found through {}", api.names());
+            }
+            for l in lines {
+                println!("{l}");
+            }
             Ok(())
         }
         None => sweep(cli.sweep),

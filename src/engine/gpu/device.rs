@@ -151,6 +151,35 @@ pub fn unfit(adapter: &wgpu::Adapter) -> Option<String> {
     None
 }
 
+/// The adapters reached through `api`, one line each in the order --devices indexes them:
+/// "N: name (type, api): f64, timestamps" or what the adapter lacks.
+pub fn adapter_list(api: GpuApi) -> Vec<String> {
+    Gpu::adapters_on(api)
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let f = a.features();
+            let what = match unfit(a) {
+                Some(why) => format!("the kernel cannot run on it: {why}"),
+                None => [
+                    if f.contains(wgpu::Features::SHADER_F64) {
+                        "f64 and f32"
+                    } else {
+                        "f32 only (no SHADER_F64)"
+                    },
+                    if f.contains(wgpu::Features::TIMESTAMP_QUERY) {
+                        "timestamp queries"
+                    } else {
+                        "no timestamp queries"
+                    },
+                ]
+                .join(", "),
+            };
+            format!("{i}: {}: {what}", adapter_label(&a.get_info()))
+        })
+        .collect()
+}
+
 /// One adapter as --devices and the messages list it: "name (type, api)".
 pub fn adapter_label(a: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {})", a.name, a.device_type, a.backend)
