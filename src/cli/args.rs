@@ -546,6 +546,10 @@ struct OrbitArgs {
     /// Where the spectrum is computed.
     #[arg(long, value_enum, default_value_t = SpectrumBackendArg::Cpu)]
     spectrum_backend: SpectrumBackendArg,
+    /// With --spectrum-backend gpu: the graphics API the adapter is taken through (as for a
+    /// sweep's --gpu-backend).
+    #[arg(long, value_enum, default_value_t = GpuApiArg::Auto)]
+    gpu_backend: GpuApiArg,
     /// Output folder.
     #[arg(long, default_value = "out/orbit")]
     out: PathBuf,
@@ -662,6 +666,7 @@ fn orbit(a: OrbitArgs) -> Result<()> {
         lyapunov_max_revs,
         lyapunov_spectrum: a.lyapunov_spectrum,
         spectrum_backend: a.spectrum_backend.into(),
+        gpu_api: a.gpu_backend.into(),
         out: a.out,
         force: a.force,
     };

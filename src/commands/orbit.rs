@@ -9,7 +9,7 @@ use crate::analysis::summary::scale;
 use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk};
 use crate::analysis::torus::ball_pass_phase;
 use crate::engine::cpu::CpuEngine;
-use crate::engine::gpu::device::Gpu;
+use crate::engine::gpu::device::{Gpu, GpuApi};
 use crate::engine::gpu::engine::GpuEngine;
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
@@ -53,6 +53,8 @@ pub struct OrbitSpec {
     /// `lyapunov_max_revs` revolutions.
     pub lyapunov_spectrum: usize,
     pub spectrum_backend: SpectrumBackend,
+    /// The graphics API of the spectrum's GPU adapter (--gpu-backend).
+    pub gpu_api: GpuApi,
     pub out: PathBuf,
     /// Replace another run's files in `out` (--force) instead of refusing the folder.
     pub force: bool,
@@ -247,8 +249,8 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
             ),
             Some("cpu f64, Householder QR".to_string()),
         ),
-        (k, SpectrumBackend::Gpu) => {
-            let (s, by) = gpu_spectrum(&inst, start, total, k, spec.lyapunov_max_revs, sched)?;
+        (_, SpectrumBackend::Gpu) => {
+            let (s, by) = gpu_spectrum(&inst, start, total, spec)?;
             (s, Some(by))
         }
     };
@@ -281,17 +283,19 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     atomic::write_json(&spec.out, "orbit.json", &record)?;
     Ok(record)
 }
-/// The spectrum in the GPU kernel: f64 where the adapter has SHADER_F64, else f32; also says
-/// which (for orbit.json).
+/// The spectrum of `spec` (its `lyapunov_spectrum` exponents over `lyapunov_max_revs`
+/// revolutions from `start` at revolution `rev0`) in the GPU kernel, on an adapter of
+/// `spec.gpu_api`: f64 where the adapter has SHADER_F64, else f32; also says which (for
+/// orbit.json).
 fn gpu_spectrum(
     inst: &Instance,
     start: State<f64>,
     rev0: u64,
-    k: usize,
-    revs: u32,
-    sched: Schedule,
+    spec: &OrbitSpec,
 ) -> Result<(Option<SpectrumEstimate>, String)> {
-    let gpu = Gpu::open(false).map_err(|e| Error::Gpu(format!("--spectrum-backend gpu: {e}")))?;
+    let (k, revs, sched) = (spec.lyapunov_spectrum, spec.lyapunov_max_revs, spec.sched);
+    let gpu = Gpu::open_on(spec.gpu_api, false)
+        .map_err(|e| Error::Gpu(format!("--spectrum-backend gpu: {e}")))?;
     let precision = if gpu.has_f64 {
         Precision::F64
     } else {
