@@ -313,9 +313,14 @@ fn every_gpu_api_on_this_machine_gives_the_samples_of_the_cpu_path() {
     let mut first: Option<(GpuApi, Vec<InstanceResult>)> = None;
     for api in apis {
         let g = Gpu::open_on(api, false).unwrap();
+        let asked = match api {
+            GpuApi::Vulkan => wgpu::Backend::Vulkan,
+            GpuApi::Metal => wgpu::Backend::Metal,
+            GpuApi::Dx12 => wgpu::Backend::Dx12,
+            _ => wgpu::Backend::Gl,
+        };
         assert_eq!(
-            wgpu::Backends::from(g.info.backend),
-            api.backends(),
+            g.info.backend, asked,
             "{api:?} opened an adapter of another API"
         );
         let name = g.describe();
