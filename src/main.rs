@@ -32,7 +32,7 @@ fn main() -> ExitCode {
                 (completed chunks are still kept)"
         );
     }
-    match run(cli) {
+    match run(cli, std::env::args().collect()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("gpusweep: {e}");

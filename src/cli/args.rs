@@ -91,20 +91,20 @@ struct MergeArgs {
     quiet: bool,
 }
 
-fn merge(a: MergeArgs) -> Result<()> {
-    let files = run_merge(
-        &a.dirs,
-        &a.out,
-        a.force,
-        a.quiet,
-        a.format.into(),
-        std::env::args().collect(),
-    )?;
-    if !a.quiet {
+fn merge(
+    dirs: &[PathBuf],
+    out: &std::path::Path,
+    force: bool,
+    quiet: bool,
+    format: crate::report::columnar::Format,
+    command: Vec<String>,
+) -> Result<()> {
+    let files = run_merge(dirs, out, force, quiet, format, command)?;
+    if !quiet {
         eprintln!(
             "gpusweep: merged {} shard folders into {}",
-            a.dirs.len(),
-            a.out.display()
+            dirs.len(),
+            out.display()
         );
         for f in &files {
             eprintln!("  wrote {}", f.display());
@@ -451,6 +451,7 @@ impl SweepArgs {
                 axes,
             },
             map: false,
+            keep_samples: false,
         };
         self.run.apply(&mut spec)?;
         Ok((cfg, spec))
@@ -562,30 +563,36 @@ struct OrbitArgs {
     quiet: bool,
 }
 
-fn basin(a: BasinArgs) -> Result<()> {
-    let Ensemble {
-        cfg,
-        ic: base,
-        engine,
-        lyapunov: (lyapunov_revs, lyapunov_max_revs),
-    } = a.ensemble.load(BASIN_LENGTHS)?;
-    let (x, y) = (parse_axis("--x", &a.x)?, parse_axis("--y", &a.y)?);
-    let mut sweep = SweepSpec::analysed(
-        SpeedGrid::single(a.speed),
-        vec![base],
-        Vec::new(),
-        engine,
-        (lyapunov_revs, lyapunov_max_revs),
-        a.out,
-        a.quiet,
-    );
-    a.run.apply(&mut sweep)?;
-    let spec = BasinSpec {
-        early_stop: !a.full_length,
-        ..BasinSpec::new(sweep, x, y)?
-    };
-    let r = run_basin(&cfg, &spec)?;
-    if !a.quiet && !r.shard_only {
+impl BasinArgs {
+    fn spec(self) -> Result<(Config, BasinSpec)> {
+        let Ensemble {
+            cfg,
+            ic: base,
+            engine,
+            lyapunov: (lyapunov_revs, lyapunov_max_revs),
+        } = self.ensemble.load(BASIN_LENGTHS)?;
+        let (x, y) = (parse_axis("--x", &self.x)?, parse_axis("--y", &self.y)?);
+        let mut sweep = SweepSpec::analysed(
+            SpeedGrid::single(self.speed),
+            vec![base],
+            Vec::new(),
+            engine,
+            (lyapunov_revs, lyapunov_max_revs),
+            self.out,
+            self.quiet,
+        );
+        self.run.apply(&mut sweep)?;
+        let spec = BasinSpec {
+            early_stop: !self.full_length,
+            ..BasinSpec::new(sweep, x, y)?
+        };
+        Ok((cfg, spec))
+    }
+}
+
+fn basin(cfg: &Config, spec: &BasinSpec) -> Result<()> {
+    let r = run_basin(cfg, spec)?;
+    if !spec.sweep.quiet && !r.shard_only {
         for at in &r.attractors {
             eprintln!(
                 "gpusweep: A{} {}: {:.1} % of the grid",
@@ -617,33 +624,39 @@ fn basin(a: BasinArgs) -> Result<()> {
     Ok(())
 }
 
-fn map(a: MapArgs) -> Result<()> {
-    let Ensemble {
-        cfg,
-        ic,
-        engine,
-        lyapunov: (lyapunov_revs, lyapunov_max_revs),
-    } = a.ensemble.load(SWEEP_LENGTHS)?;
-    let ics = match &a.ics {
-        Some(spec) => parse_ics(spec, ic)?,
-        None => vec![ic],
-    };
-    let mut spec = SweepSpec {
-        map: true,
-        format: a.format.into(),
-        ..SweepSpec::analysed(
-            parse_speeds(&a.speeds)?,
-            ics,
-            parse_params(&a.params)?,
+impl MapArgs {
+    fn spec(self) -> Result<(Config, SweepSpec)> {
+        let Ensemble {
+            cfg,
+            ic,
             engine,
-            (lyapunov_revs, lyapunov_max_revs),
-            a.out,
-            a.quiet,
-        )
-    };
-    a.run.apply(&mut spec)?;
-    let r = run_map(&cfg, &spec, std::env::args().collect())?;
-    if !a.quiet && spec.shard.is_none_or(|s| s.count == 1) {
+            lyapunov: (lyapunov_revs, lyapunov_max_revs),
+        } = self.ensemble.load(SWEEP_LENGTHS)?;
+        let ics = match &self.ics {
+            Some(spec) => parse_ics(spec, ic)?,
+            None => vec![ic],
+        };
+        let mut spec = SweepSpec {
+            map: true,
+            format: self.format.into(),
+            ..SweepSpec::analysed(
+                parse_speeds(&self.speeds)?,
+                ics,
+                parse_params(&self.params)?,
+                engine,
+                (lyapunov_revs, lyapunov_max_revs),
+                self.out,
+                self.quiet,
+            )
+        };
+        self.run.apply(&mut spec)?;
+        Ok((cfg, spec))
+    }
+}
+
+fn map(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result<()> {
+    let r = run_map(cfg, spec, command)?;
+    if !spec.quiet && spec.shard.is_none_or(|s| s.count == 1) {
         eprintln!("gpusweep: {} cells in {:.1} s", r.cells, r.wall_time_s);
         for f in &r.files {
             eprintln!("  wrote {}", f.display());
@@ -652,26 +665,32 @@ fn map(a: MapArgs) -> Result<()> {
     Ok(())
 }
 
-fn orbit(a: OrbitArgs) -> Result<()> {
-    let (cfg, ic) = a.model.load()?;
-    let (sched, lyapunov_revs, lyapunov_max_revs) = a.schedule.resolve(ORBIT_LENGTHS);
-    let spec = OrbitSpec {
-        omega: a.speed,
-        ic,
-        sched,
-        dense_revs: a.dense_revs,
-        plot_revs: a.plot_revs,
-        spectrum_db: !a.linear_spectrum,
-        lyapunov_revs,
-        lyapunov_max_revs,
-        lyapunov_spectrum: a.lyapunov_spectrum,
-        spectrum_backend: a.spectrum_backend.into(),
-        gpu_api: a.gpu_backend.into(),
-        out: a.out,
-        force: a.force,
-    };
-    let r = run_orbit(&cfg, &spec)?;
-    if !a.quiet {
+impl OrbitArgs {
+    fn spec(self) -> Result<(Config, OrbitSpec)> {
+        let (cfg, ic) = self.model.load()?;
+        let (sched, lyapunov_revs, lyapunov_max_revs) = self.schedule.resolve(ORBIT_LENGTHS);
+        let spec = OrbitSpec {
+            omega: self.speed,
+            ic,
+            sched,
+            dense_revs: self.dense_revs,
+            plot_revs: self.plot_revs,
+            spectrum_db: !self.linear_spectrum,
+            lyapunov_revs,
+            lyapunov_max_revs,
+            lyapunov_spectrum: self.lyapunov_spectrum,
+            spectrum_backend: self.spectrum_backend.into(),
+            gpu_api: self.gpu_backend.into(),
+            out: self.out,
+            force: self.force,
+        };
+        Ok((cfg, spec))
+    }
+}
+
+fn orbit(cfg: &Config, spec: &OrbitSpec, quiet: bool) -> Result<()> {
+    let r = run_orbit(cfg, spec)?;
+    if !quiet {
         let l = r
             .lyapunov_1_s
             .map(|v| format!("{v:.2} 1/s"))
@@ -699,10 +718,9 @@ fn orbit(a: OrbitArgs) -> Result<()> {
     Ok(())
 }
 
-fn sweep(a: SweepArgs) -> Result<()> {
-    let (cfg, spec) = a.spec()?;
-    let outcome = run_sweep(&cfg, &spec, std::env::args().collect())?;
-    if !a.quiet && !outcome.shard_only {
+fn sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result<()> {
+    let outcome = run_sweep(cfg, spec, command)?;
+    if !spec.quiet && !outcome.shard_only {
         let r = &outcome.record;
         eprintln!(
             "gpusweep: {} instances ({} failed), {} samples in {:.2} s",
@@ -715,19 +733,93 @@ fn sweep(a: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// Runs what the command line asks for.
-pub fn run(cli: Cli) -> Result<()> {
-    match cli.command {
-        Some(Command::Orbit(a)) => orbit(a),
-        Some(Command::Basin(a)) => basin(a),
-        Some(Command::Map(a)) => map(a),
-        Some(Command::Merge(a)) => merge(a),
-        Some(Command::Preset) => {
+/// What a command line asks for, parsed and checked: the configuration and the spec of one
+/// command, ready to run. `run` runs it and prints what the binary prints; a library caller
+/// (the Python module) runs the spec itself, to keep the results in memory.
+#[derive(Debug)]
+pub enum Request {
+    Sweep(Config, SweepSpec),
+    Basin(Config, BasinSpec),
+    Map(Config, SweepSpec),
+    Orbit {
+        cfg: Config,
+        spec: OrbitSpec,
+        /// No summary lines on stderr (`orbit --quiet`).
+        quiet: bool,
+    },
+    Merge {
+        dirs: Vec<PathBuf>,
+        out: PathBuf,
+        force: bool,
+        quiet: bool,
+        format: crate::report::columnar::Format,
+    },
+    Preset,
+    Devices(crate::engine::gpu::device::GpuApi),
+}
+
+impl Cli {
+    /// Parses `argv` (the program's name first) as the binary parses its own arguments.
+    pub fn try_parse_from_with_defaults<I, T>(argv: I) -> std::result::Result<Cli, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString> + Clone,
+    {
+        use clap::FromArgMatches;
+        Cli::from_arg_matches(&Cli::command_with_defaults().try_get_matches_from(argv)?)
+    }
+
+    /// The command's configuration and spec: every file it names read, every value checked.
+    pub fn request(self) -> Result<Request> {
+        Ok(match self.command {
+            Some(Command::Orbit(a)) => {
+                let quiet = a.quiet;
+                let (cfg, spec) = a.spec()?;
+                Request::Orbit { cfg, spec, quiet }
+            }
+            Some(Command::Basin(a)) => {
+                let (cfg, spec) = a.spec()?;
+                Request::Basin(cfg, spec)
+            }
+            Some(Command::Map(a)) => {
+                let (cfg, spec) = a.spec()?;
+                Request::Map(cfg, spec)
+            }
+            Some(Command::Merge(a)) => Request::Merge {
+                dirs: a.dirs,
+                out: a.out,
+                force: a.force,
+                quiet: a.quiet,
+                format: a.format.into(),
+            },
+            Some(Command::Preset) => Request::Preset,
+            Some(Command::Devices(a)) => Request::Devices(a.gpu_backend.into()),
+            None => {
+                let (cfg, spec) = self.sweep.spec()?;
+                Request::Sweep(cfg, spec)
+            }
+        })
+    }
+}
+
+/// Runs what the command line asks for; run.json records `command` as the command line.
+pub fn run(cli: Cli, command: Vec<String>) -> Result<()> {
+    match cli.request()? {
+        Request::Orbit { cfg, spec, quiet } => orbit(&cfg, &spec, quiet),
+        Request::Basin(cfg, spec) => basin(&cfg, &spec),
+        Request::Map(cfg, spec) => map(&cfg, &spec, command),
+        Request::Merge {
+            dirs,
+            out,
+            force,
+            quiet,
+            format,
+        } => merge(&dirs, &out, force, quiet, format, command),
+        Request::Preset => {
             print!("{}", crate::model::config::DEFAULT_TOML);
             Ok(())
         }
-        Some(Command::Devices(a)) => {
-            let api = a.gpu_backend.into();
+        Request::Devices(api) => {
             let lines = crate::engine::gpu::device::adapter_list(api);
             if lines.is_empty() {
                 println!("no GPU adapter found through {}", api.names());
@@ -737,7 +829,7 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        None => sweep(cli.sweep),
+        Request::Sweep(cfg, spec) => sweep(&cfg, &spec, command),
     }
 }
 

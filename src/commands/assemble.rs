@@ -23,7 +23,8 @@ use crate::report::pages::{
     Report, config_differences, config_sentence, write_regimes_md, write_report,
 };
 use crate::report::parts::{Checkpoint, InstanceSamples, Part};
-use crate::report::{atomic, csv, samples::PoincareWriter};
+use crate::report::samples::{PoincareWriter, SampleColumns};
+use crate::report::{atomic, csv};
 use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -41,6 +42,9 @@ pub struct SweepOutcome {
     pub context: Option<String>,
     /// One shard of several: only its parts were written (merge writes the files).
     pub shard_only: bool,
+    /// Every sample, in poincare.csv's order, where the spec asked to keep them
+    /// (`SweepSpec::keep_samples`).
+    pub samples: Option<SampleColumns>,
 }
 
 /// The sample table being assembled: poincare.csv or poincare.parquet.
@@ -111,16 +115,24 @@ pub fn assemble(
 ) -> Result<SweepOutcome> {
     pass.phases
         .time(Phase::Samples, || assemble_parts(pass, cps))
-        .and_then(|(g, files, computed_by)| {
-            finish_pass(pass, g, info, command, started, files, shards, computed_by)
+        .and_then(|(g, files, computed_by, kept)| {
+            let mut out = finish_pass(pass, g, info, command, started, files, shards, computed_by)?;
+            out.samples = kept;
+            Ok(out)
         })
 }
 
+/// What `assemble_parts` gathers: the parts' data, the sample file, the backends that computed
+/// the parts, and the samples themselves where the spec keeps them.
+type Assembled = (
+    PartData,
+    Vec<PathBuf>,
+    Vec<PartBackend>,
+    Option<SampleColumns>,
+);
+
 /// Reads every part of `cps`: the samples into poincare.csv (or .parquet), the rest gathered.
-fn assemble_parts(
-    pass: &Pass,
-    cps: &[&Checkpoint],
-) -> Result<(PartData, Vec<PathBuf>, Vec<PartBackend>)> {
+fn assemble_parts(pass: &Pass, cps: &[&Checkpoint]) -> Result<Assembled> {
     let spec = pass.spec;
     let sched = spec.engine.sched;
     let mut writer =
@@ -135,6 +147,8 @@ fn assemble_parts(
                 pass.columns.clone(),
             )?)),
         };
+    let mut kept =
+        (spec.keep_samples && !spec.map).then(|| SampleColumns::new(pass.columns.names.len()));
     let mut g = PartData::default();
     let mut backends = BackendTally::default();
     // run.json's counts are what is assembled here, each part held to its own record.
@@ -148,6 +162,10 @@ fn assemble_parts(
                 let s = s?;
                 got += 1;
                 got_rows += s.samples.len() as u64;
+                if let Some(k) = &mut kept {
+                    let params = pass.columns.cell_values(s.cell);
+                    k.push_instance(s.omega, s.ic, params, &s.samples, &sched);
+                }
                 if let Some(w) = &mut writer {
                     held += s.samples.len();
                     batch.push(s);
@@ -198,7 +216,7 @@ fn assemble_parts(
         Some(w) => vec![w.commit()?],
         None => Vec::new(),
     };
-    Ok((g, files, backends.computed_by()))
+    Ok((g, files, backends.computed_by(), kept))
 }
 
 /// The run description at the head of regimes.md and index.html. The regime table follows the
@@ -440,6 +458,7 @@ fn finish_pass(
         attractors: g.attractors,
         context,
         shard_only: false,
+        samples: None,
     })
 }
 

@@ -112,6 +112,7 @@ pub fn run_pass(
             attractors: Vec::new(),
             context: None,
             shard_only: true,
+            samples: None,
         });
     }
     // The progress line goes on while the files are written, naming what it writes.

@@ -5,8 +5,8 @@
 
 use super::phases::Phases;
 use std::io::IsTerminal;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Without a terminal: a line each time the run passes another STEP_PERCENT, and at least one
@@ -15,6 +15,47 @@ const STEP_PERCENT: u64 = 5;
 const LINE_INTERVAL: Duration = Duration::from_secs(60);
 /// At the end, a last line unless one was printed this recently.
 const FINAL_AFTER: Duration = Duration::from_secs(1);
+
+/// The progress of the runs a thread starts, for a library caller that shows it itself (the
+/// Python module's tqdm bar): the caller puts a `Watch` on the thread that runs the command
+/// (`watch_this_thread`), and every pass started there publishes its counter to it.
+#[derive(Default)]
+pub struct Watch {
+    now: Mutex<Option<Watched>>,
+}
+
+/// The pass a `Watch` sees: its total, its counter, its phases.
+type Watched = (u64, Arc<AtomicU64>, Arc<Phases>);
+
+/// Where a watched run is: instance-revolutions done and in all (of the pass under way), and
+/// the phase under way.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seen {
+    pub done: u64,
+    pub total: u64,
+    pub phase: Option<&'static str>,
+}
+
+impl Watch {
+    /// Where the run is; None before its first pass has started.
+    pub fn seen(&self) -> Option<Seen> {
+        let now = self.now.lock().unwrap_or_else(|e| e.into_inner());
+        now.as_ref().map(|(total, counter, phases)| Seen {
+            done: counter.load(Ordering::Relaxed).min(*total),
+            total: *total,
+            phase: phases.current().map(|p| p.doing()),
+        })
+    }
+}
+
+thread_local! {
+    static WATCH: std::cell::RefCell<Option<Arc<Watch>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Makes `watch` see the passes this thread starts from now on.
+pub fn watch_this_thread(watch: Arc<Watch>) {
+    WATCH.with(|w| *w.borrow_mut() = Some(watch));
+}
 
 /// Progress on stderr, fed from an atomic counter of instance-revolutions.
 pub struct Progress {
@@ -80,6 +121,12 @@ impl Progress {
         counter: Arc<AtomicU64>,
         phases: Arc<Phases>,
     ) -> Progress {
+        WATCH.with(|w| {
+            if let Some(w) = &*w.borrow() {
+                *w.now.lock().unwrap_or_else(|e| e.into_inner()) =
+                    Some((total, counter.clone(), phases.clone()));
+            }
+        });
         let done = Arc::new(AtomicBool::new(false));
         if quiet {
             return Progress { done, handle: None };

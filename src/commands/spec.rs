@@ -142,6 +142,10 @@ pub struct SweepSpec {
     /// A regime map (`gpusweep map`): the pass keeps its per-instance results for map.csv and
     /// writes no samples, tables or plots of its own (a 10⁶-cell map's samples would be ~60 GB).
     pub map: bool,
+    /// Also keep every sample in memory as columns (`SweepOutcome::samples`): for a library
+    /// caller that takes them without reading poincare.csv back (the Python module). No option
+    /// of the command line sets it; it changes no file.
+    pub keep_samples: bool,
 }
 
 impl SweepSpec {
@@ -174,6 +178,7 @@ impl SweepSpec {
             continuation: None,
             basins: BasinRequest::default(),
             map: false,
+            keep_samples: false,
         }
     }
 

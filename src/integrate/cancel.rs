@@ -18,6 +18,11 @@ pub fn request() {
     flag().store(true, Ordering::Relaxed);
 }
 
+/// Withdraws the request (commands::stop::reset, before a library caller's next run).
+pub fn reset() {
+    flag().store(false, Ordering::Relaxed);
+}
+
 /// Whether a stop has been asked for.
 #[inline]
 pub fn requested() -> bool {

@@ -6,7 +6,7 @@
 
 use super::atomic::AtomicFile;
 use super::csv::ParamColumns;
-use super::samples::poincare_header;
+use super::samples::{SampleColumns, poincare_header};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Precision, Schedule};
 use crate::model::equations::{DIM, State};
@@ -66,28 +66,6 @@ fn props() -> Arc<WriterProperties> {
     )
 }
 
-/// The columns of one row group of samples.
-#[derive(Default)]
-struct SampleColumns {
-    omega: Vec<f64>,
-    ic: Vec<i64>,
-    params: Vec<Vec<f64>>,
-    n: Vec<i64>,
-    t: Vec<f64>,
-    state: Vec<Vec<f64>>,
-}
-
-impl SampleColumns {
-    /// Empty columns for `params` varied parameters.
-    fn new(params: usize) -> Self {
-        SampleColumns {
-            params: vec![Vec::new(); params],
-            state: vec![Vec::new(); DIM],
-            ..Default::default()
-        }
-    }
-}
-
 /// poincare.parquet, written row group by row group as instances arrive.
 pub struct SamplesParquet {
     writer: SerializedFileWriter<AtomicFile>,
@@ -140,21 +118,8 @@ impl SamplesParquet {
         sched: &Schedule,
     ) -> Result<()> {
         for (n, s) in samples.iter().enumerate() {
-            let b = &mut self.buf;
-            b.omega.push(omega);
-            b.ic.push(ic as i64);
-            for (col, v) in b
-                .params
-                .iter_mut()
-                .zip(self.cols.values.get(cell as usize).into_iter().flatten())
-            {
-                col.push(*v);
-            }
-            b.n.push(n as i64);
-            b.t.push((sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega);
-            for (col, v) in b.state.iter_mut().zip(s) {
-                col.push(*v);
-            }
+            self.buf
+                .push(omega, ic, self.cols.cell_values(cell), n, s, sched);
             self.rows += 1;
             if self.buf.omega.len() >= ROW_GROUP {
                 self.flush()?;

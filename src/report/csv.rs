@@ -36,6 +36,11 @@ impl ParamColumns {
         self.names.iter().map(|n| format!(",{n}")).collect()
     }
 
+    /// The values of cell `cell`, SI (empty without parameters).
+    pub fn cell_values(&self, cell: u32) -> &[f64] {
+        self.values.get(cell as usize).map_or(&[], |v| v.as_slice())
+    }
+
     /// `,v,v…` of cell `cell` (empty without parameters).
     pub fn fields(&self, cell: u32) -> String {
         if self.names.is_empty() {

@@ -5,7 +5,7 @@ use super::atomic::AtomicFile;
 use super::csv::ParamColumns;
 use crate::error::Result;
 use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
-use crate::model::equations::{STATE_COLUMNS, State};
+use crate::model::equations::{DIM, STATE_COLUMNS, State};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -16,6 +16,83 @@ pub fn poincare_header(cols: &ParamColumns) -> Vec<&'static str> {
     h.extend(["n", "t_s"]);
     h.extend(STATE_COLUMNS);
     h
+}
+
+/// The time of sample `n` (s): t_n = (transient_revs + n)·2π/ω, the one formula of the CSV, the
+/// Parquet file and the in-memory columns.
+pub fn sample_time(sched: &Schedule, n: usize, omega: f64) -> f64 {
+    (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega
+}
+
+/// The samples as columns in poincare.csv's order and units (omega, ic, the varied
+/// parameters, n, t, the state): a Parquet row group, or every sample of a run for a library
+/// caller that takes them in memory (`SweepSpec::keep_samples`, the Python module).
+#[derive(Clone, Debug, Default)]
+pub struct SampleColumns {
+    /// Shaft speed, rad/s.
+    pub omega: Vec<f64>,
+    /// Initial-condition index.
+    pub ic: Vec<i64>,
+    /// The varied parameters' values, SI, one column per parameter.
+    pub params: Vec<Vec<f64>>,
+    /// Sample index from the first recorded revolution.
+    pub n: Vec<i64>,
+    /// Sample time, s.
+    pub t: Vec<f64>,
+    /// The DIM state columns (m, m/s), as computed (f32 values held exactly in f64).
+    pub state: Vec<Vec<f64>>,
+}
+
+impl SampleColumns {
+    /// Empty columns for `params` varied parameters.
+    pub fn new(params: usize) -> Self {
+        SampleColumns {
+            params: vec![Vec::new(); params],
+            state: vec![Vec::new(); DIM],
+            ..Default::default()
+        }
+    }
+
+    /// Appends sample `n` (state `s`) of an instance at `omega` from IC `ic` whose parameters
+    /// are `params`.
+    pub fn push(
+        &mut self,
+        omega: f64,
+        ic: u32,
+        params: &[f64],
+        n: usize,
+        s: &State<f64>,
+        sched: &Schedule,
+    ) {
+        self.omega.push(omega);
+        self.ic.push(ic as i64);
+        for (col, v) in self.params.iter_mut().zip(params) {
+            col.push(*v);
+        }
+        self.n.push(n as i64);
+        self.t.push(sample_time(sched, n, omega));
+        for (col, v) in self.state.iter_mut().zip(s) {
+            col.push(*v);
+        }
+    }
+
+    /// Appends every sample of one instance.
+    pub fn push_instance(
+        &mut self,
+        omega: f64,
+        ic: u32,
+        params: &[f64],
+        samples: &[State<f64>],
+        sched: &Schedule,
+    ) {
+        for (n, s) in samples.iter().enumerate() {
+            self.push(omega, ic, params, n, s, sched);
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.omega.len()
+    }
 }
 
 /// Writes the stroboscopic samples of one chunk of instances as rows of poincare.csv.
@@ -80,7 +157,7 @@ impl PoincareWriter {
         let mut text = String::with_capacity(samples.len() * 320);
         let fields = self.cols.fields(cell);
         for (n, s) in (first..).zip(samples) {
-            let t = (sched.transient_revs + n as u64) as f64 * std::f64::consts::TAU / omega;
+            let t = sample_time(sched, n, omega);
             write!(text, "{omega},{ic}{fields},{n},{t}").unwrap();
             for v in s {
                 // Shortest round-trip text of the value in the precision it was computed in.
