@@ -152,4 +152,31 @@ fn a_library_caller_keeps_the_samples_sees_progress_and_stops_a_run() {
         std::fs::read(whole.join("poincare.csv")).unwrap(),
         "stopped, reset and resumed: the samples of a run never stopped"
     );
+
+    // A folder is claimed for as long as the thread whose run claimed it: a later run in the
+    // same process, on a thread of its own as the Python module runs each, of other settings
+    // into that folder is refused as another process's would be.
+    let shared = dir.path().join("claimed");
+    let on_thread = |record_revs: &'static str| {
+        let (cfg, spec, argv) = sweep_request(&[
+            "--speeds",
+            "2000:2000:1",
+            "--backend",
+            "cpu",
+            "--transient-revs",
+            "20",
+            "--record-revs",
+            record_revs,
+            "--no-analysis",
+            "--quiet",
+            "--out",
+            shared.to_str().unwrap(),
+        ]);
+        std::thread::spawn(move || run_sweep(&cfg, &spec, argv).err().map(|e| e.to_string()))
+            .join()
+            .unwrap()
+    };
+    assert_eq!(on_thread("4"), None);
+    let refused = on_thread("5").expect("another run's folder is refused");
+    assert!(refused.contains("holds another run's files"), "{refused}");
 }

@@ -92,15 +92,8 @@ fn error(py: Python<'_>, e: Error, interrupted: bool) -> PyErr {
     match e {
         Error::InvalidArg { arg, .. } => raise(py, "InvalidArgument", msg, Some(arg)),
         Error::ConfigField { field, .. } => raise(py, "ConfigError", msg, Some(field)),
-        Error::ConfigSyntax { source_name, .. } => {
-            raise(py, "ConfigError", msg, Some(source_name))
-        }
-        Error::Io { path, .. } => raise(
-            py,
-            "OutputError",
-            msg,
-            Some(path.display().to_string()),
-        ),
+        Error::ConfigSyntax { source_name, .. } => raise(py, "ConfigError", msg, Some(source_name)),
+        Error::Io { path, .. } => raise(py, "OutputError", msg, Some(path.display().to_string())),
         Error::Gpu(_) => raise(py, "GpuError", msg, None),
         Error::Stopped(_) if interrupted => raise(py, "Interrupted", msg, None),
         Error::Stopped(_) => raise(py, "RunStopped", msg, None),
@@ -132,14 +125,21 @@ fn to_python(py: Python<'_>, done: Done) -> PyResult<Py<PyAny>> {
                 let cols = PyDict::new(py);
                 cols.set_item("omega_rad_s", array(py, s.omega))?;
                 cols.set_item("ic", array(py, s.ic))?;
-                let names: Vec<String> =
-                    o.record.parameters.iter().map(|p| p.column().to_string()).collect();
+                let names: Vec<String> = o
+                    .record
+                    .parameters
+                    .iter()
+                    .map(|p| p.column().to_string())
+                    .collect();
                 for (name, col) in names.iter().zip(s.params) {
                     cols.set_item(name, array(py, col))?;
                 }
                 cols.set_item("n", array(py, s.n))?;
                 cols.set_item("t_s", array(py, s.t))?;
-                for (name, col) in gpusweep::model::equations::STATE_COLUMNS.iter().zip(s.state) {
+                for (name, col) in gpusweep::model::equations::STATE_COLUMNS
+                    .iter()
+                    .zip(s.state)
+                {
                     // An f32 run's values are f32 numbers: as float32 they are exactly what
                     // was computed (and what poincare.csv's text reads back to in f32).
                     if f32 {
@@ -159,9 +159,9 @@ fn to_python(py: Python<'_>, done: Done) -> PyResult<Py<PyAny>> {
             d.set_item("ny", r.ny)?;
             let labels: Vec<i64> = r.labels.iter().map(|&l| l as i64).collect();
             d.set_item("labels", array(py, labels))?;
-            let [x, y]: [Vec<f64>; 2] = axes.try_into().map_err(|_| {
-                PyRuntimeError::new_err("gpusweep: a basin has two axes")
-            })?;
+            let [x, y]: [Vec<f64>; 2] = axes
+                .try_into()
+                .map_err(|_| PyRuntimeError::new_err("gpusweep: a basin has two axes"))?;
             d.set_item("x", array(py, x))?;
             d.set_item("y", array(py, y))?;
             d.set_item("shard_only", r.shard_only)?;
@@ -229,15 +229,18 @@ fn run(
             handle.is_finished()
         });
         if let Err(e) = py.check_signals() {
-            if interrupted.is_none() && callback_failed.is_none() {
-                stop::request(INTERRUPT);
-            }
+            stop::request(INTERRUPT);
             interrupted.get_or_insert(e);
         }
-        if let (Some(cb), Some(seen), None) = (&progress, watch.seen(), &callback_failed) {
-            if let Err(e) = cb.call1(py, (seen.done, seen.total, seen.phase)) {
-                // A progress callback that raises stops the run as Ctrl-C does.
-                stop::request(INTERRUPT);
+        // A progress callback that raises stops the run as Ctrl-C does; Ctrl-C itself lands
+        // there when it comes while the callback runs (a tqdm bar's update).
+        if let (Some(cb), Some(seen), None) = (&progress, watch.seen(), &callback_failed)
+            && let Err(e) = cb.call1(py, (seen.done, seen.total, seen.phase))
+        {
+            stop::request(INTERRUPT);
+            if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                interrupted.get_or_insert(e);
+            } else {
                 callback_failed = Some(e);
             }
         }
@@ -245,9 +248,9 @@ fn run(
             break;
         }
     }
-    let outcome = handle
-        .join()
-        .map_err(|_| PyRuntimeError::new_err("gpusweep: the run panicked (a bug: please report it)"))?;
+    let outcome = handle.join().map_err(|_| {
+        PyRuntimeError::new_err("gpusweep: the run panicked (a bug: please report it)")
+    })?;
     stop::reset();
     if let Some(e) = callback_failed {
         return Err(e);
@@ -259,9 +262,10 @@ fn run(
         // still ends the caller's code.
         (Ok(done), Some(_)) => {
             let out = match &done {
-                Done::Sweep(_, o) | Done::Basin(_, _, o) | Done::Map(_, _, o) | Done::Orbit(_, o) => {
-                    o.display().to_string()
-                }
+                Done::Sweep(_, o)
+                | Done::Basin(_, _, o)
+                | Done::Map(_, _, o)
+                | Done::Orbit(_, o) => o.display().to_string(),
                 Done::Text(_) => String::new(),
             };
             Err(raise(

@@ -97,13 +97,18 @@ impl Write for AtomicFile {
     }
 }
 
-/// Folders this process has claimed for its run (canonical paths), each with the lock file it
-/// holds until the process ends.
-static CLAIMED: std::sync::Mutex<Vec<(PathBuf, File)>> = std::sync::Mutex::new(Vec::new());
+thread_local! {
+    /// Folders the run on this thread has claimed (canonical paths), each with the lock file it
+    /// holds until the thread ends: the binary's main thread at exit; the Python module's run
+    /// thread when its command returns, so that a later call in the same process claims the
+    /// folder afresh (and is refused another run's files) and a concurrent call into the same
+    /// folder meets the lock.
+    static CLAIMED: std::cell::RefCell<Vec<(PathBuf, File)>> = const { std::cell::RefCell::new(Vec::new()) };
+}
 
 fn claimed(dir: &Path) -> bool {
     dir.canonicalize()
-        .is_ok_and(|c| CLAIMED.lock().unwrap().iter().any(|(d, _)| *d == c))
+        .is_ok_and(|c| CLAIMED.with(|cl| cl.borrow().iter().any(|(d, _)| *d == c)))
 }
 
 /// Adds `name` (a file, or a folder with a trailing `/`) to `dir`'s manifest.
@@ -406,7 +411,7 @@ fn lock_holder(dir: &Path) -> Option<u32> {
 /// Claims `dir` (locked by `lock`) for this run.
 fn claim(dir: &Path, lock: File) -> Result<()> {
     let canon = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
-    CLAIMED.lock().unwrap().push((canon, lock));
+    CLAIMED.with(|cl| cl.borrow_mut().push((canon, lock)));
     Ok(())
 }
 
