@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test command: installs what the tests need when it is missing (lavapipe; GNU time;
-# Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh), then checks
+# Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh; the Python
+# module and pytest in target/python-venv), then checks
 # the house rules (rustfmt, clippy with every warning an
 # error) and runs every test, with the GPU fault hook built in (feature fault-injection).
 # GPU tests run on the first adapter found (Vulkan first); on a machine without a GPU that is
@@ -76,12 +77,31 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 if [ $# = 0 ]; then
     cargo fmt --check
     cargo clippy --release --locked --all-targets --features fault-injection -- -D warnings
+    cargo clippy --release --locked -p gpusweep-python -- -D warnings
 fi
 cargo test --release --locked --features fault-injection "$@"
 # The GPU tests again through GL (naga's GLSL output, llvmpipe via EGL): f32 only, GL has no
 # f64, and the f64 tests say so and skip.
 if [ $# = 0 ]; then
     WGPU_BACKEND=gl cargo test --release --locked --features fault-injection --test gpu
+fi
+# The Python module (python/): installed with pip, as docs/python.md says, into a virtual
+# environment of its own under target/ (a system Python may refuse pip's packages, PEP 668),
+# then its pytest tests, which compare it with target/release/gpusweep built above.
+if [ $# = 0 ]; then
+    venv=target/python-venv
+    if [ ! -x "$venv/bin/python" ] && ! python3 -m venv "$venv" 2>/dev/null; then
+        rm -rf "$venv"
+        if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+            echo "tests/run.sh: installing Python's venv module for the Python module's tests"
+            export DEBIAN_FRONTEND=noninteractive
+            apt-get update -qq
+            apt-get install -y -qq python3-venv python3-pip >/dev/null
+        fi
+        python3 -m venv "$venv"
+    fi
+    "$venv/bin/pip" install -q --disable-pip-version-check "./python[test]"
+    GPUSWEEP_BIN="$PWD/target/release/gpusweep" "$venv/bin/python" -m pytest -q python/tests
 fi
 # The whole suite also checks that the docs quote docs/FIGURES.md as benches/figures.sh wrote it,
 # and proves the shards on a real Slurm: a localhost slurmctld and slurmd, a 3-task array,

@@ -25,7 +25,12 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from . import _native
+# Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid" on every adapter probe when it is
+# unset (a headless server, CI); nothing here uses it, so it points at the temp folder, as the
+# binary does.
+os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.gettempdir())
+
+from . import _native  # noqa: E402
 from .errors import (
     ConfigError,
     GpuError,
