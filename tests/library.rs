@@ -38,31 +38,41 @@ fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
+/// 4 speeds × 2 clearances × 2 ICs, 20 + 6 revolutions each, on the CPU, samples only.
+const SMALL: [&str; 16] = [
+    "--speeds",
+    "2000:2060:20",
+    "--param",
+    "gamma=1e-5,3e-5",
+    "--ics",
+    "grid:x_p=-1e-5..1e-5:2",
+    "--backend",
+    "cpu",
+    "--transient-revs",
+    "20",
+    "--record-revs",
+    "6",
+    "--no-analysis",
+    "--quiet",
+    "--out",
+    "",
+];
+
+/// SMALL into `out`, with `extra`.
+fn small(out: &Path, extra: &[&str]) -> (Config, SweepSpec, Vec<String>) {
+    let mut a = SMALL.to_vec();
+    let folder = out.to_str().unwrap();
+    *a.last_mut().unwrap() = folder;
+    a.extend(extra);
+    sweep_request(&a)
+}
+
 #[test]
 fn a_library_caller_keeps_the_samples_sees_progress_and_stops_a_run() {
     let dir = tempfile::tempdir().unwrap();
     for precision in ["f64", "f32"] {
         let out = dir.path().join(precision);
-        let (cfg, mut spec, argv) = sweep_request(&[
-            "--speeds",
-            "2000:2060:20",
-            "--param",
-            "gamma=1e-5,3e-5",
-            "--ics",
-            "grid:x_p=-1e-5..1e-5:2",
-            "--backend",
-            "cpu",
-            "--precision",
-            precision,
-            "--transient-revs",
-            "20",
-            "--record-revs",
-            "6",
-            "--no-analysis",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let (cfg, mut spec, argv) = small(&out, &["--precision", precision]);
         spec.keep_samples = true;
         let watch = Arc::new(Watch::default());
         watch_this_thread(watch.clone());
@@ -105,30 +115,9 @@ fn a_library_caller_keeps_the_samples_sees_progress_and_stops_a_run() {
     let whole = dir.path().join("f64");
     let out = dir.path().join("stopped");
     let args = |extra: &[&str]| {
-        let mut a = vec![
-            "--speeds",
-            "2000:2060:20",
-            "--param",
-            "gamma=1e-5,3e-5",
-            "--ics",
-            "grid:x_p=-1e-5..1e-5:2",
-            "--backend",
-            "cpu",
-            "--precision",
-            "f64",
-            "--transient-revs",
-            "20",
-            "--record-revs",
-            "6",
-            "--no-analysis",
-            "--quiet",
-            "--chunk",
-            "4",
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut a = vec!["--precision", "f64", "--chunk", "4"];
         a.extend(extra);
-        sweep_request(&a)
+        small(&out, &a)
     };
     let (cfg, spec, argv) = args(&[]);
     stop::request("a test's request");

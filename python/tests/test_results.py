@@ -167,3 +167,21 @@ def test_report_refuses_another_runs_files_unless_forced(tmp_path):
     with pytest.raises(gpusweep.OutputError, match="did not write"):
         a.report(tmp_path / "u", force=True)
     assert (tmp_path / "u" / "poincare.csv").read_text() == "my own table"
+
+
+def test_the_stubs_match_the_compiled_module():
+    """gpusweep/_native.pyi states the compiled functions' signatures as they are."""
+    import ast
+    import inspect
+
+    from gpusweep import _native
+
+    stub = ast.parse((Path(gpusweep.__file__).parent / "_native.pyi").read_text())
+    stubbed = {f.name: f for f in stub.body if isinstance(f, ast.FunctionDef)}
+    compiled = {n for n in dir(_native) if not n.startswith("_") and callable(getattr(_native, n))}
+    assert set(stubbed) == compiled
+    for name, f in stubbed.items():
+        params = list(inspect.signature(getattr(_native, name)).parameters.values())
+        assert [p.name for p in params] == [a.arg for a in f.args.args], name
+        defaults = [p.default for p in params if p.default is not inspect.Parameter.empty]
+        assert defaults == [ast.literal_eval(d) for d in f.args.defaults], name
