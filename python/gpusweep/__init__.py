@@ -513,9 +513,28 @@ class SweepResult(_Result):
         #: The sample columns as numpy arrays (None when keep_samples=False).
         self.arrays: Optional[Dict[str, np.ndarray]] = raw.get("samples")
         self.shard_only: bool = raw.get("shard_only", False)
+        #: A continuation's directions, each a complete sweep in its subfolder ("up", "down").
+        self.directions: List[str] = [d for d in ("up", "down") if (self.folder / d / "run.json").exists()]
+
+    def direction(self, name: str) -> "SweepResult":
+        """A continuation's sweep in one direction (``"up"`` or ``"down"``): its samples,
+        summary, regimes and run.json, read from its subfolder."""
+        if name not in self.directions:
+            raise InvalidArgument(f"direction: {name!r} is not one of this run's ({self.directions})", "direction")
+        sub = SweepResult({"out": str(self.folder / name), "files": []}, False)
+        sub._parent = self  # the temporary folder stays while the direction is used
+        return sub
+
+    def _here(self, name: str) -> Path:
+        if self.directions:
+            raise InvalidArgument(
+                f"{name}: a continuation writes one sweep per direction: use "
+                + " or ".join(f".direction({d!r}).{name}" for d in self.directions), name)
+        return self.folder
 
     @property
     def run(self) -> Dict[str, Any]:
+        self._here("run")
         return self._json("run.json")
 
     @property
@@ -527,19 +546,24 @@ class SweepResult(_Result):
         (a dict of arrays)."""
         if self.arrays is not None:
             return _frame(self.arrays, kind)
-        return _read_table(self.folder, "poincare", kind)
+        return _read_table(self._here("samples"), "poincare", kind)
 
     @property
     def summary(self) -> Any:
-        return _read_table(self.folder, "summary")
+        return _read_table(self._here("summary"), "summary")
 
     @property
     def attractors(self) -> Any:
-        return _read_table(self.folder, "attractors")
+        return _read_table(self._here("attractors"), "attractors")
 
     @property
     def regimes(self) -> Any:
-        return _read_table(self.folder, "regimes")
+        return _read_table(self._here("regimes"), "regimes")
+
+    @property
+    def jumps(self) -> Any:
+        """A continuation's jumps along every chain (jumps.csv)."""
+        return _read_table(self.folder, "jumps")
 
     def table(self, name: str, kind: str = "pandas") -> Any:
         """Any table the run wrote (``summary``, ``waterfall``, …) as ``pandas``, ``arrow`` or
@@ -713,7 +737,9 @@ def sweep(
     c.opt("--shard", shard)
     c.opt("--chunk", chunk)
     folder, temporary = c.output(out, force, resume)
-    return SweepResult(_finish(c, folder, temporary, keep_samples, progress), temporary)
+    # A continuation's samples are per direction, in its subfolders: read from there.
+    keep = keep_samples and continuation is None
+    return SweepResult(_finish(c, folder, temporary, keep, progress), temporary)
 
 
 def orbit(

@@ -185,3 +185,17 @@ def test_the_stubs_match_the_compiled_module():
         assert [p.name for p in params] == [a.arg for a in f.args.args], name
         defaults = [p.default for p in params if p.default is not inspect.Parameter.empty]
         assert defaults == [ast.literal_eval(d) for d in f.args.defaults], name
+
+
+def test_a_continuation_is_read_per_direction(tmp_path):
+    r = gpusweep.sweep((2380, 2400, 10), continuation="both", backend="cpu", transient_revs=40,
+                       record_revs=16, lyapunov_revs=40, progress=False)
+    assert r.directions == ["up", "down"]
+    with pytest.raises(gpusweep.InvalidArgument, match=r"\.direction\('up'\)\.samples"):
+        r.samples
+    for d in r.directions:
+        sub = r.direction(d)
+        csv = pd.read_csv(r.folder / d / "poincare.csv")
+        pd.testing.assert_frame_equal(sub.samples, csv)
+        assert sub.run["instances"] == 3 and len(sub.summary) == 3
+    assert list(r.jumps.columns)[:3] == ["direction", "chain", "from_rad_s"]
