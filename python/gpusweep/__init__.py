@@ -429,9 +429,18 @@ def _read_table(folder: Path, name: str, kind: str = "pandas") -> Any:
     if kind == "polars":
         import polars as pl
         return pl.read_csv(csv)
-    import pandas as pd
     # keep_default_na=False: a class named "NA" or an empty cell stays text, as in the file.
-    return pd.read_csv(csv, keep_default_na=False, na_values=[""])
+    return _read_csv(csv, keep_default_na=False, na_values=[""])
+
+
+def _read_csv(path: Path, **options: Any) -> Any:
+    """pandas.read_csv with every number the double its text stands for: the files hold the
+    shortest text that round-trips, and pandas before 3.0 parses floats only to within an ulp
+    unless asked for round_trip (3.0 parses them exactly, and deprecates the option)."""
+    import pandas as pd
+    if int(pd.__version__.split(".")[0]) < 3:
+        options.setdefault("float_precision", "round_trip")
+    return pd.read_csv(path, **options)
 
 
 class _Result:

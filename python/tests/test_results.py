@@ -49,7 +49,7 @@ def test_a_sweep_writes_the_clis_files_and_returns_their_values(cli, tmp_path, p
 
     # The samples in memory are poincare.csv's values: exactly in f64; in f32, the file's
     # text read back as f32 is the value kept.
-    csv = pd.read_csv(tmp_path / "cli" / "poincare.csv")
+    csv = gpusweep._read_csv(tmp_path / "cli" / "poincare.csv")
     s = r.samples
     assert list(s.columns) == list(csv.columns)
     assert len(s) == 3 * 2 * 2 * 16
@@ -62,8 +62,9 @@ def test_a_sweep_writes_the_clis_files_and_returns_their_values(cli, tmp_path, p
         else:
             np.testing.assert_array_equal(s[c].to_numpy(), csv[c].to_numpy(), err_msg=c)
     # The tables are the files'.
-    pd.testing.assert_frame_equal(r.summary, pd.read_csv(tmp_path / "cli" / "summary.csv",
-                                                          keep_default_na=False, na_values=[""]))
+    summary = gpusweep._read_csv(tmp_path / "cli" / "summary.csv", keep_default_na=False,
+                                 na_values=[""])
+    pd.testing.assert_frame_equal(r.summary, summary, check_exact=True)
     assert r.run["precision"].lower() == precision
     assert len(r.regimes) >= 1 and len(r.attractors) >= 1
 
@@ -195,7 +196,7 @@ def test_a_continuation_is_read_per_direction(tmp_path):
         r.samples
     for d in r.directions:
         sub = r.direction(d)
-        csv = pd.read_csv(r.folder / d / "poincare.csv")
-        pd.testing.assert_frame_equal(sub.samples, csv)
+        csv = gpusweep._read_csv(r.folder / d / "poincare.csv")
+        pd.testing.assert_frame_equal(sub.samples, csv, check_exact=True)
         assert sub.run["instances"] == 3 and len(sub.summary) == 3
     assert list(r.jumps.columns)[:3] == ["direction", "chain", "from_rad_s"]
