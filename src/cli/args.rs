@@ -196,8 +196,7 @@ impl Cli {
 
     /// Parses the process's arguments against `command_with_defaults`.
     pub fn try_parse_with_defaults() -> std::result::Result<Cli, clap::Error> {
-        use clap::FromArgMatches;
-        Cli::from_arg_matches(&Cli::command_with_defaults().try_get_matches()?)
+        Cli::try_parse_from_with_defaults(std::env::args_os())
     }
 }
 
