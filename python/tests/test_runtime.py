@@ -12,7 +12,7 @@ import pytest
 
 import gpusweep
 
-# About 2 s on one core of a 2-core machine: long enough to be interrupted, GIL-tested.
+# 0.7 s on the 2-core Xeon this is developed on: long enough to be interrupted, GIL-tested.
 LONG = dict(speeds=(2000, 2300, 1), backend="cpu", transient_revs=200, record_revs=20,
             analysis=False, chunk=12)
 
