@@ -606,7 +606,7 @@ fn do_block<E: Scalar, const L: usize>(sh: &EnsembleSetup<E>, insts: &[Instance]
     }
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", not(test)))]
 #[target_feature(enable = "avx512f,avx2,fma")]
 #[allow(unsafe_code, reason = "a target_feature function is unsafe to call")]
 unsafe fn block_avx512<E: Scalar, const L: usize>(
@@ -617,7 +617,7 @@ unsafe fn block_avx512<E: Scalar, const L: usize>(
     do_block::<E, L>(sh, insts, job)
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", not(test)))]
 #[target_feature(enable = "avx2,fma")]
 #[allow(unsafe_code, reason = "a target_feature function is unsafe to call")]
 unsafe fn block_avx2<E: Scalar, const L: usize>(
@@ -629,16 +629,24 @@ unsafe fn block_avx2<E: Scalar, const L: usize>(
 }
 
 /// Runs a block with the widest instruction set this machine has.
-#[allow(
-    unsafe_code,
-    reason = "calls the target_feature blocks after run-time detection"
+///
+/// The library's own unit-test build compiles the baseline block only: each instruction set is
+/// the same IEEE sequence (bit for bit, see below), the integration tests, benches and Python
+/// module link the library with all three, and the two wide blocks were most of the unit-test
+/// build's time.
+#[cfg_attr(
+    not(test),
+    allow(
+        unsafe_code,
+        reason = "calls the target_feature blocks after run-time detection"
+    )
 )]
 fn dispatch_block<E: Scalar, const L: usize>(
     sh: &EnsembleSetup<E>,
     insts: &[Instance],
     job: BlockJob,
 ) {
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(target_arch = "x86_64", not(test)))]
     {
         // SAFETY: the features were detected at run time. Enabling them changes no result: Rust
         // never contracts a*b+c into an FMA, so every lane still does the scalar IEEE sequence.
@@ -685,21 +693,17 @@ pub const fn lanes<E>() -> usize {
     64 / size_of::<E>()
 }
 
-/// Splits `insts` and their per-instance slots `per` into blocks of lanes and runs `job` on each
-/// block in parallel.
-fn for_each_block<E: Scalar, T: Send>(
+/// Splits `insts` and their per-instance slots `per` into blocks of L lanes and runs `job` on
+/// each block in parallel.
+fn for_each_block<E: Scalar, const L: usize, T: Send>(
     sh: &EnsembleSetup<E>,
     insts: &[Instance],
     per: &mut [T],
     job: &(impl for<'b> Fn(&'b mut [T]) -> BlockJob<'b> + Sync),
 ) {
-    let n = lanes::<E>();
-    per.par_chunks_mut(n)
-        .zip(insts.par_chunks(n))
-        .for_each(|(p, i)| match n {
-            16 => dispatch_block::<E, 16>(sh, i, job(p)),
-            _ => dispatch_block::<E, 8>(sh, i, job(p)),
-        });
+    per.par_chunks_mut(L)
+        .zip(insts.par_chunks(L))
+        .for_each(|(p, i)| dispatch_block::<E, L>(sh, i, job(p)));
 }
 
 impl<'a, E: Scalar> EnsembleSetup<'a, E> {
@@ -723,7 +727,7 @@ impl<'a, E: Scalar> EnsembleSetup<'a, E> {
 }
 
 /// Runs `job` over every table group of `insts` (with its slots `per`), tables built per group.
-fn for_each_group<E: Scalar, T: Send>(
+fn for_each_group<E: Scalar, const L: usize, T: Send>(
     insts: &[Instance],
     per: &mut [T],
     sched: Schedule,
@@ -735,12 +739,11 @@ fn for_each_group<E: Scalar, T: Send>(
         let p = &insts[g.start].params;
         let table = PhaseTable::<E>::new(sched.steps_per_rev, p.cage_ratio);
         let sh = EnsembleSetup::new(p, &table, sched, progress, track);
-        for_each_block(&sh, &insts[g.clone()], &mut per[g], &job);
+        for_each_block::<E, L, T>(&sh, &insts[g.clone()], &mut per[g], &job);
     }
 }
 
-/// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution.
-pub fn advance<E: Scalar>(
+fn advance_in<E: Scalar, const L: usize>(
     instances: &[Instance],
     states: &mut [State<f64>],
     rev: u64,
@@ -753,34 +756,122 @@ pub fn advance<E: Scalar>(
         record_revs: 1,
     };
     let none = Tracking::default();
-    for_each_group::<E, _>(instances, states, sched, &progress, none, |s| {
+    for_each_group::<E, L, _>(instances, states, sched, &progress, none, |s| {
         BlockJob::Advance { states: s, rev }
     });
 }
 
-/// Integrates every instance with fixed-step RK4 in precision E, in parallel.
-pub fn run<E: Scalar>(
-    instances: &[Instance],
-    sched: Schedule,
-    progress: &AtomicU64,
-) -> Vec<InstanceResult> {
-    run_tracking::<E>(instances, sched, Tracking::default(), progress)
-}
-
-/// `run`, with the tail `track` in the same integration: each lane's reference goes on past the
-/// record with its Benettin partner beside it, its dense window reduced in the worker that
-/// integrated it (each result's `tail`).
-pub fn run_tracking<E: Scalar>(
+fn run_tracking_in<E: Scalar, const L: usize>(
     instances: &[Instance],
     sched: Schedule,
     track: Tracking,
     progress: &AtomicU64,
 ) -> Vec<InstanceResult> {
     let mut out = vec![InstanceResult::failed(Status::Ok, StepStats::default()); instances.len()];
-    for_each_group::<E, _>(instances, &mut out, sched, progress, track, |o| {
+    for_each_group::<E, L, _>(instances, &mut out, sched, progress, track, |o| {
         BlockJob::Run(o)
     });
     out
+}
+
+fn run_scalar_in<E: Scalar>(inst: &Instance, sched: Schedule) -> InstanceResult {
+    let progress = AtomicU64::new(0);
+    let table = PhaseTable::<E>::new(sched.steps_per_rev, inst.params.cage_ratio);
+    let sh = EnsembleSetup::new(&inst.params, &table, sched, &progress, Tracking::default());
+    let mut out = [InstanceResult::failed(Status::Ok, StepStats::default())];
+    integrate_block::<E, 1>(&sh, std::slice::from_ref(inst), &mut out);
+    let [o] = out;
+    o
+}
+
+/// The precisions the kernel is built for, f64 and f32, each with the one lane count of
+/// `lanes` (a 64-byte block: 8 f64, 16 f32).
+///
+/// The methods are the kernel's entry points, compiled once, in this crate, for each precision
+/// (at three instruction sets). The generic functions below only call them, so a crate that
+/// calls `run::<f64>` (a test, a bench, the Python module) links this crate's kernel instead of
+/// compiling copies of its own. Measured on two cores: the lane count chosen at run time had
+/// every precision compiled at both counts (the library took 182 s alone, 134 s now), and each
+/// test file that called `run` compiled them all again (tests/gpu.rs 153 s, now 7.5 s).
+pub trait Kernel: Scalar + sealed::Sealed {
+    /// `run_tracking` in this precision.
+    fn run_tracking(
+        instances: &[Instance],
+        sched: Schedule,
+        track: Tracking,
+        progress: &AtomicU64,
+    ) -> Vec<InstanceResult>;
+    /// `advance` in this precision.
+    fn advance(instances: &[Instance], states: &mut [State<f64>], rev: u64, steps_per_rev: u32);
+    /// `run_scalar` in this precision.
+    fn run_scalar(inst: &Instance, sched: Schedule) -> InstanceResult;
+}
+
+mod sealed {
+    /// Only f64 and f32 have a kernel.
+    pub trait Sealed {}
+    impl Sealed for f64 {}
+    impl Sealed for f32 {}
+}
+
+macro_rules! impl_kernel {
+    ($t:ty, $lanes:literal) => {
+        const _: () = assert!(lanes::<$t>() == $lanes);
+        impl Kernel for $t {
+            fn run_tracking(
+                instances: &[Instance],
+                sched: Schedule,
+                track: Tracking,
+                progress: &AtomicU64,
+            ) -> Vec<InstanceResult> {
+                run_tracking_in::<$t, $lanes>(instances, sched, track, progress)
+            }
+            fn advance(
+                instances: &[Instance],
+                states: &mut [State<f64>],
+                rev: u64,
+                steps_per_rev: u32,
+            ) {
+                advance_in::<$t, $lanes>(instances, states, rev, steps_per_rev)
+            }
+            fn run_scalar(inst: &Instance, sched: Schedule) -> InstanceResult {
+                run_scalar_in::<$t>(inst, sched)
+            }
+        }
+    };
+}
+impl_kernel!(f64, 8);
+impl_kernel!(f32, 16);
+
+/// Advances `states` (one per instance, at the start of revolution `rev`) by one revolution.
+pub fn advance<E: Kernel>(
+    instances: &[Instance],
+    states: &mut [State<f64>],
+    rev: u64,
+    steps_per_rev: u32,
+) {
+    E::advance(instances, states, rev, steps_per_rev)
+}
+
+/// Integrates every instance with fixed-step RK4 in precision E, in parallel.
+pub fn run<E: Kernel>(
+    instances: &[Instance],
+    sched: Schedule,
+    progress: &AtomicU64,
+) -> Vec<InstanceResult> {
+    E::run_tracking(instances, sched, Tracking::default(), progress)
+}
+
+/// `run`, with the tail `track` in the same integration: each lane's reference goes on past the
+/// record with its Benettin partner beside it, its dense window reduced in the worker that
+/// integrated it (each result's `tail`).
+pub fn run_tracking<E: Kernel>(
+    instances: &[Instance],
+    sched: Schedule,
+    track: Tracking,
+    progress: &AtomicU64,
+) -> Vec<InstanceResult> {
+    E::run_tracking(instances, sched, track, progress)
 }
 
 /// Every step's state (f64) over `revs` revolutions from `start` at the beginning of revolution
@@ -847,14 +938,8 @@ fn dense_with(
 }
 
 /// The scalar reference of the same arithmetic, one instance at a time (tests, GPU twin).
-pub fn run_scalar<E: Scalar>(inst: &Instance, sched: Schedule) -> InstanceResult {
-    let progress = AtomicU64::new(0);
-    let table = PhaseTable::<E>::new(sched.steps_per_rev, inst.params.cage_ratio);
-    let sh = EnsembleSetup::new(&inst.params, &table, sched, &progress, Tracking::default());
-    let mut out = [InstanceResult::failed(Status::Ok, StepStats::default())];
-    integrate_block::<E, 1>(&sh, std::slice::from_ref(inst), &mut out);
-    let [o] = out;
-    o
+pub fn run_scalar<E: Kernel>(inst: &Instance, sched: Schedule) -> InstanceResult {
+    E::run_scalar(inst, sched)
 }
 
 #[cfg(test)]
