@@ -25,11 +25,10 @@ cd "$(dirname "$0")/.."
 BIN=target/device
 
 prepare() {
-    # The fault hook (GPUSWEEP_FAULT, the fault-resume step) is a test feature: built in here.
-    cargo build --release --locked --bins --features fault-injection
+    cargo build --release --locked --bins
     mkdir -p "$BIN"
     local gpu_test bench
-    gpu_test=$(cargo test --release --locked --features fault-injection --test gpu --no-run 2>&1 | grep -o 'target/release/deps/gpu-[0-9a-f]*' | tail -1)
+    gpu_test=$(cargo test --release --locked --test gpu --no-run 2>&1 | grep -o 'target/release/deps/gpu-[0-9a-f]*' | tail -1)
     bench=$(cargo bench --locked --bench throughput --no-run 2>&1 | grep -o 'target/release/deps/throughput-[0-9a-f]*' | tail -1)
     for f in target/release/gpusweep "$gpu_test" "$bench"; do
         [ -x "$f" ] || { echo "device.sh: no binary $f" >&2; exit 1; }

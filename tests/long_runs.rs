@@ -475,7 +475,6 @@ fn sigterm_stops_the_run_and_says_how_to_resume() {
 }
 
 #[test]
-#[cfg(feature = "fault-injection")]
 fn gpu_fault_keeps_the_checkpoint_and_the_cpu_finishes_the_run() {
     if !common::have_adapter("the GPU fault test") {
         return;

@@ -3,7 +3,7 @@
 # Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh; the Python
 # module and pytest in target/python-venv), then checks
 # the house rules (rustfmt, clippy with every warning an
-# error) and runs every test, with the GPU fault hook built in (feature fault-injection).
+# error) and runs every test.
 # GPU tests run on the first adapter found (Vulkan first); on a machine without a GPU that is
 # Mesa's lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is
 # present. The GPU tests then run a second time on the GL backend (WGPU_BACKEND=gl: naga's GLSL
@@ -76,14 +76,14 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 # The whole suite (no test filter given) starts with the house rules, which fail fast.
 if [ $# = 0 ]; then
     cargo fmt --check
-    cargo clippy --release --locked --all-targets --features fault-injection -- -D warnings
+    cargo clippy --release --locked --all-targets -- -D warnings
     cargo clippy --release --locked -p gpusweep-python -- -D warnings
 fi
-cargo test --release --locked --features fault-injection "$@"
+cargo test --release --locked "$@"
 # The GPU tests again through GL (naga's GLSL output, llvmpipe via EGL): f32 only, GL has no
 # f64, and the f64 tests say so and skip.
 if [ $# = 0 ]; then
-    WGPU_BACKEND=gl cargo test --release --locked --features fault-injection --test gpu
+    WGPU_BACKEND=gl cargo test --release --locked --test gpu
 fi
 # The Python module (python/): installed with pip, as docs/python.md says, into a virtual
 # environment of its own under target/ (a system Python may refuse pip's packages, PEP 668),

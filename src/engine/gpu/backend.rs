@@ -226,7 +226,6 @@ impl Engine for GpuEngine {
         Ok(out)
     }
     fn integrate(&mut self, insts: &[Instance], progress: &AtomicU64) -> Result<Box<dyn Pending>> {
-        #[cfg(feature = "fault-injection")]
         super::fault::check(super::fault::Site::Chunk)?;
         // One table group per kernel run: the phase and ball tables are shared by a dispatch.
         let mut parts: Vec<Box<dyn Part>> = Vec::new();

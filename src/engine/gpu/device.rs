@@ -494,7 +494,6 @@ impl Gpu {
         index: wgpu::SubmissionIndex,
         staging: &[(&wgpu::Buffer, u64)],
     ) -> Result<Vec<Vec<u8>>> {
-        #[cfg(feature = "fault-injection")]
         super::fault::check(super::fault::Site::Map)?;
         let (tx, rx) = std::sync::mpsc::channel();
         for (k, (buf, size)) in staging.iter().enumerate() {

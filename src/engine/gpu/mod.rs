@@ -1,6 +1,6 @@
 //! The GPU backend's host side: the device, the kernel's struct mirrors and source, and the
-//! engine that runs shaders/rk4.wgsl over chunks of an ensemble, and (with the `fault-injection`
-//! feature) a fault hook for tests.
+//! engine that runs shaders/rk4.wgsl over chunks of an ensemble, and a fault hook for tests
+//! (`GPUSWEEP_FAULT`, read at run time).
 //!
 //! The engine is split by job, each file using only those listed before it: `mode` (what a
 //! kernel run does), `engine` (`GpuEngine`, its sizes and pipelines), `window` (steps per
@@ -14,7 +14,6 @@ mod buffers;
 pub mod device;
 mod dispatch;
 pub mod engine;
-#[cfg(feature = "fault-injection")]
 pub mod fault;
 pub mod kernel;
 mod mode;
