@@ -52,6 +52,9 @@ const CRATES: &[(&str, &[&str])] = &[
     ("libc", &["commands"]),
     ("cpu_time", &["commands"]),
     ("clap", &["cli"]),
+    // Feature unification only (Cargo.toml says why): no layer names them.
+    ("simba", &[]),
+    ("matrixmultiply", &[]),
 ];
 
 fn manifest_dir() -> PathBuf {
