@@ -4,7 +4,7 @@
 //! run's own summary.csv. Without Chromium the test skips with a notice, except under CI
 //! (tests/run.sh installs it there).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

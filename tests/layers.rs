@@ -90,6 +90,70 @@ fn unlisted_dependencies(toml: &str, crates: &[(&str, &[&str])]) -> Vec<String> 
     bad
 }
 
+/// With `autotests = false` a file of tests/ that no test target reaches never runs: every
+/// `tests/*.rs` (`files`: name and text) must be a `[[test]]` path of the Cargo.toml or a module
+/// (`mod name;`) of one. Returns the files reached by neither.
+fn unreached_test_files(toml: &str, files: &[(String, String)]) -> Vec<String> {
+    let roots: Vec<&str> = toml
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("path = \"tests/"))
+        .filter_map(|p| p.strip_suffix('"'))
+        .collect();
+    let modules: BTreeSet<String> = files
+        .iter()
+        .filter(|(name, _)| roots.contains(&name.as_str()))
+        .flat_map(|(_, text)| {
+            text.lines()
+                .filter_map(|l| l.trim().strip_prefix("mod "))
+                .filter_map(|m| m.strip_suffix(';'))
+                .map(|m| format!("{m}.rs"))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    files
+        .iter()
+        .map(|(name, _)| name)
+        .filter(|name| !roots.contains(&name.as_str()) && !modules.contains(*name))
+        .map(|name| {
+            format!("tests/{name} is in no test binary (a [[test]] of Cargo.toml or its `mod`)")
+        })
+        .collect()
+}
+
+#[test]
+fn every_test_file_is_in_a_test_binary() {
+    let dir = manifest_dir();
+    let toml = fs::read_to_string(dir.join("Cargo.toml")).unwrap();
+    let mut files: Vec<(String, String)> = fs::read_dir(dir.join("tests"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".rs"))
+        .map(|n| {
+            let text = fs::read_to_string(dir.join("tests").join(&n)).unwrap();
+            (n, text)
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() > 4, "{files:?}");
+    let bad = unreached_test_files(&toml, &files);
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+    // A file no root names is found, and so is one whose root is not a target.
+    let toml_one = "[[test]]\nname = \"a\"\npath = \"tests/a.rs\"\n";
+    let tree = |a: &str| {
+        vec![
+            ("a.rs".to_string(), a.to_string()),
+            ("b.rs".to_string(), String::new()),
+        ]
+    };
+    assert_eq!(
+        unreached_test_files(toml_one, &tree("mod b;\n")),
+        Vec::<String>::new()
+    );
+    assert_eq!(unreached_test_files(toml_one, &tree("mod c;\n")).len(), 1);
+    assert_eq!(unreached_test_files("", &tree("mod b;\n")).len(), 2);
+}
+
 #[test]
 fn src_layers_point_down_and_have_no_cycles() {
     let src = match std::env::var_os("LAYERS_SRC") {

@@ -4,7 +4,7 @@
 //! Parquet tables equal to the CSV ones, resume and merge refusing another run's parts by the
 //! field that differs, and a GPU fault that keeps the checkpoint for `--resume --backend cpu`.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

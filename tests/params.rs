@@ -3,7 +3,7 @@
 //! GPU (f32), including parameters that change the phase and ball tables (N_b, R_i); and the
 //! per-instance RK4 agrees with DOP853 on non-default parameter sets.
 
-mod common;
+use crate::common;
 
 use std::collections::HashMap;
 use std::path::Path;

@@ -8,7 +8,7 @@
 //! `GPUSWEEP_BIN=path/to/gpusweep` runs them against another build (an older release: each test
 //! fails there on the finding it is named after).
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::os::unix::fs::PermissionsExt;
