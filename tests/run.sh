@@ -1,13 +1,18 @@
 #!/usr/bin/env bash
-# The test command: installs what the tests need when it is missing (lavapipe; GNU time;
-# Chromium for the report's browser test; slurm-wlm and munge for tests/slurm.sh; the Python
-# module and pytest in target/python-venv), then checks
-# the house rules (rustfmt, clippy with every warning an
-# error) and runs every test.
-# GPU tests run on the first adapter found (Vulkan first); on a machine without a GPU that is
-# Mesa's lavapipe CPU driver, installed here (as root, through apt) when no Vulkan driver is
-# present. The GPU tests then run a second time on the GL backend (WGPU_BACKEND=gl: naga's GLSL
-# instead of SPIR-V), on Mesa's llvmpipe through headless EGL, also installed here when missing.
+# The test command. It installs what the tests need when it is missing (as root, through apt:
+# Mesa's lavapipe Vulkan driver and llvmpipe's EGL, GNU time, Chromium, slurm-wlm and munge;
+# through pip: the Python module's test requirements in target/python-venv), in the background
+# while the crate compiles. It compiles the crate once, through clippy-driver with every warning
+# an error (so the lints and the build share one compilation), then runs every test binary, the
+# GPU tests a second time through GL, the Python module's tests, the figure citations and a
+# Slurm array. At the end (or at a failure) it prints the time of each stage.
+#
+#   bash tests/run.sh                          the whole suite (what .ci/run calls)
+#   bash tests/run.sh --test end_to_end safety::   one test binary, one module (cargo test's
+#                                              arguments; no house rules, GL pass, Python or Slurm)
+#
+# GPU tests run on the first adapter found (Vulkan first): on a machine without a GPU that is
+# lavapipe; the second pass (WGPU_BACKEND=gl) goes through naga's GLSL on llvmpipe via EGL.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -15,98 +20,196 @@ if ! command -v cargo >/dev/null 2>&1; then
     echo "tests/run.sh: cargo not found: install the Rust toolchain (https://rustup.rs) first" >&2
     exit 1
 fi
+whole=0
+[ $# = 0 ] && whole=1
+target=${CARGO_TARGET_DIR:-target}
+logs=$target/test-logs
+mkdir -p "$logs"
 
+# ---- stage times ------------------------------------------------------------------------------
+stage_names=()
+stage_secs=()
+current=""
+started=$EPOCHREALTIME
+t0=$EPOCHREALTIME
+begin() {
+    current=$1
+    t0=$EPOCHREALTIME
+    echo "== $current"
+}
+end() {
+    stage_names+=("$current")
+    stage_secs+=("$(awk -v a="$t0" -v b="${1:-$EPOCHREALTIME}" 'BEGIN { printf "%.1f", b - a }')")
+    current=""
+}
+table() {
+    local status=$?
+    [ -n "$current" ] && end
+    echo
+    echo "tests/run.sh: time of each stage (s, wall clock)"
+    for i in "${!stage_names[@]}"; do
+        printf '  %-66s %7s\n' "${stage_names[$i]}" "${stage_secs[$i]}"
+    done
+    printf '  %-66s %7s\n' "whole run" "$(awk -v a="$started" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')"
+    if [ "$status" != 0 ]; then
+        echo "tests/run.sh: FAILED in stage: ${stage_names[-1]:-start-up} (exit status $status)"
+    fi
+}
+trap table EXIT
+
+# ---- installs, in the background --------------------------------------------------------------
 have_vulkan_driver() {
     { compgen -G '/usr/share/vulkan/icd.d/*.json' || compgen -G '/etc/vulkan/icd.d/*.json'; } >/dev/null &&
         ldconfig -p 2>/dev/null | grep -q 'libvulkan\.so\.1'
 }
-if ! have_vulkan_driver; then
-    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-        echo "tests/run.sh: installing Mesa's Vulkan drivers (lavapipe) for the GPU tests"
-        export DEBIAN_FRONTEND=noninteractive
-        apt-get update -qq
-        apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
-    else
-        echo "tests/run.sh: no Vulkan driver and no root apt-get: GPU tests will skip (they fail under CI=true)" >&2
-    fi
-fi
-
-# GNU time measures the peak memory the estimate is held to (tests/safety.rs).
 have_gl_driver() {
     ldconfig -p 2>/dev/null | grep -q 'libEGL\.so\.1' &&
         compgen -G '/usr/share/glvnd/egl_vendor.d/*mesa*.json' >/dev/null &&
         compgen -G '/usr/lib/*/dri/swrast_dri.so' >/dev/null
 }
-if ! have_gl_driver; then
-    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-        echo "tests/run.sh: installing Mesa's EGL and llvmpipe for the GPU tests on the GL backend"
-        export DEBIAN_FRONTEND=noninteractive
-        apt-get update -qq
-        apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 >/dev/null
-    else
-        echo "tests/run.sh: no Mesa EGL and no root apt-get: the GL pass of the GPU tests will skip (it fails under CI)" >&2
-    fi
-fi
-
-if [ ! -x /usr/bin/time ]; then
-    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-        echo "tests/run.sh: installing GNU time for the memory-estimate test"
-        export DEBIAN_FRONTEND=noninteractive
-        apt-get update -qq
-        apt-get install -y -qq time >/dev/null
-    else
-        echo "tests/run.sh: no /usr/bin/time and no root apt-get: the memory-estimate test will skip (it fails under CI)" >&2
-    fi
-fi
-
+packages=()
+missing=()
+have_vulkan_driver || { packages+=(mesa-vulkan-drivers libvulkan1); missing+=("a Vulkan driver: GPU tests skip (they fail under CI)"); }
+have_gl_driver || { packages+=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2); missing+=("Mesa's EGL: the GL pass skips (it fails under CI)"); }
+# GNU time measures the peak memory the estimate is held to (tests/safety.rs).
+[ -x /usr/bin/time ] || { packages+=(time); missing+=("/usr/bin/time: the memory-estimate test skips (it fails under CI)"); }
 # Chromium opens the report headless (tests/browser.rs).
-if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
-    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-        echo "tests/run.sh: installing Chromium for the browser test of the report"
-        export DEBIAN_FRONTEND=noninteractive
-        apt-get update -qq
-        apt-get install -y -qq chromium >/dev/null
-    else
-        echo "tests/run.sh: no Chromium and no root apt-get: the browser test will skip (it fails under CI)" >&2
-    fi
+command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 ||
+    { packages+=(chromium); missing+=("Chromium: the browser test skips (it fails under CI)"); }
+if [ $whole = 1 ]; then
+    { command -v slurmctld && command -v munged; } >/dev/null 2>&1 || packages+=(slurm-wlm munge)
+    python3 -c 'import ensurepip, venv' 2>/dev/null || packages+=(python3-venv python3-pip)
 fi
-
-# Mesa probes window systems and complains when this is unset on a headless machine.
-export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
-# The whole suite (no test filter given) starts with the house rules, which fail fast.
-if [ $# = 0 ]; then
-    cargo fmt --check
-    cargo clippy --release --locked --all-targets -- -D warnings
-    cargo clippy --release --locked -p gpusweep-python -- -D warnings
-fi
-cargo test --release --locked "$@"
-# The GPU tests again through GL (naga's GLSL output, llvmpipe via EGL): f32 only, GL has no
-# f64, and the f64 tests say so and skip.
-if [ $# = 0 ]; then
-    WGPU_BACKEND=gl cargo test --release --locked --test gpu
-fi
-# The Python module (python/): installed with pip, as docs/python.md says, into a virtual
-# environment of its own under target/ (a system Python may refuse pip's packages, PEP 668),
-# then its pytest tests, which compare it with target/release/gpusweep built above.
-if [ $# = 0 ]; then
-    venv=target/python-venv
-    if [ ! -x "$venv/bin/python" ] && ! python3 -m venv "$venv" 2>/dev/null; then
-        rm -rf "$venv"
+venv=$target/python-venv
+installs() {
+    if [ ${#packages[@]} -gt 0 ]; then
         if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-            echo "tests/run.sh: installing Python's venv module for the Python module's tests"
+            echo "apt-get install ${packages[*]}"
             export DEBIAN_FRONTEND=noninteractive
             apt-get update -qq
-            apt-get install -y -qq python3-venv python3-pip >/dev/null
+            apt-get install -y -qq "${packages[@]}" >/dev/null
+        else
+            for m in "${missing[@]}"; do echo "tests/run.sh: no root apt-get, and no $m" >&2; done
         fi
-        python3 -m venv "$venv"
     fi
-    "$venv/bin/pip" install -q --disable-pip-version-check "./python[test]"
-    GPUSWEEP_BIN="$PWD/target/release/gpusweep" "$venv/bin/python" -m pytest -q python/tests
+    [ $whole = 1 ] || return 0
+    # The Python module's requirements and its tests' (python/pyproject.toml), into the virtual
+    # environment its tests run in (a system Python may refuse pip's packages, PEP 668); the
+    # module itself is built later, from the compiled crate. maturin, which pip's isolated build
+    # fetches, goes into pip's cache now.
+    [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+    mapfile -t reqs < <("$venv/bin/python" - <<'PY'
+import sys
+try:
+    import tomllib
+except ImportError:  # Python < 3.11: pip resolves the requirements when the module is built
+    sys.exit(0)
+p = tomllib.load(open("python/pyproject.toml", "rb"))
+print("\n".join(p["project"]["dependencies"] + p["project"]["optional-dependencies"]["test"]))
+PY
+    )
+    if [ ${#reqs[@]} -gt 0 ]; then
+        "$venv/bin/pip" install -q --disable-pip-version-check "${reqs[@]}"
+    fi
+    "$venv/bin/pip" download -q --disable-pip-version-check --no-deps -d "$logs/wheels" "maturin>=1.9,<2"
+}
+install_log=$logs/installs.log
+install_t0=$EPOCHREALTIME
+rm -f "$logs/installs.end"
+(
+    installs
+    echo "$EPOCHREALTIME" >"$logs/installs.end"
+) >"$install_log" 2>&1 &
+install_pid=$!
+
+# The installs' own time is their stage's; the wait for them, if any, is a stage of its own.
+wait_installs() {
+    begin "waiting for the installs"
+    local rc=0
+    wait "$install_pid" || rc=$?
+    end
+    cat "$install_log"
+    [ $rc = 0 ] || { echo "tests/run.sh: the installs failed (exit status $rc)" >&2; exit $rc; }
+    begin "installs (apt, pip; in the background from the start)"
+    t0=$install_t0
+    end "$(cat "$logs/installs.end")"
+}
+
+# ---- build ------------------------------------------------------------------------------------
+# Mesa probes window systems and complains when this is unset on a headless machine.
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
+# clippy-driver compiles this workspace's crates (cargo clippy uses the same two variables, with
+# `cargo check`): the build every test runs is also the lint, with -D warnings. Every cargo
+# command below, maturin's and tests/slurm.sh's included, sees these and so shares its output.
+clippy=$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver || true)
+if [ -z "$clippy" ]; then
+    echo "tests/run.sh: clippy-driver not found: rustup component add clippy" >&2
+    exit 1
 fi
-# The whole suite also checks that the docs quote docs/FIGURES.md as benches/figures.sh wrote it,
-# and proves the shards on a real Slurm: a localhost slurmctld and slurmd, a 3-task array,
-# merged (tests/slurm.sh; root only, skips otherwise).
-if [ $# = 0 ]; then
-    python3 benches/check_figures.py
-    bash tests/slurm.sh
+export RUSTC_WORKSPACE_WRAPPER=$clippy
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+
+if [ $whole = 0 ]; then
+    wait_installs
+    begin "cargo test $*"
+    cargo test --release --locked "$@"
+    end
+    exit 0
 fi
+
+begin "rustfmt"
+cargo fmt --check
+end
+begin "build and clippy: every target, once (release profile)"
+cargo test --release --locked --no-run --all-targets
+end
+wait_installs
+
+# ---- tests ------------------------------------------------------------------------------------
+for t in "--lib" "--bins" "--test in_process" "--test end_to_end" "--test gpu" "--test library" "--doc"; do
+    begin "cargo test $t"
+    # shellcheck disable=SC2086
+    cargo test --release --locked $t
+    end
+done
+begin "cargo test --test gpu, through GL (WGPU_BACKEND=gl)"
+# naga's GLSL output on llvmpipe via EGL: f32 only, GL has no f64, and the f64 tests say so
+# and skip.
+WGPU_BACKEND=gl cargo test --release --locked --test gpu
+end
+
+# The builds below reuse the one above: a crate compiled again means that a dependency resolves
+# to other features in that build (Cargo.toml's feature unification lists them).
+begin "cargo build (the binary tests/slurm.sh uses): nothing to compile"
+cargo build --release --locked 2>&1 | tee "$logs/build.log"
+if grep -q '^ *Compiling ' "$logs/build.log"; then
+    echo "tests/run.sh: cargo build compiled crates the test build had compiled" >&2
+    exit 1
+fi
+end
+
+# The Python module (python/), installed with pip as docs/python.md says, then its pytest tests,
+# which compare it with target/release/gpusweep built above.
+begin "Python module: pip install ./python (compiles its own crate only)"
+if ! "$venv/bin/pip" install -v --disable-pip-version-check --find-links "$logs/wheels" "./python[test]" >"$logs/pip.log" 2>&1; then
+    tail -n 60 "$logs/pip.log"
+    exit 1
+fi
+grep -E '^ *(Compiling|Finished) ' "$logs/pip.log" || true
+if grep -q '^ *Compiling gpusweep v' "$logs/pip.log"; then
+    echo "tests/run.sh: the Python module's build compiled the library again" >&2
+    exit 1
+fi
+end
+begin "pytest python/tests"
+GPUSWEEP_BIN="$(realpath "$target")/release/gpusweep" "$venv/bin/python" -m pytest -q python/tests
+end
+
+# The docs quote docs/FIGURES.md as benches/figures.sh wrote it; the shards on a real Slurm (a
+# localhost slurmctld and slurmd, a 3-task array, merged: tests/slurm.sh; root only).
+begin "figure citations (benches/check_figures.py)"
+python3 benches/check_figures.py
+end
+begin "Slurm array (tests/slurm.sh)"
+bash tests/slurm.sh
+end

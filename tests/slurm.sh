@@ -22,7 +22,7 @@ if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
     apt-get install -y -qq slurm-wlm munge >/dev/null || { apt-get update -qq && apt-get install -y -qq slurm-wlm munge >/dev/null; }
 fi
 cargo build --release --locked --quiet
-bin=$repo/target/release/gpusweep
+bin=$(realpath "${CARGO_TARGET_DIR:-$repo/target}")/release/gpusweep
 
 work=$(mktemp -d /tmp/gpusweep-slurm.XXXXXX)
 chmod 755 "$work"
