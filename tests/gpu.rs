@@ -615,13 +615,21 @@ fn cage_phase_per_lane_parameters_and_ball_counts_match_the_twin() {
 }
 
 #[test]
-fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution() {
+fn an_ensemble_too_large_for_a_revolution_a_dispatch_runs_in_shorter_windows() {
     // An H100 holds about 270 000 resident threads; above 262 144 instances the automatic
     // window (2^26 instance-steps per dispatch) drops below 256 steps, shorter than these
-    // 300-step revolutions, so revolutions span two dispatches.
+    // 300-step revolutions, so revolutions span two dispatches. A CPU driver's dispatches are
+    // 16 times shorter (a stop request is seen within a second): there 16 385 instances are
+    // past the same point, and more would only take longer.
     let Some(g) = gpu(false) else { return };
     let cfg = Config::preset();
-    let n = 262_145;
+    let on_cpu_driver = g.info.device_type == wgpu::DeviceType::Cpu;
+    let per_dispatch = if on_cpu_driver {
+        gpusweep::engine::gpu::window::CPU_DRIVER_DISPATCH
+    } else {
+        1 << 26
+    };
+    let n = (per_dispatch / 256 + 1) as usize;
     let sched = Schedule {
         steps_per_rev: 300,
         transient_revs: 0,
@@ -630,14 +638,7 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
     let insts: Vec<Instance> = (0..n)
         .map(|i| inst(&cfg, 1700.0 + 800.0 * i as f64 / n as f64))
         .collect();
-    let on_cpu_driver = g.info.device_type == wgpu::DeviceType::Cpu;
     let mut e = GpuEngine::new(g, Precision::F32, sched, "test".into()).unwrap();
-    // A CPU driver's dispatches are shorter still (a stop request is seen within a second).
-    let per_dispatch = if on_cpu_driver {
-        gpusweep::engine::gpu::window::CPU_DRIVER_DISPATCH
-    } else {
-        1 << 26
-    };
     assert_eq!(e.window_steps(n, 8), per_dispatch / n as u64);
     assert!(e.window_steps(n, 8) < 256);
     // One kernel run of them all, as on a GPU (lavapipe's device budget would split them).
@@ -648,7 +649,8 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
             .all(|r| r.status.is_ok() && r.samples.len() == 2 && r.loads.is_some())
     );
     let mut worst: f64 = 0.0;
-    for k in (0..n).step_by(4099) {
+    let every = n / 64;
+    for k in (0..n).step_by(every) {
         worst = worst.max(twin_ulps(
             &res[k],
             &fixed::run_scalar::<f32>(&insts[k], sched),
@@ -656,7 +658,7 @@ fn an_ensemble_above_262144_instances_runs_in_windows_shorter_than_a_revolution(
     }
     println!(
         "{n} instances: worst of {} sampled instances {worst:.1} f32 ulps from the twin",
-        n.div_ceil(4099)
+        n.div_ceil(every)
     );
     assert!(worst < 64.0);
 }
@@ -973,8 +975,9 @@ fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit(
     // An engine that runs no tail keeps the dense window in the first Benettin round (x_p of
     // each reference at every step of the round's first revolutions, on the device until the
     // round ends): it must be the window a separate dense run from the same states gives, value
-    // for value, and leave the round itself untouched. f64 with 64 revolutions (about 16 MB on
-    // a CPU driver: the round runs in pieces), f32 with 32 (one piece, read back in groups).
+    // for value, and leave the round itself untouched. f64 with 32 revolutions (19.7 MB, more
+    // than a CPU driver's 16 MiB: the round runs in 2 pieces), f32 with 16 (one piece, read
+    // back in 2 groups of at most 256 instances).
     use gpusweep::analysis::summary::{dense_of, scale};
     use gpusweep::integrate::ensemble::{DenseSpectrum, DenseWindow};
     use gpusweep::integrate::pairs::{BLOCKS, Pairs, Round};
@@ -998,7 +1001,7 @@ fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit(
     let pair_start = pair_starts(&starts, &scales, d0);
     // Not 0: the window is counted from the round's first revolution.
     let rev0 = 5;
-    for (precision, revs) in [(Precision::F64, 64u32), (Precision::F32, 32)]
+    for (precision, revs) in [(Precision::F64, 32u32), (Precision::F32, 16)]
         .into_iter()
         .filter(|c| precisions.contains(&c.0))
     {
@@ -1089,7 +1092,7 @@ fn dense_window_kept_by_the_first_benettin_round_equals_a_dense_run_bit_for_bit(
                 without"
         );
         if precision == Precision::F64 && e.gpu.info.device_type == wgpu::DeviceType::Cpu {
-            assert!(runs > 1, "a 16 MB window on a CPU driver runs in pieces");
+            assert!(runs > 1, "a 19.7 MB window on a CPU driver runs in pieces");
         }
     }
 }

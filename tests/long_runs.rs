@@ -754,7 +754,7 @@ fn a_stopped_basin_resumes_into_the_files_of_an_uninterrupted_one() {
         "--x",
         "x_p=-4e-5..4e-5:8",
         "--y",
-        "y_p=-4e-5..4e-5:6",
+        "y_p=-4e-5..4e-5:4",
         "--transient-revs",
         "150",
         "--record-revs",

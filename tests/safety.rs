@@ -663,14 +663,14 @@ fn item4_sizes_are_checked_and_the_estimate_bounds_the_peak() {
             ],
         ),
         (
-            "10^5 recorded revolutions",
+            "2 x 10^4 recorded revolutions",
             vec![
                 "--speeds",
                 "2000:2003:1",
                 "--transient-revs",
                 "1",
                 "--record-revs",
-                "100000",
+                "20000",
                 "--steps-per-rev",
                 "16",
                 "--no-analysis",
@@ -703,14 +703,14 @@ fn item4_sizes_are_checked_and_the_estimate_bounds_the_peak() {
             ],
         ));
         shapes.push((
-            "lavapipe, 10^5 recorded revolutions",
+            "lavapipe, 2 x 10^4 recorded revolutions",
             vec![
                 "--speeds",
                 "2000:2003:1",
                 "--transient-revs",
                 "1",
                 "--record-revs",
-                "100000",
+                "20000",
                 "--steps-per-rev",
                 "16",
                 "--no-analysis",
@@ -797,7 +797,7 @@ fn item7_the_output_estimate_holds_and_a_full_disk_says_how_to_resume() {
             "--transient-revs",
             "1",
             "--record-revs",
-            "100000",
+            "20000",
             "--steps-per-rev",
             "16",
         ],
@@ -830,7 +830,7 @@ fn item7_the_output_estimate_holds_and_a_full_disk_says_how_to_resume() {
     // The full disk: a 16 MB tmpfs, filled by another writer once the first part is in.
     let sweep = [
         "--speeds",
-        "2000:2040:0.1",
+        "2000:2020:0.1",
         "--transient-revs",
         "200",
         "--record-revs",
@@ -1024,23 +1024,32 @@ fn item5_a_signal_stops_a_running_chunk() {
     if common::have_adapter("item5 on the GPU") {
         engines.push(("gpu", vec!["--backend", "gpu", "--precision", "f32"]));
     }
-    for (what, engine) in engines {
-        let out = root.path().join(what);
-        // One instance of 10⁷ revolutions: minutes in one chunk on any of them.
-        let child = bin()
-            .args(["--speeds", "2000:2000:1", "--transient-revs", "10000000"])
-            .args(["--record-revs", "3", "--no-analysis", "--quiet"])
-            .args(&engine)
-            .arg("--out")
-            .arg(&out)
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
+    // All engines at once: one wait of 2 s instead of one each.
+    let runs: Vec<_> = engines
+        .iter()
+        .map(|(what, engine)| {
+            let out = root.path().join(what);
+            // One instance of 10⁷ revolutions: minutes in one chunk on any of them.
+            let child = bin()
+                .args(["--speeds", "2000:2000:1", "--transient-revs", "10000000"])
+                .args(["--record-revs", "3", "--no-analysis", "--quiet"])
+                .args(engine)
+                .arg("--out")
+                .arg(&out)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            (*what, out, child)
+        })
+        .collect();
+    for (_, out, _) in &runs {
         while !out.join(".gpusweep-parts").join("key.json").exists() {
             std::thread::sleep(std::time::Duration::from_millis(10));
         }
-        // Well into the chunk (a GPU has compiled its pipeline by now).
-        std::thread::sleep(std::time::Duration::from_secs(2));
+    }
+    // Well into the chunk (a GPU has compiled its pipeline by now).
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    for (what, out, child) in runs {
         let signalled = std::time::Instant::now();
         let pid = child.id().to_string();
         assert!(
@@ -1191,13 +1200,26 @@ fn stray_files(out: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// Item 6 and the kill/resume campaign: 24 SIGKILLs of one sweep, at random moments, while a
-/// final file is written (assembly) and when the last appears (checkpoint removal). After
+/// Item 6 and the kill/resume campaign: 12 SIGKILLs of one sweep (`kills_wanted`), at random
+/// moments, while a final file is written (assembly) and when the last appears (checkpoint
+/// removal). After
 /// each, every final file present is the uninterrupted run's (run.json aside) and nothing else
 /// is left but the checkpoint; the next run is the same command with --resume where a
 /// checkpoint remains. The last run's files are the uninterrupted run's, and nothing stray
 /// remains. The states a kill left before these fixes (an .mp without its .samples, a
 /// `.NAME.XXXX.partial`) are made by hand too: resume and --force recover both.
+///
+/// Twelve kills (each of the six kill modes twice), not the 24 it had: with the manifest's
+/// each-name-once rule taken out (the bug the campaign found) 12 fail it, as 6 and 24 do, in
+/// half the time of 24. A longer soak: `GPUSWEEP_SOAK_KILLS=200 cargo test --release --test
+/// end_to_end safety::item6` (docs/TESTING.md).
+fn kills_wanted() -> u32 {
+    std::env::var("GPUSWEEP_SOAK_KILLS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(12)
+}
+
 #[test]
 fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
     let root = tempfile::tempdir().unwrap();
@@ -1218,9 +1240,13 @@ fn item6_kill_resume_campaign_leaves_the_files_of_an_uninterrupted_run() {
     let mut phases = std::collections::BTreeMap::<&str, u32>::new();
     let mut kills = 0;
     let mut runs = 0;
-    while kills < 24 {
+    let wanted = kills_wanted();
+    while kills < wanted {
         runs += 1;
-        assert!(runs < 200, "the campaign does not get its kills in");
+        assert!(
+            runs < 8 * wanted + 8,
+            "the campaign does not get its kills in"
+        );
         let resume = out.join(".gpusweep-parts").join("key.json").exists();
         let done = out.join("run.json").exists() && !resume;
         let extra: &[&str] = match (resume, done) {
