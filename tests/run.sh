@@ -161,8 +161,17 @@ begin "rustfmt"
 cargo fmt --check
 end
 begin "build and clippy: every target, once (release profile)"
-cargo test --release --locked --no-run --all-targets
+cargo test --release --locked --no-run --all-targets --timings
 end
+# Where the build's time went: cargo's own report (target/cargo-timings/cargo-timing.html), its
+# slowest units here.
+python3 - "$target/cargo-timings/cargo-timing.html" <<'PY' || true
+import json, re, sys
+units = json.loads(re.search(r"const UNIT_DATA = (\[.*?\]);\n", open(sys.argv[1]).read(), re.S).group(1))
+print("slowest units of the build (s):", ", ".join(
+    f"{u['name']}{(' ' + u['target'].strip()) if u.get('target', '').strip() else ''} {u['duration']:.0f}"
+    for u in sorted(units, key=lambda u: -u["duration"])[:8]))
+PY
 wait_installs
 
 # ---- tests ------------------------------------------------------------------------------------
