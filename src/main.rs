@@ -2,6 +2,7 @@
 //! into `gpusweep: <what went wrong>` and a non-zero exit.
 
 use gpusweep::cli::args::{Cli, run};
+use std::io::Write as _;
 use std::process::ExitCode;
 
 #[allow(unsafe_code, reason = "set_var before any thread exists")]
@@ -17,25 +18,31 @@ fn main() -> ExitCode {
         Err(e) => {
             use clap::error::ErrorKind;
             if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
-                print!("{e}");
+                let _ = write!(std::io::stdout(), "{e}");
                 return ExitCode::SUCCESS;
             }
             let msg = e.to_string();
-            eprint!("gpusweep: {}", msg.strip_prefix("error: ").unwrap_or(&msg));
+            let msg = msg.strip_prefix("error: ").unwrap_or(&msg).trim_end();
+            // clap's message spans lines (the usage): they are kept, its argument is cut.
+            let _ = writeln!(
+                std::io::stderr(),
+                "gpusweep: {}",
+                gpusweep::error::printable(msg, true)
+            );
             return ExitCode::from(2);
         }
     };
     // SIGINT/SIGTERM stop a run at its next chunk boundary with its checkpoint kept.
     if let Err(e) = gpusweep::commands::stop::install() {
-        eprintln!(
+        gpusweep::error::say_line(&format!(
             "gpusweep: warning: no SIGINT/SIGTERM handler ({e}): a signal ends the run at once \
                 (completed chunks are still kept)"
-        );
+        ));
     }
     match run(cli, std::env::args().collect()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("gpusweep: {e}");
+            gpusweep::error::say_line(&format!("gpusweep: {e}"));
             ExitCode::FAILURE
         }
     }

@@ -253,7 +253,13 @@ fn no_analysis_writes_only_samples_and_provenance() {
         .map(str::to_string)
         .collect();
     listed.sort();
-    assert_eq!(listed, names, "the manifest lists what the run wrote");
+    // And the checkpoint it wrote and removed (a kill before a rewrite of the list would leave
+    // a finished folder that differs from an uninterrupted run's).
+    assert_eq!(
+        listed,
+        [".gpusweep-parts/", "poincare.csv", "run.json"],
+        "the manifest lists what the run wrote"
+    );
 }
 
 #[test]

@@ -16,11 +16,11 @@ use gpusweep::cli::values::{
     MAX_ICS, MAX_PARAM_VALUES, parse_axis, parse_devices, parse_ic, parse_ics, parse_param,
     parse_shard, parse_speeds, shard_from_slurm,
 };
-use gpusweep::commands::spec::{MAX_INSTANCES, ParamSweep, SpeedGrid};
+use gpusweep::commands::spec::{MAX_INSTANCES, MAX_SPEED_RAD_S, ParamSweep, SpeedGrid};
 use gpusweep::engine::backend::{Devices, MAX_DEVICES};
 use gpusweep::error::{Error, Result};
 use gpusweep::integrate::ensemble::Axis;
-use gpusweep::model::config::{Config, MAX_BALLS, PARAMS};
+use gpusweep::model::config::{Config, MAX_BALLS, MAX_CLEARANCE_PER_RADIUS, PARAMS, PLAUSIBLE};
 use gpusweep::report::parts::Shard;
 use proptest::prelude::*;
 use std::collections::BTreeSet;
@@ -172,15 +172,15 @@ fn agrees<T: PartialEq + Debug>(
     got
 }
 
-/// `LO:HI:STEP`, LO > 0, LO <= HI, STEP > 0, all finite; HI included when it lies on the grid
-/// to 1e-9 of a step; at most MAX_INSTANCES speeds.
+/// `LO:HI:STEP`, LO > 0, LO <= HI <= MAX_SPEED_RAD_S, STEP > 0, all finite; HI included when it
+/// lies on the grid to 1e-9 of a step; at most MAX_INSTANCES speeds.
 fn speeds_model(text: &str) -> Option<SpeedGrid> {
     let parts: Vec<&str> = text.split(':').collect();
     let [lo, hi, step] = parts[..] else {
         return None;
     };
     let (lo, hi, step) = (finite(lo)?, finite(hi)?, finite(step)?);
-    if !(lo > 0.0 && lo <= hi && step > 0.0) {
+    if !(lo > 0.0 && lo <= hi && hi <= MAX_SPEED_RAD_S && step > 0.0) {
         return None;
     }
     let count = ((hi - lo) / step + 1e-9).floor() + 1.0;
@@ -611,7 +611,8 @@ enum ConfigWant {
 /// The preset with every key of `user` set to its value: a known section holding known keys, a
 /// number for a float (an integer read as a float), a whole number 0..=u32::MAX for N_b; the
 /// result validated (lengths, masses, stiffnesses > 0, dampings and eccentricity >= 0, all
-/// finite, 1..=MAX_BALLS balls).
+/// finite, 1..=MAX_BALLS balls, each within its PLAUSIBLE range; then R_i < R_o and a clearance
+/// of at most MAX_CLEARANCE_PER_RADIUS of R_i).
 fn config_model(user: &toml::Table) -> ConfigWant {
     let mut cfg = Config::preset();
     let mut bad = BTreeSet::new();
@@ -675,7 +676,21 @@ fn config_model(user: &toml::Table) -> ConfigWant {
         .map(|(name, _)| name.to_string())
         .chain((!g.is_finite()).then(|| "environment.g".to_string()))
         .chain((!(1..=MAX_BALLS).contains(&b.n_b)).then(|| "bearing.N_b".to_string()));
-    let invalid: BTreeSet<String> = invalid.collect();
+    let mut invalid: BTreeSet<String> = invalid.collect();
+    for &(name, lo, hi, _) in PLAUSIBLE {
+        let (section, key) = name.split_once('.').unwrap();
+        let v = *float_field(&mut cfg.clone(), section, key);
+        if v.is_finite() && !(lo..=hi).contains(&v) {
+            invalid.insert(name.to_string());
+        }
+    }
+    let (b, r_i_ok) = (&cfg.bearing, cfg.bearing.r_i < cfg.bearing.r_o);
+    if invalid.is_empty() && !r_i_ok {
+        invalid.insert("bearing.R_i".into());
+    }
+    if invalid.is_empty() && b.gamma > b.r_i * MAX_CLEARANCE_PER_RADIUS {
+        invalid.insert("bearing.gamma".into());
+    }
     if invalid.is_empty() {
         ConfigWant::Ok(cfg)
     } else {
@@ -696,8 +711,10 @@ fn config_agrees(text: &str, want: ConfigWant) {
                 bad.contains(&field),
                 "{text:?}: the error names `{field}` ({msg}), not one of {bad:?}"
             );
+            // A relation between two fields names one, which the input may have left alone.
+            let relation = msg.contains("outer race radius R_o") || msg.contains("race radius R_i");
             assert!(
-                field.split('.').all(|part| text.contains(part)),
+                relation || field.split('.').all(|part| text.contains(part)),
                 "{text:?}: `{field}` is not in the input"
             );
         }

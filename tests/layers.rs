@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 /// Bottom layer first: each may use only the ones before it.
 const LAYERS: &[&str] = &[
     "error",
+    "files",
     "model",
     "integrate",
     "engine",
@@ -49,7 +50,7 @@ const CRATES: &[(&str, &[&str])] = &[
     ("tempfile", &["report"]),
     ("indicatif", &["commands"]),
     ("signal_hook", &["commands"]),
-    ("libc", &["commands"]),
+    ("libc", &["files", "commands"]),
     ("cpu_time", &["commands"]),
     ("clap", &["cli"]),
     // Feature unification only (Cargo.toml says why): no layer names them.

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The test command. It installs what the tests need when it is missing (as root, through apt:
-# Mesa's lavapipe Vulkan driver and llvmpipe's EGL, GNU time, Chromium, slurm-wlm and munge;
+# Mesa's lavapipe Vulkan driver and llvmpipe's EGL, GNU time, strace, Chromium, slurm-wlm and munge;
 # through pip: the Python module's test requirements in target/python-venv), in the background
 # while the crate compiles. It compiles the crate once, through clippy-driver with every warning
 # an error (so the lints and the build share one compilation), then runs every test binary, the
@@ -73,6 +73,8 @@ have_vulkan_driver || { packages+=(mesa-vulkan-drivers libvulkan1); missing+=("a
 have_gl_driver || { packages+=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2); missing+=("Mesa's EGL: the GL pass skips (it fails under CI)"); }
 # GNU time measures the peak memory the estimate is held to (tests/safety.rs).
 [ -x /usr/bin/time ] || { packages+=(time); missing+=("/usr/bin/time: the memory-estimate test skips (it fails under CI)"); }
+# strace injects a kill or an error at each rename, unlink, rmdir and mkdir (tests/safety.rs).
+command -v strace >/dev/null 2>&1 || { packages+=(strace); missing+=("strace: the syscall fault campaign skips (it fails under CI)"); }
 # Chromium opens the report headless (tests/browser.rs).
 command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 ||
     { packages+=(chromium); missing+=("Chromium: the browser test skips (it fails under CI)"); }

@@ -541,7 +541,7 @@ fn estimated(stderr: &str, what: &str) -> u64 {
         .find(|&i| words[i].trim_end_matches(',') == what && words[i - 1] == "of")
         .expect(line)
         - 3;
-    let v: f64 = words[at].parse().unwrap();
+    let v: f64 = words[at].trim_start_matches("(+").parse().unwrap();
     let unit = match words[at + 1] {
         "kB" => 1e3,
         "MB" => 1e6,
@@ -1085,7 +1085,7 @@ fn item5_a_signal_stops_a_running_chunk() {
 #[test]
 fn item11_results_outside_the_models_range_are_flagged_not_classified() {
     let root = tempfile::tempdir().unwrap();
-    for (k, (param, inside)) in [("e=0.1", false), ("k_b=1e-3", false), ("e=3e-5", true)]
+    for (k, (param, inside)) in [("e=0.1", false), ("k_b=1e6", false), ("e=3e-5", true)]
         .into_iter()
         .enumerate()
     {
@@ -1612,4 +1612,1028 @@ fn corruption_campaign_no_damaged_part_reaches_an_output() {
         *tally.entry(format!("{kind}: {verdict}")).or_default() += 1;
     }
     println!("seed {seed:#x}: 36 damaged parts, 36 refused by merge; {tally:#?}");
+}
+
+// --- The second hostile review (issue 35): one test per finding, named after what it guards.
+
+/// Runs `cmd` with a deadline: None (the child killed) when it is still running at `secs`.
+fn within(mut cmd: Command, secs: u64) -> Option<Output> {
+    use std::process::Stdio;
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    Some(child.wait_with_output().unwrap())
+}
+
+fn mkfifo(path: &Path) {
+    let ok = Command::new("mkfifo").arg(path).status().unwrap().success();
+    assert!(ok, "mkfifo {}", path.display());
+}
+
+/// Finding 1 (severe): `merge up down --out o --force`, the shards inside `o`, deleted both
+/// shards. Merge never removes a folder it reads: refused with or without --force, and the
+/// refusal says that the folder is the merge's input, not "another run's files".
+#[test]
+fn merge_never_removes_a_folder_it_reads() {
+    let root = tempfile::tempdir().unwrap();
+    let o = root.path().join("o");
+    let (up, down) = (o.join("up"), o.join("down"));
+    assert!(shard(&up, 0, &[]).status.success());
+    assert!(shard(&down, 1, &[]).status.success());
+    let before = snapshot(&o);
+    for force in [true, false] {
+        let mut c = bin();
+        c.arg("merge").args([&up, &down]).args(["--quiet", "--out"]);
+        c.arg(&o);
+        if force {
+            c.arg("--force");
+        }
+        let out = c.output().unwrap();
+        let e = stderr(&out);
+        assert!(
+            !out.status.success(),
+            "force {force}: merged into its inputs' folder"
+        );
+        assert!(
+            e.contains("which this command reads") && !e.contains("another run's files"),
+            "force {force}: {e}"
+        );
+        assert_eq!(snapshot(&o), before, "force {force}: the shards changed");
+    }
+    // Merged elsewhere, the same shards give the run.
+    let m = root.path().join("m");
+    let out = merge(&[up.clone(), down.clone()], &m);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(snapshot(&o), before, "merge read its shards only");
+}
+
+/// Finding 2: `--force` on a parent folder deleted a running run's subfolder. Every lock beneath
+/// a folder --force would clear is taken first: a held one refuses the whole --force, naming
+/// the holder, and nothing is removed.
+#[test]
+fn force_respects_every_lock_beneath_it() {
+    let root = tempfile::tempdir().unwrap();
+    let p = root.path().join("p");
+    assert!(tiny(&p.join("up"), &[]).status.success());
+    assert!(tiny(&p, &["--force"]).status.success());
+    assert!(tiny(&p.join("up"), &["--force"]).status.success());
+    let before = snapshot(&p);
+    // This test process holds the subfolder's lock, as a running gpusweep does.
+    let held = fs::File::open(p.join("up")).unwrap();
+    held.try_lock().unwrap();
+    let o = tiny(&p, &["--force"]);
+    let e = stderr(&o);
+    assert!(!o.status.success(), "--force cleared a locked subfolder");
+    assert!(
+        e.contains(&p.join("up").display().to_string())
+            && e.contains(&format!("pid {}", std::process::id())),
+        "{e}"
+    );
+    assert_eq!(snapshot(&p), before, "a refused --force removed something");
+    drop(held);
+    assert!(tiny(&p, &["--force"]).status.success());
+}
+
+/// Finding 12: the lock can be taken by anyone who can read the folder. A lock held by a
+/// process that is not gpusweep is named as such, with its pid and user, not blamed on
+/// "another gpusweep run".
+#[test]
+fn a_lock_held_by_another_process_is_named_for_what_it_is() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("o");
+    fs::create_dir(&out).unwrap();
+    let held = fs::File::open(&out).unwrap();
+    held.lock_shared().unwrap();
+    let o = tiny(&out, &[]);
+    let e = stderr(&o);
+    assert!(!o.status.success());
+    assert!(
+        e.contains(&format!("pid {}", std::process::id()))
+            && e.contains("not a gpusweep run")
+            && !e.contains("another gpusweep run"),
+        "{e}"
+    );
+    assert_eq!(fs::read_dir(&out).unwrap().count(), 0, "nothing written");
+}
+
+/// The syscalls of the kill campaign: every call that changes which files a folder holds.
+const FILE_CALLS: &[&str] = &[
+    "rename",
+    "renameat",
+    "renameat2",
+    "unlink",
+    "unlinkat",
+    "rmdir",
+    "mkdir",
+    "mkdirat",
+];
+
+/// Whether strace runs here (it needs ptrace); under CI its absence fails the campaign.
+fn have_strace() -> bool {
+    let ok = Command::new("strace")
+        .args(["-qq", "-e", "trace=none", "true"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            !common::ci(),
+            "CI is set but strace is missing or cannot trace"
+        );
+        eprintln!("NOTICE: the syscall fault campaign skipped: no working strace here");
+    }
+    ok
+}
+
+/// A folder's results without an empty checkpoint remnant (a folder a kill at the final rmdir
+/// leaves, which any later run removes).
+fn results_but_remnant(dir: &Path) -> Vec<(PathBuf, Option<(u64, usize)>)> {
+    let cp = dir.join(".gpusweep-parts");
+    let remnant = fs::read_dir(&cp).is_ok_and(|d| d.count() == 0);
+    records_aside(dir)
+        .into_iter()
+        .filter(|(p, _)| !(remnant && p == Path::new(".gpusweep-parts")))
+        .collect()
+}
+
+/// `results`, with a checkpoint's own records present but not compared: key.json and
+/// shard.json hold the command line (and its --out) and a shard's wall time.
+fn records_aside(dir: &Path) -> Vec<(PathBuf, Option<(u64, usize)>)> {
+    results(dir)
+        .into_iter()
+        .map(|(p, d)| match p.file_name().and_then(|n| n.to_str()) {
+            Some("key.json" | "shard.json") => (p, d.map(|_| (0, 0))),
+            _ => (p, d),
+        })
+        .collect()
+}
+
+/// Finding 3: a kill just before key.json is renamed, or at the final rmdir (and ENOSPC/EIO
+/// there), left folders that neither --resume nor a rerun nor --force would take. The campaign:
+/// a kill (SIGKILL, by strace's fault injection) before every rename, unlink, rmdir and mkdir a
+/// sharded-in-parts sweep makes, and an EIO from every rename, unlink and rmdir. After each,
+/// the run is continued as the Slurm script does (with --resume where a key.json remains, else
+/// the same command), and the folder then holds the uninterrupted run's files, byte for byte;
+/// where the first run had completed, a --force rerun clears what remains of its checkpoint.
+#[test]
+fn a_kill_or_a_failed_call_at_any_rename_unlink_rmdir_or_mkdir_leaves_a_resumable_folder() {
+    if !have_strace() {
+        return;
+    }
+    let parts: Vec<&str> = PARTS.iter().copied().chain(["--chunk", "2"]).collect();
+    let shard: Vec<&str> = parts.iter().copied().chain(["--shard", "0/2"]).collect();
+    let analysed = [
+        "--speeds",
+        "2000:2010:5",
+        "--transient-revs",
+        "10",
+        "--record-revs",
+        "8",
+        "--lyapunov-revs",
+        "20",
+        "--backend",
+        "cpu",
+        "--chunk",
+        "1",
+        "--quiet",
+    ];
+    let mut all = (0, 0);
+    for args in [&parts[..], &shard[..], &analysed[..]] {
+        let (cases, fired) = fault_campaign(args);
+        all = (all.0 + cases, all.1 + fired);
+    }
+    eprintln!(
+        "fault campaign: {} injections in all, {} ended the run; every folder resumable to the \
+            uninterrupted run's files",
+        all.0, all.1
+    );
+}
+
+/// The campaign of the test above on the run `args`: (injections, how many ended the run).
+fn fault_campaign(args: &[&str]) -> (usize, usize) {
+    let root = tempfile::tempdir().unwrap();
+    let run = |out: &Path, extra: &[&str]| {
+        bin()
+            .args(args)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let reference = root.path().join("ref");
+    assert!(run(&reference, &[]).status.success());
+    let want = records_aside(&reference);
+    // How many of each call one run makes.
+    let log = root.path().join("calls.log");
+    let probe = root.path().join("probe");
+    let traced = Command::new("strace")
+        .args(["-f", "-qq", "-o"])
+        .arg(&log)
+        .args(["-e", &format!("trace={}", FILE_CALLS.join(","))])
+        .arg(exe())
+        .args(args)
+        .arg("--out")
+        .arg(&probe)
+        .output()
+        .unwrap();
+    assert!(traced.status.success(), "{}", stderr(&traced));
+    let text = fs::read_to_string(&log).unwrap();
+    let mut counts: Vec<(&str, usize)> = Vec::new();
+    for call in FILE_CALLS {
+        let n = text
+            .lines()
+            .filter(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .is_some_and(|w| w.starts_with(&format!("{call}(")))
+            })
+            .count();
+        if n > 0 {
+            counts.push((call, n));
+        }
+    }
+    let total: usize = counts.iter().map(|c| c.1).sum();
+    assert!(total >= 8, "only {total} file calls traced: {counts:?}");
+    let (mut cases, mut fired) = (0, 0);
+    for &(call, n) in &counts {
+        let modes: &[&str] = if call.starts_with("mkdir") {
+            &["signal=KILL"]
+        } else {
+            &["signal=KILL", "error=EIO"]
+        };
+        for mode in modes {
+            for k in 1..=n {
+                cases += 1;
+                let out = root.path().join(format!("case-{cases}"));
+                let first = Command::new("strace")
+                    .args(["-f", "-qq", "-o", "/dev/null", "-e"])
+                    .arg(format!("trace={call}"))
+                    .arg("-e")
+                    .arg(format!("inject={call}:{mode}:when={k}"))
+                    .arg(exe())
+                    .args(args)
+                    .arg("--out")
+                    .arg(&out)
+                    .output()
+                    .unwrap();
+                let what = format!("{call} #{k} {mode}");
+                if !first.status.success() {
+                    fired += 1;
+                }
+                assert!(
+                    !stderr(&first).contains("panicked"),
+                    "{what}: {}",
+                    stderr(&first)
+                );
+                let completed = out.is_dir() && results_but_remnant(&out) == want;
+                if out.join(".gpusweep-parts/key.json").is_file() {
+                    let r = run(&out, &["--resume"]);
+                    assert!(r.status.success(), "{what}: --resume: {}", stderr(&r));
+                } else if !completed {
+                    let r = run(&out, &[]);
+                    assert!(r.status.success(), "{what}: a rerun: {}", stderr(&r));
+                }
+                assert_eq!(results_but_remnant(&out), want, "{what}");
+                if records_aside(&out) != want {
+                    let r = run(&out, &["--force"]);
+                    assert!(r.status.success(), "{what}: --force: {}", stderr(&r));
+                    assert_eq!(records_aside(&out), want, "{what}: after --force");
+                }
+                fs::remove_dir_all(&out).unwrap();
+            }
+        }
+    }
+    eprintln!(
+        "fault campaign on {args:?}: {cases} injections over {total} file calls ({counts:?}), \
+            {fired} ended the run"
+    );
+    assert!(
+        fired * 2 >= cases,
+        "only {fired} of {cases} injections took effect"
+    );
+    (cases, fired)
+}
+
+/// Finding 4: links in hidden files were followed. A manifest that is a link is never written
+/// through; a checkpoint folder that is a link is neither resumed nor cleared (the folder it
+/// points to keeps its files); a link owned by another user is refused as --out.
+#[test]
+fn hidden_files_and_the_checkpoint_are_never_followed_through_links() {
+    let root = tempfile::tempdir().unwrap();
+    let victim = root.path().join("victim");
+    fs::write(&victim, "the user's own file\n").unwrap();
+    // A shard keeps its checkpoint: a folder --resume takes.
+    let o = root.path().join("o");
+    assert!(shard(&o, 0, &[]).status.success());
+    fs::remove_file(o.join(".gpusweep-files")).unwrap();
+    std::os::unix::fs::symlink(&victim, o.join(".gpusweep-files")).unwrap();
+    let r = shard(&o, 0, &["--resume"]);
+    assert_eq!(
+        fs::read_to_string(&victim).unwrap(),
+        "the user's own file\n",
+        "{}",
+        stderr(&r)
+    );
+    if !r.status.success() {
+        assert!(stderr(&r).contains("symbolic link"), "{}", stderr(&r));
+    }
+    // The checkpoint a link to another folder of parts-like files.
+    let other = root.path().join("other");
+    let p = root.path().join("p");
+    assert!(shard(&p, 0, &[]).status.success());
+    copy_tree(&p.join(".gpusweep-parts"), &other);
+    fs::write(other.join(".key.json.abc123.partial"), "mine").unwrap();
+    fs::remove_dir_all(p.join(".gpusweep-parts")).unwrap();
+    std::os::unix::fs::symlink(&other, p.join(".gpusweep-parts")).unwrap();
+    let kept = snapshot(&other);
+    for extra in [&["--resume"][..], &["--force"][..], &[][..]] {
+        let r = shard(&p, 0, extra);
+        assert!(!r.status.success(), "{extra:?} ran through the link");
+        assert_eq!(
+            snapshot(&other),
+            kept,
+            "{extra:?} touched the link's target"
+        );
+    }
+    // A link as --out owned by another user (as root only: lchown needs it).
+    let theirs = root.path().join("theirs");
+    std::os::unix::fs::symlink(&other, &theirs).unwrap();
+    if std::os::unix::fs::lchown(&theirs, Some(65534), Some(65534)).is_ok() {
+        let r = tiny(&theirs, &["--force"]);
+        assert!(!r.status.success());
+        assert!(
+            stderr(&r).contains("owned by another user"),
+            "{}",
+            stderr(&r)
+        );
+        assert_eq!(snapshot(&other), kept);
+    } else {
+        eprintln!("NOTICE: the other user's link skipped: lchown needs root");
+    }
+}
+
+/// Finding 5: a FIFO or a device as a file the command reads hung it or read without end. Each
+/// is refused at once (well within the 20 s deadline), naming the file.
+#[test]
+fn a_fifo_or_a_device_is_refused_at_once_and_never_read_without_end() {
+    let root = tempfile::tempdir().unwrap();
+    let fifo = root.path().join("fifo");
+    mkfifo(&fifo);
+    let f = fifo.display().to_string();
+    let ics = format!("file:{f}");
+    for (args, says) in [
+        (vec!["--config", "/dev/zero"], "a device"),
+        (vec!["--config", &f], "a FIFO"),
+        (vec!["--ics", &ics], "a FIFO"),
+    ] {
+        let out = root.path().join("o");
+        let mut c = bin();
+        c.args(TINY).args(&args).arg("--out").arg(&out);
+        let o = within(c, 20).unwrap_or_else(|| panic!("{args:?} hung"));
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains(says), "{args:?}: {e}");
+        assert!(!out.exists(), "{args:?} made the output folder");
+    }
+    // gpusweep's own files: a FIFO or a link to /dev/zero as the manifest, key.json, a part.
+    let base = root.path().join("shard");
+    assert!(shard(&base, 0, &[]).status.success());
+    let cases: [(&str, bool); 4] = [
+        (".gpusweep-files", true),
+        (".gpusweep-parts/key.json", true),
+        (".gpusweep-parts/part-000000000000-000000000002.mp", false),
+        (
+            ".gpusweep-parts/part-000000000000-000000000002.samples",
+            false,
+        ),
+    ];
+    for (i, (name, as_fifo)) in cases.iter().enumerate() {
+        for link in [false, true] {
+            let o = root.path().join(format!("c{i}-{link}"));
+            copy_tree(&base, &o);
+            let p = o.join(name);
+            fs::remove_file(&p).unwrap();
+            if link {
+                std::os::unix::fs::symlink("/dev/zero", &p).unwrap();
+            } else if *as_fifo || i > 1 {
+                mkfifo(&p);
+            }
+            for extra in [&["--resume"][..], &[][..]] {
+                let mut c = bin();
+                c.args(PARTS)
+                    .args(["--chunk", "2", "--shard", "0/2"])
+                    .args(extra)
+                    .arg("--out")
+                    .arg(&o);
+                let r =
+                    within(c, 20).unwrap_or_else(|| panic!("{name} link {link} {extra:?} hung"));
+                assert!(!stderr(&r).contains("panicked"), "{}", stderr(&r));
+            }
+            let mut c = bin();
+            c.arg("merge").arg(&o).args(["--quiet", "--out"]);
+            c.arg(root.path().join(format!("m{i}-{link}")));
+            let r = within(c, 20).unwrap_or_else(|| panic!("merge of {name} hung"));
+            assert!(!r.status.success(), "merge of half a run");
+        }
+    }
+}
+
+/// Finding 6: a backtick in a path closed regimes.md's code span (live HTML), and a hand-edited
+/// shard.json reached the merged pages. The command is one code span whatever it holds, text
+/// is escaped for Markdown, and shard.json is sealed: an edited one is refused by merge.
+#[test]
+fn text_reaching_markdown_is_escaped_and_shard_records_are_sealed() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("c");
+    fs::create_dir(&dir).unwrap();
+    let config = dir.join("a` <img src=x onerror=alert(5)> `b.toml");
+    fs::write(&config, "[rotor]\ne = 3e-5\n").unwrap();
+    let out = root.path().join("o");
+    let o = bin()
+        .args([
+            "--speeds",
+            "2000:2010:5",
+            "--transient-revs",
+            "20",
+            "--record-revs",
+            "20",
+        ])
+        .args([
+            "--lyapunov-revs",
+            "20",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--config",
+        ])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = fs::read_to_string(out.join("regimes.md")).unwrap();
+    let line = md.lines().find(|l| l.starts_with("Command: ")).unwrap();
+    let span = line.strip_prefix("Command: ").unwrap();
+    let fence: String = span.chars().take_while(|c| *c == '`').collect();
+    assert!(fence.len() >= 2, "{line}");
+    let inner = span
+        .strip_prefix(&fence)
+        .and_then(|s| s.strip_suffix(&fence))
+        .unwrap_or_else(|| panic!("not one code span: {line}"));
+    assert!(!inner.contains(&fence), "the span closes early: {line}");
+    assert!(inner.contains("onerror"), "{line}");
+    for other in md.lines().filter(|l| !l.starts_with("Command: ")) {
+        assert!(!other.contains("<img"), "{other}");
+    }
+    // shard.json, edited by hand: merge refuses it.
+    let (a, b) = (root.path().join("s0"), root.path().join("s1"));
+    assert!(shard(&a, 0, &[]).status.success());
+    assert!(shard(&b, 1, &[]).status.success());
+    let record = a.join(".gpusweep-parts/shard.json");
+    let text = fs::read_to_string(&record).unwrap();
+    assert!(text.contains("\"seal\""), "{text}");
+    let edited = text.replacen("\"command\": [", "\"command\": [\"<script>x</script>\",", 1);
+    assert_ne!(edited, text);
+    fs::write(&record, edited).unwrap();
+    let m = merge(&[a.clone(), b.clone()], &root.path().join("m"));
+    assert!(!m.status.success());
+    assert!(stderr(&m).contains("seal does not match"), "{}", stderr(&m));
+    assert!(!root.path().join("m").exists());
+}
+
+/// Finding 8: a part copied from shard 1 into shard 0, or an edited `group` in key.json, was
+/// accepted by --resume and failed only at merge, naming no folder. Both are refused by
+/// --resume, naming the checkpoint.
+#[test]
+fn resume_refuses_another_shards_part_and_an_edited_key() {
+    let root = tempfile::tempdir().unwrap();
+    let (a, b) = (root.path().join("s0"), root.path().join("s1"));
+    assert!(shard(&a, 0, &[]).status.success());
+    assert!(shard(&b, 1, &[]).status.success());
+    let theirs: Vec<PathBuf> = fs::read_dir(b.join(".gpusweep-parts"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().contains("part-"))
+        .collect();
+    assert!(!theirs.is_empty());
+    for p in &theirs {
+        fs::copy(p, a.join(".gpusweep-parts").join(p.file_name().unwrap())).unwrap();
+    }
+    let r = shard(&a, 0, &["--resume"]);
+    let e = stderr(&r);
+    assert!(!r.status.success(), "resumed with shard 1's parts");
+    assert!(
+        e.contains("not this shard's") && e.contains(&a.display().to_string()),
+        "{e}"
+    );
+    let m = merge(&[a.clone(), b.clone()], &root.path().join("m"));
+    assert!(
+        stderr(&m).contains(&a.display().to_string()),
+        "{}",
+        stderr(&m)
+    );
+    // An edited group.
+    let c = root.path().join("c");
+    assert!(shard(&c, 0, &[]).status.success());
+    let key = c.join(".gpusweep-parts/key.json");
+    let text = fs::read_to_string(&key).unwrap();
+    let edited = text.replacen("\"group\": 1", "\"group\": 2", 1);
+    assert_ne!(edited, text, "{text}");
+    fs::write(&key, edited).unwrap();
+    let r = shard(&c, 0, &["--resume"]);
+    assert!(!r.status.success(), "resumed with an edited group");
+    assert!(stderr(&r).contains("units of"), "{}", stderr(&r));
+}
+
+/// Finding 11: a closed stderr panicked ("failed printing to stderr", exit 101), and messages
+/// echoed a whole 100 kB argument and raw escape sequences.
+#[test]
+fn a_closed_stderr_is_no_panic_and_messages_are_cut_and_escaped() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let root = tempfile::tempdir().unwrap();
+    // Progress and file lines on a stderr whose reader goes away after one byte.
+    let out = root.path().join("o");
+    let mut child = bin()
+        .args([
+            "--speeds",
+            "2000:2004:1",
+            "--transient-revs",
+            "4",
+            "--record-revs",
+            "3",
+        ])
+        .args(["--no-analysis", "--backend", "cpu", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut one = [0u8; 1];
+    child.stderr.take().unwrap().read_exact(&mut one).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "exit {status:?} with stderr closed");
+    assert!(out.join("poincare.csv").is_file());
+    // stdout closed early (`gpusweep preset | head -c1`).
+    let mut child = bin().arg("preset").stdout(Stdio::piped()).spawn().unwrap();
+    child.stdout.take().unwrap().read_exact(&mut one).unwrap();
+    assert!(child.wait().unwrap().code() != Some(101));
+    // A huge argument and an escape sequence.
+    let huge = "1".repeat(100_000);
+    let o = bin().args(["--speeds", &huge]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(o.stderr.len() < 2000, "a {} byte message", o.stderr.len());
+    let o = bin().args(["--speeds", "\u{1b}[31mred"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(!o.stderr.contains(&0x1b), "{}", stderr(&o));
+    assert!(stderr(&o).contains("\\u{1b}"), "{}", stderr(&o));
+}
+
+/// Finding 7: a full disk freed again refused --resume, counting the checkpoint on disk twice.
+/// A run on an 8 MB tmpfs is killed (strace) just before its poincare.csv takes its name: the
+/// whole checkpoint and the table's temporary file are on the disk. The files still to write
+/// fit in what is free (with the temporary file, which resume removes first); counted again
+/// with the checkpoint, they did not, and --resume was refused.
+#[test]
+fn the_free_space_check_counts_only_what_is_still_to_be_written() {
+    if !have_strace() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let args = [
+        "--speeds",
+        "2000:2019:1",
+        "--transient-revs",
+        "4",
+        "--record-revs",
+        "600",
+        "--no-analysis",
+        "--backend",
+        "cpu",
+        "--chunk",
+        "2",
+        "--quiet",
+    ];
+    // Which rename gives poincare.csv its name.
+    let log = root.path().join("calls.log");
+    let traced = Command::new("strace")
+        .args(["-f", "-qq", "-e", "trace=renameat,rename,renameat2", "-o"])
+        .arg(&log)
+        .arg(exe())
+        .args(args)
+        .arg("--out")
+        .arg(root.path().join("probe"))
+        .output()
+        .unwrap();
+    assert!(traced.status.success(), "{}", stderr(&traced));
+    let text = fs::read_to_string(&log).unwrap();
+    let k = 1 + text
+        .lines()
+        .position(|l| l.contains("/poincare.csv\""))
+        .expect("poincare.csv is renamed into place");
+    let Some(disk) = SmallDisk::mount(&root.path().join("disk"), "8m") else {
+        return;
+    };
+    let out = disk.0.join("o");
+    let killed = Command::new("strace")
+        .args(["-f", "-qq", "-o", "/dev/null", "-e", "trace=renameat"])
+        .arg("-e")
+        .arg(format!("inject=renameat:signal=KILL:when={k}"))
+        .arg(exe())
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!killed.status.success(), "the kill did not come");
+    assert!(out.join(".gpusweep-parts/key.json").is_file() && !out.join("poincare.csv").exists());
+    let r = bin()
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert!(
+        r.status.success(),
+        "--resume with room to finish: {}",
+        stderr(&r)
+    );
+    let reference = root.path().join("ref");
+    assert!(
+        bin()
+            .args(args)
+            .arg("--out")
+            .arg(&reference)
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+    assert_eq!(results(&out), results(&reference));
+}
+
+/// Finding 9 and the bad-input campaign: unphysical values, malformed options and files that
+/// are no input at all. Every case is a clean refusal: exit 1 or 2 (never 0, never a panic's
+/// 101), a `gpusweep: ` message of reasonable length naming the option or field, in under
+/// 20 s, with no output folder made.
+#[test]
+fn bad_input_campaign_every_case_is_a_clean_refusal_before_any_file_is_touched() {
+    let root = tempfile::tempdir().unwrap();
+    let fifo = root.path().join("fifo");
+    mkfifo(&fifo);
+    let garbage = root.path().join("garbage.bin");
+    fs::write(&garbage, [0xffu8, 0x00, 0xfe, 0x80, 0x0a, 0x1b]).unwrap();
+    let big = root.path().join("big.toml");
+    fs::write(&big, format!("# {}\n", "x".repeat(2 << 20))).unwrap();
+    let a_file = root.path().join("a-file");
+    fs::write(&a_file, "not a folder").unwrap();
+    let header_only = root.path().join("header.csv");
+    fs::write(&header_only, "x_p,y_p\n").unwrap();
+    let ragged = root.path().join("ragged.csv");
+    fs::write(&ragged, "x_p,y_p\n1e-6,2e-6\n1e-6\n").unwrap();
+    let (f, g, h, r, dir) = (
+        fifo.display().to_string(),
+        garbage.display().to_string(),
+        header_only.display().to_string(),
+        ragged.display().to_string(),
+        root.path().display().to_string(),
+    );
+    let mut cases: Vec<Vec<String>> = Vec::new();
+    let mut add = |words: &[&str]| cases.push(words.iter().map(|w| w.to_string()).collect());
+    // Each model value out of its range, as --param and (a subset) as a config file.
+    let bad_values: &[(&str, &[&str])] = &[
+        (
+            "m_p",
+            &[
+                "-1", "0", "nan", "inf", "1e300", "1e-300", "1e308", "2e5", "abc",
+            ],
+        ),
+        ("m_L", &["-1", "0", "nan", "1e300", "1e-300", "1e6"]),
+        ("m_R", &["-1", "0", "inf", "1e300", "1e-300", "1e6"]),
+        ("k", &["-1", "0", "nan", "inf", "1e300", "1e-300", "0.5"]),
+        ("k_b", &["-1", "0", "nan", "inf", "1e300", "1e-300", "1e3"]),
+        ("c_p", &["-1", "nan", "inf", "1e300", "2e9"]),
+        ("c_b", &["-1", "nan", "inf", "1e300", "2e9"]),
+        ("e", &["-1e-6", "nan", "inf", "1", "1e300"]),
+        ("gamma", &["-1e-6", "0", "nan", "inf", "1", "1e-3", "1e300"]),
+        ("R_o", &["-1", "0", "nan", "inf", "0.03", "1e300", "10"]),
+        ("R_i", &["-1", "0", "nan", "0.07", "0.0639", "1e300"]),
+        ("N_b", &["0", "-1", "1.5", "1e9", "nan"]),
+        ("g", &["nan", "inf", "1e4", "-1e4"]),
+        ("r_b", &["-1", "0", "nan", "2"]),
+    ];
+    let section = |k: &str| match k {
+        "R_o" | "R_i" | "r_b" | "N_b" | "gamma" | "k_b" => "bearing",
+        "g" => "environment",
+        _ => "rotor",
+    };
+    let mut configs = Vec::new();
+    for (key, values) in bad_values {
+        for v in *values {
+            if *key != "r_b" {
+                let p = format!("{key}={v}");
+                add(&["--param", &p]);
+                add(&["map", "--speeds", "2000:2000:1", "--param", &p]);
+            }
+            if v.parse::<f64>().is_ok() {
+                let path = root.path().join(format!("bad-{}.toml", configs.len()));
+                // TOML: N_b a whole number as written; a float field's "1" written "1.0".
+                let value = if (*key == "N_b" && v.parse::<i64>().is_ok())
+                    || v.contains(['.', 'e', 'n', 'i'])
+                {
+                    v.to_string()
+                } else {
+                    format!("{v}.0")
+                };
+                fs::write(&path, format!("[{}]\n{key} = {value}\n", section(key))).unwrap();
+                configs.push(path.display().to_string());
+            }
+        }
+    }
+    for c in &configs {
+        add(&["--config", c]);
+    }
+    // Files that are no config.
+    for c in [
+        "/dev/zero",
+        &f,
+        &g,
+        &dir,
+        "/nonexistent/x.toml",
+        &big.display().to_string(),
+    ] {
+        add(&["--config", c]);
+        add(&["orbit", "--speed", "2000", "--config", c]);
+    }
+    for text in [
+        "[rotor]\nm_p = \"heavy\"\n",
+        "[rotor]\nunknown = 1.0\n",
+        "[nowhere]\nm_p = 1.0\n",
+        "rotor = 3\n",
+        "[rotor]\nm_p = = 3\n",
+        "[bearing]\nN_b = 8.5\n",
+    ] {
+        let path = root.path().join(format!("bad-{}.toml", configs.len()));
+        fs::write(&path, text).unwrap();
+        configs.push(path.display().to_string());
+        add(&["--config", configs.last().unwrap()]);
+    }
+    // Speed grids.
+    for s in [
+        "",
+        "1",
+        "1:2",
+        "2:1:1",
+        "1:2:0",
+        "1:2:-1",
+        "nan:2:1",
+        "1:inf:1",
+        "-5:10:1",
+        "0:10:1",
+        "a:b:c",
+        "1:2:1:3",
+        "1:1e9:1e-9",
+        "1e300:1e301:1e299",
+        "2000:2000:nan",
+        "  ",
+    ] {
+        add(&["--speeds", s]);
+    }
+    // Initial conditions.
+    let fi = format!("file:{f}");
+    let gi = format!("file:{g}");
+    let hi = format!("file:{h}");
+    let ri = format!("file:{r}");
+    let di = format!("file:{dir}");
+    for ics in [
+        "grid:",
+        "grid:x_p=1..2:0",
+        "grid:q=0..1:2",
+        "random:0:seed=1:box=x_p=0..1e-6",
+        "random:5",
+        "file:/nonexistent.csv",
+        "file:/dev/zero",
+        &fi,
+        &gi,
+        &hi,
+        &ri,
+        &di,
+        "bogus:1",
+        "grid:x_p=nan..1:2",
+    ] {
+        add(&["--ics", ics]);
+    }
+    for ic in [
+        "1,2,3",
+        "nan,0,0,0,0,0,0,0,0,0,0,0",
+        "a,b",
+        "1e400,0,0,0,0,0,0,0,0,0,0,0",
+    ] {
+        add(&["--ic", ic]);
+    }
+    // Run lengths, engines, options.
+    for (opt, v) in [
+        ("--steps-per-rev", "0"),
+        ("--steps-per-rev", "-1"),
+        ("--steps-per-rev", "1e9"),
+        ("--transient-revs", "-1"),
+        ("--transient-revs", "abc"),
+        ("--record-revs", "0"),
+        ("--lyapunov-revs", "15"),
+        ("--lyapunov-revs", "0"),
+        ("--lyapunov-max-revs", "-1"),
+        ("--chunk", "0"),
+        ("--shard", "2/2"),
+        ("--shard", "0/0"),
+        ("--shard", "a/b"),
+        ("--shard", "1/0"),
+        ("--format", "bogus"),
+        ("--backend", "bogus"),
+        ("--precision", "f16"),
+        ("--method", "euler"),
+        ("--rtol", "0"),
+        ("--rtol", "-1"),
+        ("--rtol", "nan"),
+        ("--atol", "-1"),
+        ("--devices", "x"),
+        ("--dispatch-steps", "0"),
+        ("--continuation", "sideways"),
+        ("--diagram", "nowhere"),
+        ("--param", "nonsense=1"),
+        ("--param", "gamma"),
+        ("--param", "gamma=1..2:0"),
+        ("--param", "gamma=-1..2:3:log"),
+    ] {
+        add(&[opt, v]);
+    }
+    for w in ["NaN", "-1", "0", "inf", "abc"] {
+        add(&[
+            "--basin-speeds",
+            w,
+            "--basin-x",
+            "x_p=-1e-5..1e-5:3",
+            "--basin-y",
+            "y_p=-1e-5..1e-5:3",
+        ]);
+    }
+    for (speed, x, y) in [
+        ("nan", "x_p=-1e-5..1e-5:3", "y_p=-1e-5..1e-5:3"),
+        ("-1", "x_p=-1e-5..1e-5:3", "y_p=-1e-5..1e-5:3"),
+        ("2000", "x_p=-1e-5..1e-5:3", "x_p=-1e-5..1e-5:3"),
+        ("2000", "x_p=-1e-5..1e-5:0", "y_p=-1e-5..1e-5:3"),
+        ("2000", "q=0..1:3", "y_p=-1e-5..1e-5:3"),
+    ] {
+        add(&["basin", "--speed", speed, "--x", x, "--y", y]);
+    }
+    for speed in ["0", "-1", "nan", "inf", "abc"] {
+        add(&["orbit", "--speed", speed]);
+    }
+    add(&["merge"]);
+    add(&["merge", &dir]);
+    add(&["merge", "/nonexistent"]);
+    add(&["--out-of-nowhere"]);
+    let total = cases.len();
+    assert!(total >= 200, "only {total} cases");
+    let out = root.path().join("out");
+    let mut clean = 0;
+    for case in &cases {
+        let mut c = bin();
+        let sub = matches!(case[0].as_str(), "map" | "orbit" | "basin" | "merge");
+        if !sub && !case.iter().any(|w| w == "--speeds") {
+            c.args(["--speeds", "2000:2000:1"]);
+        }
+        c.args(case)
+            .args(["--backend", "cpu", "--quiet", "--out"])
+            .arg(&out);
+        if case[0] == "merge" {
+            c = bin();
+            c.args(case).args(["--out"]).arg(&out);
+        }
+        let o = within(c, 20).unwrap_or_else(|| panic!("{case:?} hung"));
+        let e = stderr(&o);
+        assert!(
+            matches!(o.status.code(), Some(1 | 2)),
+            "{case:?}: exit {:?}: {e}",
+            o.status.code()
+        );
+        assert!(
+            e.starts_with("gpusweep: ") && !e.contains("panicked"),
+            "{case:?}: {e}"
+        );
+        assert!(e.len() < 4096, "{case:?}: a {} byte message", e.len());
+        assert!(!out.exists(), "{case:?} made the output folder: {e}");
+        clean += 1;
+    }
+    eprintln!("bad-input campaign: {clean} of {total} cases refused cleanly");
+    // The output folder given as a file, and a file inside /proc: refused, the file untouched.
+    for o in [a_file.clone(), PathBuf::from("/proc/self/nothere")] {
+        let r = bin().args(TINY).arg("--out").arg(&o).output().unwrap();
+        assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    }
+    assert_eq!(fs::read_to_string(&a_file).unwrap(), "not a folder");
+}
+
+/// The checkpoint's bytes when the run first unlinks a file (strace kills it there): the
+/// checkpoint's first part, once the files are written, so its largest size.
+fn checkpoint_at_removal(args: &[&str], out: &Path) -> u64 {
+    let _ = Command::new("strace")
+        .args([
+            "-f",
+            "-qq",
+            "-o",
+            "/dev/null",
+            "-e",
+            "trace=unlink,unlinkat",
+        ])
+        .args(["-e", "inject=unlink,unlinkat:signal=KILL:when=1"])
+        .arg(exe())
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    fs::read_dir(out.join(".gpusweep-parts"))
+        .map(|d| d.map(|e| e.unwrap().metadata().unwrap().len()).sum())
+        .unwrap_or(0)
+}
+
+/// Review 2, finding 10: every command's estimate is within 1.3× of what it uses — a map's and
+/// a basin's output (a map's was 2.2–5.7× low), their memory and checkpoint, and `orbit`'s,
+/// which printed none. (benches/estimates.py prints the same figures for more shapes.)
+#[test]
+fn every_command_s_estimate_is_within_1_3_times_of_what_it_uses() {
+    if !have_time() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let within = |what: &str, est: u64, got: u64| {
+        let ratio = est as f64 / got as f64;
+        println!("{what}: estimate {est} B, measured {got} B, ratio {ratio:.3}");
+        assert!(
+            (1.0 / 1.3..=1.3).contains(&ratio),
+            "{what}: {est} B estimated, {got} B measured"
+        );
+    };
+    let shapes: [(&str, &[&str]); 3] = [
+        (
+            "map",
+            &[
+                "map",
+                "--speeds",
+                "2000:2100:10",
+                "--param",
+                "gamma=5e-6..8e-6:4",
+                "--backend",
+                "cpu",
+            ],
+        ),
+        (
+            "basin",
+            &[
+                "basin",
+                "--speed",
+                "2407.5",
+                "--x",
+                "x_p=-60e-6..60e-6:12",
+                "--y",
+                "y_p=-60e-6..60e-6:12",
+                "--backend",
+                "cpu",
+            ],
+        ),
+        ("orbit", &["orbit", "--speed", "2000", "--dense-revs", "32"]),
+    ];
+    for (k, (what, args)) in shapes.iter().enumerate() {
+        let out = root.path().join(format!("s{k}"));
+        let (ok, e, peak) = run_measured(args, &out);
+        assert!(ok, "{what}: {e}");
+        within(&format!("{what} memory"), estimated(&e, "memory"), peak);
+        within(
+            &format!("{what} output"),
+            estimated(&e, "output"),
+            written(&out),
+        );
+        if *what != "orbit" && have_strace() {
+            let out = root.path().join(format!("k{k}"));
+            within(
+                &format!("{what} checkpoint"),
+                estimated(&e, "checkpoint"),
+                checkpoint_at_removal(args, &out),
+            );
+        }
+    }
 }

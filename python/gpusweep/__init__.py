@@ -223,11 +223,25 @@ def _speeds(speeds: Union[str, Sequence[Number], Number]) -> str:
     return ":".join(_number(x) for x in s)
 
 
+def _params(params: Any) -> Mapping[str, Any]:
+    if params is None:
+        return {}
+    if not isinstance(params, Mapping):
+        raise InvalidArgument(
+            f"params: expected a dict of config key → values, e.g. {{'gamma': [5e-6, 8e-6]}}, "
+            f"got {type(params).__name__}", "params")
+    return params
+
+
 def _param(name: str, values: Any) -> str:
     if isinstance(values, str):
         return f"{name}={values}"
     if isinstance(values, (Real, np.number)):
         return f"{name}={_number(values)}"
+    if np.ndim(values) > 1:
+        raise InvalidArgument(
+            f"params: {name}: expected one value or a 1-D sequence of values, got an array of "
+            f"shape {np.shape(values)}", "params")
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0:
         raise InvalidArgument(f"params: {name}: no values", "params")
@@ -256,6 +270,19 @@ def _axis(name: str, axis: Union[str, Tuple[str, Number, Number, int]]) -> str:
         raise InvalidArgument(f"{name}: expected (coordinate, lo, hi, n) or 'COORD=LO..HI:N', got {axis!r}", name)
     coord, lo, hi, n = a
     return f"{coord}={_number(lo)}..{_number(hi)}:{int(n)}"
+
+
+def _is_own_name(name: str) -> bool:
+    """Whether ``name`` is one plain entry name of the kind gpusweep writes into a folder (its
+    files, plots, subfolders and checkpoint), as report::names lists them."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name or "\0" in name:
+        return False
+    stem, _, ext = name.rpartition(".")
+    return (
+        ext in ("csv", "parquet", "md", "json", "html", "png", "svg")
+        or name in ("up", "down", ".gpusweep-parts")
+        or name.startswith("basin-")
+    )
 
 
 class _Call:
@@ -304,6 +331,11 @@ class _Call:
             cols = {c: a[:, k] for k, c in enumerate(STATE)}
         else:
             cols = {k: np.asarray(v, dtype=float).ravel() for k, v in dict(ics).items()}
+            lengths = {k: len(v) for k, v in cols.items()}
+            if len(set(lengths.values())) > 1:
+                raise InvalidArgument(
+                    "ics: every coordinate needs one value per initial condition, got "
+                    + ", ".join(f"{k}: {n}" for k, n in lengths.items()), "ics")
         names = list(cols)
         rows = zip(*(cols[n] for n in names))
         text = ",".join(names) + "\n" + "".join(",".join(_number(v) for v in r) + "\n" for r in rows)
@@ -358,8 +390,12 @@ class _Progress:
         self.shown = -5
         if callable(progress):
             self.callback = progress
-        elif progress:
+        elif progress is True:
             self.callback = self._show
+        elif progress is not False:
+            raise InvalidArgument(
+                f"progress: expected True, False or a callable progress(done, total, phase), "
+                f"got {progress!r}", "progress")
 
     def __enter__(self) -> "_Progress":
         return self
@@ -483,7 +519,14 @@ class _Result:
                 raise OutputError(f"{target}: a file this run did not write is in the way; move it first", str(target))
         for name in theirs:
             if name not in ours:
-                old = dest / name.rstrip("/")
+                # A hand-edited list may name anything: only a plain name inside dest, never
+                # through a link, and only what the program writes (as the CLI's --force).
+                plain = name.rstrip("/")
+                if not _is_own_name(plain):
+                    continue
+                old = dest / plain
+                if old.is_symlink():
+                    continue
                 if old.is_dir():
                     shutil.rmtree(old)
                 elif old.exists():
@@ -677,7 +720,7 @@ def sweep(
     config: Union[Config, Mapping[str, Any], PathLike, None] = None,
     backend: str = "auto",
     precision: Optional[str] = None,
-    method: str = "rk4",
+    method: Optional[str] = None,
     analysis: bool = True,
     steps_per_rev: Optional[int] = None,
     transient_revs: Optional[int] = None,
@@ -714,7 +757,7 @@ def sweep(
     ic: the base initial state: 12 values (m, m/s) or a dict coordinate → value.
     config: a Config, a dict of overrides, or a TOML file's path.
     backend: 'auto', 'gpu' or 'cpu'. precision: 'f32' or 'f64' (default: f32 on a GPU, f64
-        on the CPU). method: 'rk4' or 'dop853'.
+        on the CPU). method: 'rk4' (the CLI's default) or 'dop853'.
     analysis: False writes only the samples and run.json (``--no-analysis``).
     out: the output folder (default: a temporary folder that lives as long as the result;
         ``report(path)`` copies its files). force, resume, shard, chunk: as on the CLI; after
@@ -729,7 +772,7 @@ def sweep(
     """
     c = _Call()
     c.opt("--speeds", speeds, _speeds)
-    for name, values in (params or {}).items():
+    for name, values in _params(params).items():
         c.opt("--param", _param(name, values))
     c.model(config, ic)
     c.ics(ics)
@@ -796,7 +839,7 @@ def basin(
     config: Union[Config, Mapping[str, Any], PathLike, None] = None,
     backend: str = "auto",
     precision: Optional[str] = None,
-    method: str = "rk4",
+    method: Optional[str] = None,
     steps_per_rev: Optional[int] = None,
     transient_revs: Optional[int] = None,
     record_revs: Optional[int] = None,
@@ -841,7 +884,7 @@ def map(
     config: Union[Config, Mapping[str, Any], PathLike, None] = None,
     backend: str = "auto",
     precision: Optional[str] = None,
-    method: str = "rk4",
+    method: Optional[str] = None,
     steps_per_rev: Optional[int] = None,
     transient_revs: Optional[int] = None,
     record_revs: Optional[int] = None,
@@ -865,7 +908,7 @@ def map(
     as for ``sweep``."""
     c = _Call("map")
     c.opt("--speeds", speeds, _speeds)
-    for name, values in params.items():
+    for name, values in _params(params).items():
         c.opt("--param", _param(name, values))
     c.model(config, ic)
     c.ics(ics)

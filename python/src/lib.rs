@@ -75,6 +75,8 @@ fn execute(request: Request, command: Vec<String>, keep_samples: bool) -> Result
 /// An instance of gpusweep.errors' class `class` with the message `msg`; `arg` names the
 /// argument or field the message is about.
 fn raise(py: Python<'_>, class: &str, msg: String, arg: Option<String>) -> PyErr {
+    // As the binary prints it: control characters shown, a huge argument cut.
+    let msg = gpusweep::error::printable(&msg, true);
     let made = py
         .import("gpusweep.errors")
         .and_then(|m| m.getattr(class))

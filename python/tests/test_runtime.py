@@ -158,3 +158,62 @@ def test_another_runs_folder_is_refused_unless_forced(tmp_path):
     r = gpusweep.sweep(**{**small, "record_revs": 5}, force=True)
     assert len(r.samples) == 5
     assert np.all(r.samples["omega_rad_s"] == 2000.0)
+
+
+# --- The second hostile review, finding 13: Python's own input checks.
+
+TINY = dict(speeds=(2000, 2000, 1), backend="cpu", transient_revs=4, record_revs=3,
+            analysis=False, progress=False)
+
+
+def test_ragged_initial_conditions_are_refused_not_cut_short():
+    with pytest.raises(gpusweep.InvalidArgument) as caught:
+        gpusweep.sweep(**TINY, ics={"x_p": [1e-6, 2e-6], "y_p": [1e-6]})
+    assert caught.value.argument == "ics" and "x_p: 2, y_p: 1" in str(caught.value)
+    r = gpusweep.sweep(**TINY, ics={"x_p": [1e-6, 2e-6], "y_p": [1e-6, 3e-6]})
+    assert sorted(set(r.samples["ic"].tolist())) == [0, 1]
+
+
+def test_params_must_be_a_mapping_of_one_dimensional_values():
+    with pytest.raises(gpusweep.InvalidArgument, match="a dict of config key") as caught:
+        gpusweep.sweep(**TINY, params=[1, 2])
+    assert caught.value.argument == "params"
+    with pytest.raises(gpusweep.InvalidArgument, match=r"shape \(2, 2\)"):
+        gpusweep.sweep(**TINY, params={"gamma": np.array([[5e-6, 6e-6], [7e-6, 8e-6]])})
+    with pytest.raises(gpusweep.InvalidArgument, match="a dict of config key"):
+        gpusweep.map((2000, 2000, 1), params=[("gamma", [5e-6])], backend="cpu", progress=False)
+
+
+@pytest.mark.parametrize("progress", [5, "yes", None, 0.5])
+def test_progress_is_true_false_or_a_callable(progress):
+    with pytest.raises(gpusweep.InvalidArgument, match="progress") as caught:
+        gpusweep.sweep(**{**TINY, "progress": progress})
+    assert caught.value.argument == "progress"
+
+
+def test_the_module_records_the_command_line_the_cli_would(tmp_path):
+    """No option the caller did not give (the module once added --method rk4, so its pages
+    differed from the command line's)."""
+    r = gpusweep.sweep(**TINY, out=tmp_path / "py")
+    argv = r.run["command"]
+    assert "--method" not in argv, argv
+    r = gpusweep.sweep(**TINY, method="dop853", out=tmp_path / "py2")
+    assert r.run["command"][r.run["command"].index("--method") + 1] == "dop853"
+
+
+def test_report_removes_only_plain_names_inside_its_folder(tmp_path):
+    """A hand-edited list of another run's files in the report's folder may name anything: only
+    plain names of what gpusweep writes, inside the folder and not through a link, are
+    removed."""
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep.csv").write_text("mine")
+    dest = tmp_path / "r"
+    dest.mkdir()
+    (dest / "link.csv").symlink_to(victim / "keep.csv")
+    (dest / ".gpusweep-files").write_text("../victim/\n../victim/keep.csv\nlink.csv\n/etc/passwd\n")
+    r = gpusweep.sweep(**TINY)
+    r.report(dest, force=True)
+    assert (victim / "keep.csv").read_text() == "mine"
+    assert (dest / "link.csv").is_symlink()
+    assert (dest / "poincare.csv").exists()

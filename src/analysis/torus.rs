@@ -99,9 +99,6 @@ pub fn locking<const D: usize>(samples: &[[f64; D]], rho: f64) -> Locking {
                     })
                     .fold(f64::NEG_INFINITY, f64::max);
                 best = best.min(worst);
-                if std::env::var("TDBG").is_ok() {
-                    eprintln!("k {k} m {m} p {p} worst {worst}");
-                }
                 if worst <= ROUGHNESS {
                     return Locking {
                         lock: Some(Lock {

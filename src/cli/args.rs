@@ -101,13 +101,13 @@ fn merge(
 ) -> Result<()> {
     let files = run_merge(dirs, out, force, quiet, format, command)?;
     if !quiet {
-        eprintln!(
+        crate::error::say!(
             "gpusweep: merged {} shard folders into {}",
             dirs.len(),
             out.display()
         );
         for f in &files {
-            eprintln!("  wrote {}", f.display());
+            crate::error::say!("  wrote {}", f.display());
         }
     }
     Ok(())
@@ -135,6 +135,13 @@ impl ModelArgs {
             None => [0.0; DIM],
         };
         Ok((cfg, ic))
+    }
+
+    /// The files these options name (the --config, the file of `--ics file:PATH`): what the
+    /// command reads, which a run's --force must never remove.
+    fn reads(&self, ics: Option<&str>) -> Vec<PathBuf> {
+        let ics_file = ics.and_then(|s| s.strip_prefix("file:")).map(PathBuf::from);
+        self.config.iter().cloned().chain(ics_file).collect()
     }
 }
 
@@ -257,6 +264,7 @@ impl EngineArgs {
             atol: self.atol,
             ..Tolerances::DEFAULT
         };
+        tol.check()?;
         if let Some(d) = self
             .dispatch_steps
             .filter(|d| !(1..=MAX_DISPATCH_STEPS).contains(d))
@@ -451,6 +459,7 @@ impl SweepArgs {
             },
             map: false,
             keep_samples: false,
+            reads: self.ensemble.model.reads(self.ics.as_deref()),
         };
         self.run.apply(&mut spec)?;
         Ok((cfg, spec))
@@ -580,6 +589,7 @@ impl BasinArgs {
             self.out,
             self.quiet,
         );
+        sweep.reads = self.ensemble.model.reads(None);
         self.run.apply(&mut sweep)?;
         let spec = BasinSpec {
             early_stop: !self.full_length,
@@ -593,7 +603,7 @@ fn basin(cfg: &Config, spec: &BasinSpec) -> Result<()> {
     let r = run_basin(cfg, spec)?;
     if !spec.sweep.quiet && !r.shard_only {
         for at in &r.attractors {
-            eprintln!(
+            crate::error::say!(
                 "gpusweep: A{} {}: {:.1} % of the grid",
                 at.attractor,
                 at.motion,
@@ -605,13 +615,15 @@ fn basin(cfg: &Config, spec: &BasinSpec) -> Result<()> {
             (Some(v), None) => format!("{v:.2} (from two spacings: no error estimate)"),
             (None, _) => "n/a (one basin)".into(),
         };
-        eprintln!(
+        crate::error::say!(
             "gpusweep: {}×{} grid in {:.1} s, uncertainty exponent {u}",
-            r.nx, r.ny, r.wall_time_s
+            r.nx,
+            r.ny,
+            r.wall_time_s
         );
         let e = &r.early_stop;
         if let Some(rev) = e.mean_stop_rev {
-            eprintln!(
+            crate::error::say!(
                 "gpusweep: {} of {} points stopped early (at revolution {rev:.0} on average), \
                     {} ran at full length",
                 e.points_stopped,
@@ -638,6 +650,7 @@ impl MapArgs {
         let mut spec = SweepSpec {
             map: true,
             format: self.format.into(),
+            reads: self.ensemble.model.reads(self.ics.as_deref()),
             ..SweepSpec::analysed(
                 parse_speeds(&self.speeds)?,
                 ics,
@@ -656,9 +669,9 @@ impl MapArgs {
 fn map(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result<()> {
     let r = run_map(cfg, spec, command)?;
     if !spec.quiet && spec.shard.is_none_or(|s| s.count == 1) {
-        eprintln!("gpusweep: {} cells in {:.1} s", r.cells, r.wall_time_s);
+        crate::error::say!("gpusweep: {} cells in {:.1} s", r.cells, r.wall_time_s);
         for f in &r.files {
-            eprintln!("  wrote {}", f.display());
+            crate::error::say!("  wrote {}", f.display());
         }
     }
     Ok(())
@@ -682,6 +695,8 @@ impl OrbitArgs {
             gpu_api: self.gpu_backend.into(),
             out: self.out,
             force: self.force,
+            reads: self.model.reads(None),
+            quiet: self.quiet,
         };
         Ok((cfg, spec))
     }
@@ -694,9 +709,11 @@ fn orbit(cfg: &Config, spec: &OrbitSpec, quiet: bool) -> Result<()> {
             .lyapunov_1_s
             .map(|v| format!("{v:.2} 1/s"))
             .unwrap_or_else(|| "n/a".into());
-        eprintln!(
+        crate::error::say!(
             "gpusweep: {} rad/s: {} ({}; λ1 {l})",
-            r.omega_rad_s, r.motion, r.decided_by
+            r.omega_rad_s,
+            r.motion,
+            r.decided_by
         );
         if let (Some(sp), Some(se)) = (&r.lyapunov_spectrum_1_s, &r.lyapunov_spectrum_std_err_1_s) {
             let terms: Vec<String> = sp
@@ -704,14 +721,14 @@ fn orbit(cfg: &Config, spec: &OrbitSpec, quiet: bool) -> Result<()> {
                 .zip(se)
                 .map(|(l, e)| format!("{l:.2} ± {e:.2}"))
                 .collect();
-            eprintln!(
+            crate::error::say!(
                 "gpusweep: Lyapunov spectrum (1/s): {} ({})",
                 terms.join(", "),
                 r.lyapunov_spectrum_by.as_deref().unwrap_or("")
             );
         }
         for f in &r.files {
-            eprintln!("  wrote {}", f.display());
+            crate::error::say!("  wrote {}", f.display());
         }
     }
     Ok(())
@@ -721,12 +738,15 @@ fn sweep(cfg: &Config, spec: &SweepSpec, command: Vec<String>) -> Result<()> {
     let outcome = run_sweep(cfg, spec, command)?;
     if !spec.quiet && !outcome.shard_only {
         let r = &outcome.record;
-        eprintln!(
+        crate::error::say!(
             "gpusweep: {} instances ({} failed), {} samples in {:.2} s",
-            r.instances, r.instances_failed, r.samples_written, r.wall_time_s
+            r.instances,
+            r.instances_failed,
+            r.samples_written,
+            r.wall_time_s
         );
         for f in &outcome.files {
-            eprintln!("  wrote {}", f.display());
+            crate::error::say!("  wrote {}", f.display());
         }
     }
     Ok(())
@@ -814,21 +834,28 @@ pub fn run(cli: Cli, command: Vec<String>) -> Result<()> {
             quiet,
             format,
         } => merge(&dirs, &out, force, quiet, format, command),
-        Request::Preset => {
-            print!("{}", crate::model::config::DEFAULT_TOML);
-            Ok(())
-        }
+        Request::Preset => to_stdout(crate::model::config::DEFAULT_TOML),
         Request::Devices(api) => {
-            let lines = crate::engine::gpu::device::adapter_list(api);
+            let mut lines = crate::engine::gpu::device::adapter_list(api);
             if lines.is_empty() {
-                println!("no GPU adapter found through {}", api.names());
+                lines.push(format!("no GPU adapter found through {}", api.names()));
             }
-            for l in lines {
-                println!("{l}");
-            }
-            Ok(())
+            to_stdout(&lines.iter().map(|l| format!("{l}\n")).collect::<String>())
         }
         Request::Sweep(cfg, spec) => sweep(&cfg, &spec, command),
+    }
+}
+
+/// Writes `text` to stdout. A reader that stops early (`| head -1`) is no error: it has what it
+/// asked for.
+fn to_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(Error::io("<standard output>", e))
+        }
+        _ => Ok(()),
     }
 }
 

@@ -2,7 +2,7 @@
 //! initial states, grid axes, initial-condition sets (grid, seeded random, CSV file), shards
 //! (also from a Slurm array's variables) and GPU device lists.
 
-use crate::commands::spec::{MAX_INSTANCES, ParamSweep, SpeedGrid};
+use crate::commands::spec::{MAX_INSTANCES, MAX_SPEED_RAD_S, ParamSweep, SpeedGrid};
 use crate::engine::backend::{Devices, MAX_DEVICES};
 use crate::error::{Error, Result};
 use crate::integrate::ensemble::{Axis, grid_value};
@@ -34,6 +34,11 @@ pub fn parse_speeds(text: &str) -> Result<SpeedGrid> {
     );
     if lo <= 0.0 {
         return Err(bad(format!("LO must be > 0 rad/s, got {lo}")));
+    }
+    if hi > MAX_SPEED_RAD_S {
+        return Err(bad(format!(
+            "HI {hi} rad/s is above the fastest shaft speed taken, {MAX_SPEED_RAD_S:e} rad/s"
+        )));
     }
     if lo > hi {
         return Err(bad(format!("empty range: LO {lo} > HI {hi}")));
@@ -401,7 +406,8 @@ fn clip(text: &str, n: usize) -> String {
 fn file_ics(path: &str, base: State<f64>) -> Result<Vec<State<f64>>> {
     use std::io::{BufRead, Read};
     let bad = |e: &dyn std::fmt::Display| bad_ics(format!("{path}: {e}"));
-    let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
+    let file = crate::files::open_regular(std::path::Path::new(path), crate::files::Links::Follow)
+        .map_err(|e| bad(&e))?;
     let mut input = std::io::BufReader::new(file.take(MAX_ICS_FILE_BYTES + 1));
     let mut head = Vec::new();
     (&mut input)
@@ -620,7 +626,8 @@ mod tests {
             ("1700:2500", "LO:HI:STEP"),
             ("a:2:1", "LO `a`"),
             ("1:inf:1", "HI must be finite"),
-            ("1:1e12:1e-3", "instances a sweep can hold"),
+            ("1:1e6:1e-5", "instances a sweep can hold"),
+            ("1e300:1e301:1e299", "fastest shaft speed"),
         ] {
             let e = parse_speeds(t).unwrap_err().to_string();
             assert!(e.contains("--speeds") && e.contains(want), "{t}: {e}");

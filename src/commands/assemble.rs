@@ -24,6 +24,7 @@ use crate::report::pages::{
 };
 use crate::report::parts::{Checkpoint, InstanceSamples, Part};
 use crate::report::samples::{PoincareWriter, SampleColumns};
+use crate::report::table::{md_code, md_text};
 use crate::report::{atomic, csv};
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -402,8 +403,10 @@ fn finish_pass(
     let (regimes, bifurcations) = match context.as_ref().filter(|_| !spec.map) {
         Some(c) => {
             let md = format!(
-                "{c}\n\nCommand: `{command_line}`\n\nConfiguration: {}",
-                config_sentence(&config)
+                "{}\n\nCommand: {}\n\nConfiguration: {}",
+                md_text(c),
+                md_code(&command_line),
+                md_text(&config_sentence(&config))
             );
             write_analysis(pass, &g, &md, &mut files)?
         }

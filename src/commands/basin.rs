@@ -41,12 +41,7 @@ impl BasinSpec {
     /// The basin of `sweep`'s single speed over the grid `x` × `y`, with early stopping.
     pub fn new(sweep: SweepSpec, x: Axis, y: Axis) -> Result<BasinSpec> {
         let omega = sweep.speeds.lo;
-        if !(omega.is_finite() && omega > 0.0) {
-            return Err(Error::arg(
-                "--speed",
-                format!("must be a positive speed in rad/s, got {omega}"),
-            ));
-        }
+        super::spec::check_speed("--speed", omega)?;
         if x.coord == y.coord {
             return Err(Error::arg(
                 "--y",
@@ -190,13 +185,13 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
                 chunk: Some(chunk),
                 ..sw.clone()
             };
-            super::estimate::estimate_basin(&sized, &*engines[0], total)
+            super::estimate::estimate_basin(&sized, &*engines[0], total, true)
         }
-        None => super::estimate::estimate_basin(sw, &*engines[0], total),
+        None => super::estimate::estimate_basin(sw, &*engines[0], total, false),
     };
     if !sw.quiet {
-        eprintln!("{}", estimate.line());
-        eprintln!(
+        crate::error::say!("{}", estimate.line());
+        crate::error::say!(
             "gpusweep: backend {} ({})",
             info.adapter.clone().unwrap_or_else(|| "cpu".into()),
             info.reason
@@ -493,13 +488,13 @@ fn finish(
     files.push(atomic::write_json(&sw.out, "basin.json", &record)?);
     if !sw.quiet {
         for f in &files {
-            eprintln!("  wrote {}", f.display());
+            crate::error::say!("  wrote {}", f.display());
         }
     }
     let stray = record.attractors.iter().filter(|a| a.share < 0.01).count();
     if stray > 2 {
         // Many tiny groups are almost always trajectories still in their transient.
-        eprintln!(
+        crate::error::say!(
             "gpusweep: warning: {stray} attractors hold under 1 % of the grid each; they are \
                 probably unconverged transients: raise --transient-revs"
         );

@@ -62,7 +62,7 @@ impl<'a> Checkpointed<'a> {
         let cp = Checkpoint::open(&spec.out, header, spec.resume)?;
         let already = cp.done_in(&mine);
         if already > 0 && !spec.quiet {
-            eprintln!(
+            crate::error::say!(
                 "gpusweep: resuming: {already} of {} {what} are in the checkpoint",
                 mine.end - mine.start
             );

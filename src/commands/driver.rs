@@ -30,13 +30,13 @@ pub fn run_pass(
     let precision = engines[0].precision();
     let estimate = super::estimate::estimate(spec, &*engines[0]);
     if !spec.quiet {
-        eprintln!("{}", estimate.line());
-        eprintln!("gpusweep: backend {} ({})", info.describe(), info.reason);
+        crate::error::say!("{}", estimate.line());
+        crate::error::say!("gpusweep: backend {} ({})", info.describe(), info.reason);
     }
     estimate.check(&spec.out)?;
     let format = spec.format.resolve(estimate.output);
     if format != spec.format && format == Format::Parquet && !spec.quiet {
-        eprintln!(
+        crate::error::say!(
             "gpusweep: the samples would take {:.1} GB as CSV: writing Parquet (--format csv to \
                 keep CSV)",
             estimate.output as f64 / 1e9

@@ -25,7 +25,10 @@ const ROW_BYTES_F32: u64 = 190;
 const RUN_FILES: u64 = 2_000;
 const PAGE_FILES: u64 = 150_000;
 const ANALYSED_ROWS: u64 = 750;
-const SVG_POINT: u64 = 85;
+/// The diagram's SVG merges marks that land on one another: 85 bytes a point where the points
+/// spread (chaos, tori), 10 where each speed's samples coincide (101 period-1 speeds: 206 kB for
+/// 20 200 points); 40 between the two.
+const SVG_POINT: u64 = 40;
 const SVG_MOST: u64 = 7_500_000;
 const WATERFALL_SPEED: u64 = 9_500;
 /// Double sections: SVG and PNG bytes per drawn point (paper-like at 10 rad/s: 12 panels of
@@ -33,6 +36,27 @@ const WATERFALL_SPEED: u64 = 9_500;
 /// at most every speed, where the class changes at each).
 const SECTION_POINT: u64 = 100;
 const SECTION_KEPT_POINT: u64 = 10;
+/// An analysed sweep instance's MessagePack in the checkpoint: its summary (about 1 kB) and the
+/// sets the attractors and the diagram use, about 60 bytes a recorded revolution (101 speeds
+/// with 200 recorded: 3.43 MB of checkpoint; 201 speeds with 50: 1.96 MB).
+const SWEEP_PART_INSTANCE: u64 = 1_000;
+const SWEEP_PART_RECORD: u64 = 60;
+/// A map's files: map.csv (about 145 bytes a cell), the page (125 bytes a cell besides 13 kB)
+/// and the five maps as SVG and PNG (155 kB, and about 310 bytes a cell): 196 kB for 11 × 4
+/// cells, 275 kB for 21 × 8.
+const MAP_FILES: u64 = 171_000;
+const MAP_CELL: u64 = 584;
+/// A basin's files: basin.csv (about 50 bytes a point), basin.json, the label grid as SVG and
+/// PNG, which grow with the grid until the plot's cells fill it: 43.7 kB for 12 × 12 points,
+/// 73.7 kB for 24 × 16, 184 kB for 48 × 48.
+const BASIN_FILES: u64 = 40_000;
+const BASIN_POINT: u64 = 50;
+const BASIN_PLOT_POINT: u64 = 40;
+const BASIN_PLOT_MOST: u64 = 25_000;
+/// A basin point's MessagePack in the checkpoint: a point stopped early on a known attractor
+/// keeps about 130–260 bytes, one that ends on a torus or chaos its whole set (1 960 bytes at
+/// 2407.5 rad/s on the default preset): the estimate is the larger, which the disk check needs.
+const BASIN_PART_POINT: u64 = 2_000;
 
 /// Instance-steps per second per CPU thread, from docs/PERFORMANCE.md (2 threads: SIMD RK4 15.2
 /// M/s in f64 and 30.7 M/s in f32; lavapipe 11.4 and 17.4 M/s).
@@ -61,17 +85,29 @@ const CPU_DRIVER_MEMORY: u64 = 91_000_000;
 const DRIVER_PROBE_MEMORY: u64 = 70_000_000;
 /// What listing the GL adapters adds (EGL and Mesa's GL driver): the same sweep peaks at 79.0 MB
 /// with Vulkan and GL listed, and lavapipe's 21-instance sweep at 105.6 MB against 94.7 MB.
+/// Where no Vulkan driver is installed, GL alone brings most of what Vulkan would have (the
+/// one-instance sweep peaks at 68.3 MB with only llvmpipe's GL adapter found).
 const GL_PROBE_MEMORY: u64 = 12_000_000;
-/// The analysis: fixed costs (plots, report), and on a GPU its pairs and dense pipelines
-/// (121 MB peak for the same lavapipe sweep analysed).
-const ANALYSIS_MEMORY: u64 = 4_000_000;
-const GPU_ANALYSIS_MEMORY: u64 = 45_000_000;
+const GL_ALONE_PROBE_MEMORY: u64 = 61_000_000;
+/// The analysis: fixed costs (plots, report; the allocator's arenas of the analysis threads),
+/// and on a GPU its pairs and dense pipelines (121 MB peak for the same lavapipe sweep
+/// analysed). A sweep's: a 26-speed sweep peaks at 25.9 MB, its integration alone at 9.5 MB; a
+/// map's: 22.0 MB for 11 × 4 cells; a basin's (one plot): 21.5 MB for 12 × 12 points.
+const SWEEP_ANALYSIS_MEMORY: u64 = 16_000_000;
+const MAP_ANALYSIS_MEMORY: u64 = 12_000_000;
+const BASIN_ANALYSIS_MEMORY: u64 = 12_000_000;
+/// Per basin point: its summary, grouping set and marks while the labels are made (21.5 MB
+/// peak for 24 × 16 points, 32.9 MB for 48 × 48).
+const BASIN_POINT_MEMORY: u64 = 6_500;
+/// On lavapipe the analysed sweeps peak at 220.9 MB (101 speeds), 235.2 MB (201 speeds, 50
+/// recorded) and 291.0 MB (1700:2500:5, where the λ1 rounds extend more instances).
+const GPU_ANALYSIS_MEMORY: u64 = 65_000_000;
 /// Per analysed sweep instance, and per recorded revolution of it (its summary, attractor
 /// sets, diagram points), fitted to the main sweep (1601 speeds, 200 recorded revolutions:
-/// 119 MB peak with `--backend auto`, estimated 142 MB). What an instance keeps depends on its
-/// motion: the same speeds after a 10-revolution transient, far from settled, peaked at 138 MB
-/// with `--backend cpu` against 72 MB estimated.
-const ANALYSED_INSTANCE: u64 = 4_000;
+/// 75.0 MB peak with `--backend cpu`, 127.4 MB with `--backend auto`) and to 2000:2400:1
+/// (48.9 MB). What an instance keeps depends on its motion: the same speeds after a
+/// 10-revolution transient, far from settled, peaked at 138 MB with `--backend cpu`.
+const ANALYSED_INSTANCE: u64 = 12_000;
 const ANALYSED_RECORD: u64 = 25;
 
 /// What a run is expected to take.
@@ -106,22 +142,29 @@ pub fn default_chunk(engine: &dyn Engine, instances: u64) -> u64 {
 
 /// The estimate for `spec` on `engine`.
 pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
-    estimate_for(spec, engine, spec.instance_count(), !spec.map)
+    estimate_for(spec, engine, spec.instance_count(), !spec.map, false)
 }
 
-/// A basin point's kept returns for the attractor marks (analysis::attractors::MARK_POINTS pairs of
+/// A map cell's kept returns for the attractor marks (analysis::attractors::MARK_POINTS pairs of
 /// f64, 9 bytes each in MessagePack, as 16 in memory, with a little besides).
 const BASIN_MARK_BYTES: u64 = crate::analysis::attractors::MARK_POINTS as u64 * 2 * 9 + 64;
 
 /// The estimate for a basin of `points` initial conditions (no samples written: one basin.csv
-/// row and one summary each).
-pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64) -> Estimate {
-    estimate_for(spec, engine, points, false)
+/// row and one summary each); `early`: the points stop on a known attractor, read window by
+/// window (basin_points), so no point's whole record is on the host at once.
+pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64, early: bool) -> Estimate {
+    estimate_for(spec, engine, points, false, early)
 }
 
 /// `n` instances of `spec`'s schedule on `engine`; a sweep (`sweep_outputs`) also writes
 /// poincare.csv, draws the diagram and integrates the dense windows, a map or basin does not.
-fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bool) -> Estimate {
+fn estimate_for(
+    spec: &SweepSpec,
+    engine: &dyn Engine,
+    n: u64,
+    sweep_outputs: bool,
+    windowed: bool,
+) -> Estimate {
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
     let section_points = record.min(SECTION_SAMPLES as u64);
@@ -133,20 +176,25 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     let batch = (engine.batch_size() as u64).min(chunk);
     // A result's samples are on the host twice while a batch is read (its own f64 states and
     // what is streamed into the part): 215 bytes a revolution measured, about 300 besides.
-    let per_result = record * HOST_RECORD + 300;
+    let per_result = if windowed {
+        0
+    } else {
+        record * HOST_RECORD + 300
+    };
     let on_cpu_driver = engine.info().device_type.as_deref() == Some("Cpu");
     let gpu = engine.info().kind != "cpu";
+    use crate::engine::gpu::device::{probed_gl, probed_vulkan};
     let driver = if on_cpu_driver {
         CPU_DRIVER_MEMORY
-    } else if crate::engine::gpu::device::probed() && !gpu {
+    } else if probed_vulkan() && !gpu {
         // `--backend auto` listed the adapters before it chose the CPU.
         DRIVER_PROBE_MEMORY
     } else {
         0
-    } + if crate::engine::gpu::device::probed_gl() {
-        GL_PROBE_MEMORY
-    } else {
-        0
+    } + match (probed_gl(), probed_vulkan() || on_cpu_driver) {
+        (true, true) => GL_PROBE_MEMORY,
+        (true, false) => GL_ALONE_PROBE_MEMORY,
+        (false, _) => 0,
     };
     // Phase tables: four arrays of 2N+1 values, built once on the CPU; a GPU keeps an f64
     // build, its own copy and the device buffer (host memory on a CPU driver).
@@ -172,7 +220,13 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         + batch * per_result
         + chunk * (size_of::<Instance>() as u64 + 64);
     if analysed {
-        memory += ANALYSIS_MEMORY + if gpu { GPU_ANALYSIS_MEMORY } else { 0 };
+        memory += if sweep_outputs {
+            0
+        } else if spec.map {
+            MAP_ANALYSIS_MEMORY
+        } else {
+            BASIN_ANALYSIS_MEMORY
+        } + if gpu { GPU_ANALYSIS_MEMORY } else { 0 };
         if sweep_outputs {
             // Each analysed instance's summary, sets and diagram points, and the dense windows
             // of a group.
@@ -180,16 +234,24 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
             let window = DENSE_REVS * s.steps_per_rev as u64 * 8;
             let lyap = spec.lyapunov_revs.unwrap_or(0);
             let in_tail = engine.follows_tail() && tail_plan(lyap, n <= DENSE_LIMIT).1;
-            if in_tail {
+            // The dense windows are integrated and reduced before the plots and pages are
+            // made: the larger of the two counts (201 speeds with --lyapunov-revs 20, windows
+            // apart from the tail: 41.1 MB peak, of which 26 MB windows).
+            let windows = if in_tail {
                 // Each result of a chunk holds its tail (x_p once a revolution, a reduced
                 // spectrum of about 4·DENSE_REVS lines); each worker one block of windows.
                 memory += chunk * (lyap as u64 * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
-                memory += rayon::current_num_threads() as u64 * 8 * window;
+                rayon::current_num_threads() as u64 * 8 * window
             } else if n <= DENSE_LIMIT {
-                memory += n.min(DENSE_GROUP as u64) * window;
-            }
-        } else {
+                n.min(DENSE_GROUP as u64) * window
+            } else {
+                0
+            };
+            memory += windows.max(SWEEP_ANALYSIS_MEMORY);
+        } else if spec.map {
             memory += n * (size_of::<Summary>() as u64 + 4000 + BASIN_MARK_BYTES);
+        } else {
+            memory += n * BASIN_POINT_MEMORY;
         }
     }
     let row = if engine.precision() == Precision::F32 {
@@ -207,13 +269,17 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     // the marks fill its plot) and a waterfall spectrum per picked speed.
     let mut output = RUN_FILES + samples;
     if analysed {
-        output += n * ANALYSED_ROWS;
-        if sweep_outputs {
-            output += PAGE_FILES
+        output += if sweep_outputs {
+            n * ANALYSED_ROWS
+                + PAGE_FILES
                 + (n * record * SVG_POINT).min(SVG_MOST)
                 + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED
-                + (MAX_SECTION_PANELS as u64).min(n) * section_points * SECTION_POINT;
-        }
+                + (MAX_SECTION_PANELS as u64).min(n) * section_points * SECTION_POINT
+        } else if spec.map {
+            MAP_FILES + n * MAP_CELL
+        } else {
+            BASIN_FILES + n * BASIN_POINT + (n * BASIN_PLOT_POINT).min(BASIN_PLOT_MOST)
+        };
     }
     // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
     // analysis as MessagePack (about 1 kB; a basin's grouping sets up to 3 kB more).
@@ -229,14 +295,14 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
     };
     let checkpoint = part_samples
         + kept_sections
-        + if analysed {
-            n * if sweep_outputs || spec.map {
-                1000
-            } else {
-                4000 + BASIN_MARK_BYTES
-            }
-        } else {
+        + if !analysed {
             0
+        } else if sweep_outputs {
+            n * (SWEEP_PART_INSTANCE + record * SWEEP_PART_RECORD)
+        } else if spec.map {
+            n * SWEEP_PART_INSTANCE
+        } else {
+            n * BASIN_PART_POINT
         };
     // A tail holds the dense window; an engine without one integrates it after the first round.
     let in_tail = engine.follows_tail()
@@ -267,6 +333,56 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, sweep_outputs: bo
         output,
         checkpoint,
         seconds,
+    }
+}
+
+/// `orbit`'s files: per point of the dense window (every RK4 step) orbit.csv (282 bytes),
+/// contact_force.csv (145), spectrum.csv (28), orbits.svg (16) and phase_portrait.svg (8); per
+/// Poincaré sample poincare.csv (221) and the two section SVGs (138); the plots' PNGs and the
+/// rest: 16.20 MB at the defaults (32 769 dense points, 200 samples), 125.9 MB with
+/// --dense-revs 1024.
+const ORBIT_DENSE_POINT: u64 = 480;
+const ORBIT_SAMPLE: u64 = 359;
+const ORBIT_FILES: u64 = 397_000;
+/// `orbit`'s peak memory: the program, the plots' pixmaps and fonts, and about 274 bytes a
+/// dense point (its states, contact forces, times and spectrum): 24.0 MB at the defaults,
+/// 86.8 MB with --dense-revs 1024.
+const ORBIT_MEMORY: u64 = 15_500_000;
+const ORBIT_DENSE_MEMORY: u64 = 280;
+/// Instance-steps per second of `orbit`'s one f64 instance (scalar RK4 with its loads),
+/// measured with --transient-revs 20000 (5.0 M steps more in 2.0 s), and what a tangent
+/// vector of the spectrum costs beside the state (about as much again).
+const ORBIT_RATE: f64 = 2.5e6;
+
+/// What `orbit` integrates: its schedule, the dense window's revolutions, the Lyapunov pair's
+/// first length, and the spectrum's exponents and revolutions.
+pub struct OrbitShape {
+    pub sched: crate::integrate::ensemble::Schedule,
+    pub dense_revs: u64,
+    pub lyapunov_revs: u32,
+    pub exponents: usize,
+    pub spectrum_revs: u32,
+}
+
+/// The estimate for `orbit`: one instance on the CPU, no checkpoint.
+pub fn estimate_orbit(o: &OrbitShape) -> Estimate {
+    let s = o.sched;
+    let n = s.steps_per_rev as u64;
+    let dense_points = o.dense_revs * n + 1;
+    // The Lyapunov pair, extended up to its longest while the verdict is open (the usual
+    // case is its first length); the dense window twice (states, then contact forces).
+    let revs = s.total_revs() + 2 * o.lyapunov_revs as u64 + 2 * o.dense_revs;
+    let tangent = o.exponents as u64 * o.spectrum_revs as u64;
+    let instance_steps = ((revs + tangent) * n) as f64;
+    Estimate {
+        instances: 1,
+        instance_steps,
+        memory: ORBIT_MEMORY + dense_points * ORBIT_DENSE_MEMORY,
+        output: ORBIT_FILES
+            + dense_points * ORBIT_DENSE_POINT
+            + s.record_revs as u64 * ORBIT_SAMPLE,
+        checkpoint: 0,
+        seconds: Some(instance_steps / ORBIT_RATE),
     }
 }
 
@@ -311,14 +427,27 @@ impl Estimate {
             None => ", time not estimated (no benchmark figure for this adapter yet)".into(),
         };
         format!(
-            "gpusweep: estimate: {} instances, {:.2e} RK4 steps; about {} of memory and {} of \
-                output (+{} of checkpoint while it runs){time}",
+            "gpusweep: estimate: {} instance{}, {:.2e} RK4 steps; about {} of memory and {} of \
+                output{}{time}",
             self.instances,
+            if self.instances == 1 { "" } else { "s" },
             self.instance_steps,
             human(self.memory),
             human(self.output),
-            human(self.checkpoint)
+            if self.checkpoint > 0 {
+                format!(" (+{} of checkpoint while it runs)", human(self.checkpoint))
+            } else {
+                String::new()
+            }
         )
+    }
+
+    /// Bytes still to be written into `out`: the files, and the checkpoint less what of it is
+    /// on disk already (a resumed run's completed parts stay; counting them again refused a
+    /// resume on a disk that had been freed enough).
+    pub fn to_write(&self, out: &Path) -> u64 {
+        let (parts, _) = on_disk(out);
+        self.output + self.checkpoint.saturating_sub(parts)
     }
 
     /// Refuses a run whose memory exceeds what is available or whose output exceeds the free
@@ -337,8 +466,10 @@ impl Estimate {
                 ),
             ));
         }
-        if let Some(free) = free_space(out)
-            && self.output + self.checkpoint > free
+        let needed = self.to_write(out);
+        // The temporary files a killed run left are removed before anything is written.
+        if let Some(free) = free_space(out).map(|f| f + on_disk(out).1)
+            && needed > free
         {
             return Err(Error::arg(
                 "--out",
@@ -346,7 +477,7 @@ impl Estimate {
                     "the run would write about {} into {} (its files and checkpoint), which \
                             has {} free; choose another --out, or record fewer revolutions \
                             (--record-revs) or fewer instances",
-                    human(self.output + self.checkpoint),
+                    human(needed),
                     out.display(),
                     human(free)
                 ),
@@ -354,6 +485,44 @@ impl Estimate {
         }
         Ok(())
     }
+}
+
+/// Bytes on disk in `out` that a run counts: (the checkpoint's complete files, which a resumed
+/// run keeps; the temporary files a killed run left in `out` and its checkpoint, which a run
+/// removes before it writes). Links are not followed; a checkpoint that is a link counts 0.
+fn on_disk(out: &Path) -> (u64, u64) {
+    use crate::report::names;
+    let cp = out.join(names::CHECKPOINT_DIR);
+    let regular = |dir: &Path| -> Vec<(String, u64)> {
+        std::fs::read_dir(dir)
+            .map(|d| {
+                d.filter_map(|e| {
+                    let e = e.ok()?;
+                    let m = e.metadata().ok()?;
+                    m.is_file()
+                        .then(|| (e.file_name().to_string_lossy().into_owned(), m.len()))
+                })
+                .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut parts = 0;
+    let mut stale = 0;
+    if std::fs::symlink_metadata(&cp).is_ok_and(|m| m.is_dir()) {
+        for (n, len) in regular(&cp) {
+            if names::is_partial_of(&n, names::is_checkpoint_file) {
+                stale += len;
+            } else if names::is_checkpoint_file(&n) {
+                parts += len;
+            }
+        }
+    }
+    for (n, len) in regular(out) {
+        if names::is_partial_of(&n, names::is_output_file) {
+            stale += len;
+        }
+    }
+    (parts, stale)
 }
 
 /// Free bytes on the file system that holds `dir` (or its nearest existing ancestor).

@@ -17,11 +17,13 @@ use std::time::Instant;
 
 /// Reads shard folder `dir`'s checkpoint, naming the folder when it has none.
 fn open(dir: &Path) -> Result<Checkpoint> {
-    if !dir.join(parts::DIR).is_dir() {
+    // A link in the checkpoint's place is not followed: the parts would be another folder's.
+    if !std::fs::symlink_metadata(dir.join(parts::DIR)).is_ok_and(|m| m.is_dir()) {
         return Err(Error::arg(
             "merge",
             format!(
-                "{} holds no shard (no {} folder): run it with --shard I/N first",
+                "{} holds no shard (no {} folder, or a link in its place): run it with --shard \
+                    I/N first",
                 dir.display(),
                 parts::DIR
             ),
@@ -102,10 +104,7 @@ fn check(dirs: &[PathBuf], cps: Vec<Checkpoint>) -> Result<Vec<(Checkpoint, Shar
                 ),
             ));
         }
-        let units = cp.header.instances / cp.header.group;
-        let r = s.units(units);
-        let mine = r.start * cp.header.group..r.end * cp.header.group;
-        let missing = cp.missing(mine);
+        let missing = cp.missing(cp.own_instances());
         if !missing.is_empty() {
             let shown: Vec<String> = missing
                 .iter()
@@ -162,8 +161,11 @@ pub fn run_merge(
     let started = Instant::now();
     // Merging into a shard's folder or its checkpoint would replace (with --force: delete) the
     // parts it reads.
-    let target = resolved(out);
-    if let Some(d) = dirs.iter().find(|d| target.starts_with(resolved(d))) {
+    let target = atomic::resolved(out);
+    if let Some(d) = dirs
+        .iter()
+        .find(|d| target.starts_with(atomic::resolved(d)))
+    {
         return Err(Error::arg(
             "--out",
             format!(
@@ -178,7 +180,7 @@ pub fn run_merge(
     let kind = shards[0].0.header.kind.clone();
     let key = shards[0].0.header.key.clone();
     let created = !out.exists();
-    atomic::prepare_dir(out, force)?;
+    atomic::prepare_dir(out, force, dirs)?;
     let merged = write_merged(
         shards, &kind, key, out, force, quiet, format, command, started,
     );
@@ -187,26 +189,6 @@ pub fn run_merge(
         atomic::discard_new_dir(out);
     }
     merged
-}
-
-/// `p` made absolute with every link resolved, also where its last components do not exist
-/// yet (so that a folder to be created can be compared with existing ones).
-fn resolved(p: &Path) -> PathBuf {
-    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-    let mut rest = Vec::new();
-    let mut base = abs.as_path();
-    loop {
-        if let Ok(c) = base.canonicalize() {
-            return rest.iter().rev().fold(c, |acc: PathBuf, n| acc.join(n));
-        }
-        match (base.parent(), base.file_name()) {
-            (Some(parent), Some(name)) => {
-                rest.push(name.to_os_string());
-                base = parent;
-            }
-            _ => return abs,
-        }
-    }
 }
 
 #[allow(

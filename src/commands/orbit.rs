@@ -58,16 +58,15 @@ pub struct OrbitSpec {
     pub out: PathBuf,
     /// Replace another run's files in `out` (--force) instead of refusing the folder.
     pub force: bool,
+    /// The files this command reads (its --config): never removed by --force.
+    pub reads: Vec<PathBuf>,
+    /// No estimate line on stderr.
+    pub quiet: bool,
 }
 
 impl OrbitSpec {
     fn validate(&self) -> Result<()> {
-        if !(self.omega.is_finite() && self.omega > 0.0) {
-            return Err(Error::arg(
-                "--speed",
-                format!("must be a positive speed in rad/s, got {}", self.omega),
-            ));
-        }
+        super::spec::check_speed("--speed", self.omega)?;
         if self.dense_revs == 0 || self.dense_revs > 4096 {
             return Err(Error::arg(
                 "--dense-revs",
@@ -169,7 +168,18 @@ fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(InstanceResult, Summa
 /// Runs one instance on the CPU (f64 RK4) and writes its data and plots into `spec.out`.
 pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     spec.validate()?;
-    atomic::prepare_dir(&spec.out, spec.force)?;
+    let estimate = super::estimate::estimate_orbit(&super::estimate::OrbitShape {
+        sched: spec.sched,
+        dense_revs: spec.dense_revs,
+        lyapunov_revs: spec.lyapunov_revs,
+        exponents: spec.lyapunov_spectrum,
+        spectrum_revs: spec.lyapunov_max_revs,
+    });
+    if !spec.quiet {
+        crate::error::say!("{}", estimate.line());
+    }
+    estimate.check(&spec.out)?;
+    atomic::prepare_dir(&spec.out, spec.force, &spec.reads)?;
     let inst = Instance::new(cfg, spec.omega, 0, spec.ic);
     let sched = spec.sched;
     let (res, summary) = integrate(spec, &inst)?;

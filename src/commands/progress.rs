@@ -192,7 +192,7 @@ fn lines(total: u64, done: &AtomicBool, counter: &AtomicU64, phases: &Phases) {
         let last_due = shown < 100 || last.elapsed() >= FINAL_AFTER;
         if (due && !finished) || (finished && last_due && pos > 0) {
             let phase = phases.current().map(|p| p.doing());
-            eprintln!(
+            crate::error::say!(
                 "{}",
                 progress_line(pos, total, start.elapsed().as_secs_f64(), phase)
             );

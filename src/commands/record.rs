@@ -114,6 +114,9 @@ impl BackendTally {
 /// What a shard leaves beside its parts for merge: how it ran.
 const SHARD_RECORD: &str = "shard.json";
 
+/// The field of shard.json that seals the rest (`parts::record_seal`).
+const SEAL: &str = "seal";
+
 /// What each engine's parts record as their backend (with several devices, which device).
 pub fn part_backends(engines: &[&mut dyn Engine]) -> Vec<String> {
     let several = engines.len() > 1;
@@ -147,12 +150,15 @@ pub fn finish_shard(
         backend,
         wall_time_s: started.elapsed().as_secs_f64(),
     };
-    let text = serde_json::to_string_pretty(&record).expect("serialises") + "\n";
+    let mut value = serde_json::to_value(&record).expect("serialises");
+    let seal = crate::report::parts::record_seal(&cp.header, &value);
+    value[SEAL] = seal.into();
+    let text = serde_json::to_string_pretty(&value).expect("serialises") + "\n";
     let mut f = atomic::AtomicFile::create(&cp.dir, SHARD_RECORD)?;
     f.write_str(&text)?;
     f.commit_unlisted()?;
     if !spec.quiet {
-        eprintln!(
+        crate::error::say!(
             "gpusweep: shard {} done ({instances} instances); combine the shards with: gpusweep \
                 merge SHARD_FOLDERS… --out DIR",
             s.label()
@@ -164,7 +170,8 @@ pub fn finish_shard(
 /// Reads a shard's record (merge).
 pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
     let path = cp.dir.join(SHARD_RECORD);
-    let text = std::fs::read_to_string(&path).map_err(|_| {
+    // A shard record is a few kB: a larger one is no record of ours.
+    let text = crate::report::parts::read_own(&path, 1 << 24).map_err(|_| {
         Error::arg(
             "merge",
             format!(
@@ -174,6 +181,27 @@ pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
             ),
         )
     })?;
-    serde_json::from_str(&text)
-        .map_err(|e| Error::arg(path.display().to_string(), format!("unreadable: {e}")))
+    let unreadable = |why: String| Error::arg(path.display().to_string(), why);
+    let mut value: serde_json::Value =
+        serde_json::from_slice(&text).map_err(|e| unreadable(format!("unreadable: {e}")))?;
+    let seal = value
+        .as_object_mut()
+        .and_then(|o| o.remove(SEAL))
+        .and_then(|s| s.as_str().map(String::from));
+    if seal.as_deref() != Some(crate::report::parts::record_seal(&cp.header, &value).as_str()) {
+        return Err(unreadable(
+            "has been changed since its shard wrote it, or belongs to another run (its seal does \
+                not match): run the shard again"
+                .into(),
+        ));
+    }
+    let record: ShardRecord =
+        serde_json::from_value(value).map_err(|e| unreadable(format!("unreadable: {e}")))?;
+    if Some(record.shard) != cp.header.shard {
+        return Err(unreadable(format!(
+            "records shard {}, its checkpoint another",
+            record.shard.label()
+        )));
+    }
+    Ok(record)
 }

@@ -15,7 +15,7 @@ pub fn claim_out(spec: &SweepSpec) -> Result<()> {
     if spec.resume {
         atomic::prepare_dir_resume(&spec.out)
     } else {
-        atomic::prepare_dir(&spec.out, spec.force)
+        atomic::prepare_dir(&spec.out, spec.force, &spec.reads)
     }
 }
 

@@ -14,6 +14,23 @@ use std::path::PathBuf;
 /// Sweeps larger than this are refused outright (instance indices are 32-bit on the GPU).
 pub const MAX_INSTANCES: u64 = u32::MAX as u64;
 
+/// Fastest shaft speed accepted, rad/s (9.5·10⁶ rpm): far above any rolling bearing's (a
+/// spindle bearing's speed limit, DN ≈ 3·10⁶ mm·rpm, is about 3·10⁴ rad/s for a 10 mm bore), so
+/// that only a typo of orders of magnitude is refused.
+pub const MAX_SPEED_RAD_S: f64 = 1e6;
+
+/// Refuses a shaft speed `w` (rad/s) that is not positive, finite and at most MAX_SPEED_RAD_S,
+/// naming the option `arg`.
+pub fn check_speed(arg: &str, w: f64) -> Result<()> {
+    if w.is_finite() && w > 0.0 && w <= MAX_SPEED_RAD_S {
+        return Ok(());
+    }
+    Err(Error::arg(
+        arg,
+        format!("must be a shaft speed above 0 and at most {MAX_SPEED_RAD_S:e} rad/s, got {w}"),
+    ))
+}
+
 /// An inclusive speed grid LO, LO+STEP, … ≤ HI (rad/s).
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SpeedGrid {
@@ -146,6 +163,8 @@ pub struct SweepSpec {
     /// caller that takes them without reading poincare.csv back (the Python module). No option
     /// of the command line sets it; it changes no file.
     pub keep_samples: bool,
+    /// The files this command reads (its --config, its --ics file): never removed by --force.
+    pub reads: Vec<PathBuf>,
 }
 
 impl SweepSpec {
@@ -179,6 +198,7 @@ impl SweepSpec {
             basins: BasinRequest::default(),
             map: false,
             keep_samples: false,
+            reads: Vec::new(),
         }
     }
 
@@ -264,6 +284,9 @@ impl SweepSpec {
                 "--basin-speeds",
                 "needs --basin-x and --basin-y, the analysis, and no --continuation",
             ));
+        }
+        for &w in &self.basins.speeds {
+            check_speed("--basin-speeds", w)?;
         }
         if let Some(l) = self.lyapunov_revs
             && (l < 20 || l % 10 != 0)

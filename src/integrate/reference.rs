@@ -27,6 +27,28 @@ impl Tolerances {
         max_steps_per_rev: 200_000,
     };
 
+    /// Refuses tolerances the integrator cannot meet or that mean nothing: rtol in
+    /// [1e-15, 1) (below 1e-15 a step is lost in f64 rounding), atol finite and >= 0.
+    pub fn check(&self) -> crate::error::Result<()> {
+        use crate::error::Error;
+        if !(1e-15..1.0).contains(&self.rtol) {
+            return Err(Error::arg(
+                "--rtol",
+                format!("must be in 1e-15..1 (a relative error), got {}", self.rtol),
+            ));
+        }
+        if !(self.atol.is_finite() && self.atol >= 0.0) {
+            return Err(Error::arg(
+                "--atol",
+                format!(
+                    "must be a finite absolute error >= 0 (SI), got {}",
+                    self.atol
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn dop853(&self) -> Dop853 {
         Dop853 {
             rtol: self.rtol,

@@ -69,6 +69,42 @@ pub struct Config {
     pub environment: Environment,
 }
 
+/// The physical range of each value (SI), so that a typo of a few orders of magnitude is refused
+/// before a run instead of failing every instance after it. The ranges are wide: from a
+/// miniature spindle bearing to a large rolling mill's, and every value of the literature this
+/// model comes from lies inside them with margins of 10³ and more.
+pub const PLAUSIBLE: &[(&str, f64, f64, &str)] = &[
+    // Race and ball radii: 0.1 mm (a miniature bearing) to 5 m (the largest slewing rings).
+    ("bearing.R_o", 1e-4, 5.0, "m"),
+    ("bearing.R_i", 1e-4, 5.0, "m"),
+    ("bearing.r_b", 1e-5, 1.0, "m"),
+    // Radial clearance: positive, and besides this bound at most MAX_CLEARANCE_PER_RADIUS of R_i.
+    ("bearing.gamma", 1e-12, 1e-1, "m"),
+    // Hertz constant of a ball contact (N/m^1.5): steel balls of 1 mm to 100 mm lie within
+    // 10⁸..10¹¹ (Harris); the paper's is 1.334·10¹⁰.
+    ("bearing.k_b", 1e5, 1e14, "N/m^1.5"),
+    // Masses: 1 g to 10⁵ kg (a turbine-generator rotor).
+    ("rotor.m_p", 1e-3, 1e5, "kg"),
+    ("rotor.m_L", 1e-3, 1e5, "kg"),
+    ("rotor.m_R", 1e-3, 1e5, "kg"),
+    // Shaft stiffness: a flexible test rig's 10² N/m to a stiff spindle's 10¹⁰ and beyond.
+    ("rotor.k", 1.0, 1e13, "N/m"),
+    ("rotor.c_p", 0.0, 1e9, "N s/m"),
+    ("rotor.c_b", 0.0, 1e9, "N s/m"),
+    // Mass eccentricity: up to 10 cm.
+    ("rotor.e", 0.0, 0.1, "m"),
+    // Gravity: up to 100 g either way (a centrifuge test), or none.
+    ("environment.g", -1e3, 1e3, "m/s^2"),
+];
+
+/// Largest radial clearance as a share of the inner race radius: the model linearises the race
+/// geometry around a centred shaft, which holds for a clearance far below the radii (the paper's
+/// is 1.2·10⁻⁴ of R_i).
+pub const MAX_CLEARANCE_PER_RADIUS: f64 = 1e-2;
+
+/// Largest config file read: the preset with every comment is about 5 kB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
 impl Config {
     /// The embedded JIS6306 preset.
     pub fn preset() -> Config {
@@ -78,11 +114,12 @@ impl Config {
     /// Loads a config file whose keys override the preset.
     pub fn load(path: &Path) -> Result<Config> {
         let cannot = |why: String| Error::arg("--config", format!("{}: {why}", path.display()));
-        let bytes = std::fs::read(path).map_err(|e| match e.kind() {
-            std::io::ErrorKind::IsADirectory => cannot("is a folder, not a TOML file".into()),
-            std::io::ErrorKind::NotFound => cannot("no such file".into()),
-            _ => cannot(e.to_string()),
-        })?;
+        use crate::files::{Links, read_limited};
+        let bytes =
+            read_limited(path, Links::Follow, MAX_CONFIG_BYTES).map_err(|e| match e.kind() {
+                std::io::ErrorKind::NotFound => cannot("no such file".into()),
+                _ => cannot(e.to_string()),
+            })?;
         let text = String::from_utf8(bytes).map_err(|e| {
             cannot(format!(
                 "not a TOML text file (invalid UTF-8 at byte {})",
@@ -210,7 +247,66 @@ impl Config {
                 format!("must be 1..={MAX_BALLS}, got {}", b.n_b),
             ));
         }
+        for (name, v, lo, hi, unit) in self.bounded() {
+            if !(lo..=hi).contains(&v) {
+                return Err(Error::field(
+                    name,
+                    format!(
+                        "{v} {unit} is outside the physical range {lo:e}..={hi:e} {unit} this \
+                            model accepts (PLAUSIBLE in src/model/config.rs says why)"
+                    ),
+                ));
+            }
+        }
+        if b.r_i >= b.r_o {
+            return Err(Error::field(
+                "bearing.R_i",
+                format!(
+                    "the inner race radius ({} m) must be below the outer race radius R_o ({} m)",
+                    b.r_i, b.r_o
+                ),
+            ));
+        }
+        if b.gamma > b.r_i * MAX_CLEARANCE_PER_RADIUS {
+            return Err(Error::field(
+                "bearing.gamma",
+                format!(
+                    "a radial clearance of {} m is not far below the race radius R_i = {} m: the \
+                        model holds for a clearance up to {} of it ({} m)",
+                    b.gamma,
+                    b.r_i,
+                    MAX_CLEARANCE_PER_RADIUS,
+                    b.r_i * MAX_CLEARANCE_PER_RADIUS
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// Every bounded value with its field name, bounds and unit (`PLAUSIBLE`).
+    fn bounded(&self) -> Vec<(&'static str, f64, f64, f64, &'static str)> {
+        PLAUSIBLE
+            .iter()
+            .map(|&(name, lo, hi, unit)| {
+                let v = match name {
+                    "bearing.R_o" => self.bearing.r_o,
+                    "bearing.R_i" => self.bearing.r_i,
+                    "bearing.r_b" => self.bearing.r_b,
+                    "bearing.gamma" => self.bearing.gamma,
+                    "bearing.k_b" => self.bearing.k_b,
+                    "rotor.m_p" => self.rotor.m_p,
+                    "rotor.m_L" => self.rotor.m_l,
+                    "rotor.m_R" => self.rotor.m_r,
+                    "rotor.k" => self.rotor.k,
+                    "rotor.c_p" => self.rotor.c_p,
+                    "rotor.c_b" => self.rotor.c_b,
+                    "rotor.e" => self.rotor.e,
+                    "environment.g" => self.environment.g,
+                    _ => unreachable!("PLAUSIBLE names a field of Config: {name}"),
+                };
+                (name, v, lo, hi, unit)
+            })
+            .collect()
     }
 
     /// Cage-to-shaft speed ratio ω_c/ω = R_i/(R_o + R_i) (paper eq. 5).

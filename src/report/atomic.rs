@@ -118,11 +118,7 @@ fn record_name(dir: &Path, name: &str) -> Result<()> {
         return Ok(());
     }
     let manifest = dir.join(MANIFEST);
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&manifest)
-        .map_err(|e| Error::io(&manifest, e))?;
+    let mut f = crate::files::append_own(&manifest).map_err(|e| Error::io(&manifest, e))?;
     writeln!(f, "{name}").map_err(|e| Error::io(&manifest, e))
 }
 
@@ -137,20 +133,6 @@ pub fn record_subdir(dir: &Path, name: &str) -> Result<()> {
     record_name(dir, &format!("{name}/"))
 }
 
-/// Drops the subfolder `dir/name` from `dir`'s manifest (it has been removed).
-pub fn unrecord_subdir(dir: &Path, name: &str) -> Result<()> {
-    let manifest = dir.join(MANIFEST);
-    let Ok(text) = std::fs::read_to_string(&manifest) else {
-        return Ok(());
-    };
-    let kept: String = text
-        .lines()
-        .filter(|n| n.trim_end_matches('/') != name)
-        .map(|n| format!("{n}\n"))
-        .collect();
-    std::fs::write(&manifest, kept).map_err(|e| Error::io(&manifest, e))
-}
-
 fn record(path: &Path) -> Result<()> {
     match (path.parent(), path.file_name()) {
         (Some(dir), Some(name)) => record_name(dir, &name.to_string_lossy()),
@@ -160,9 +142,10 @@ fn record(path: &Path) -> Result<()> {
 
 /// The manifest's lines, as written (a hand-edited manifest may hold anything).
 fn manifest_entries(dir: &Path) -> Vec<String> {
-    // A manifest is a few hundred bytes; a huge one is not ours and is read no further.
-    let text = std::fs::read(dir.join(MANIFEST))
-        .map(|b| String::from_utf8_lossy(&b[..b.len().min(1 << 20)]).into_owned())
+    // A manifest is a few hundred bytes; past its first MiB a huge one is not read. A link, a
+    // FIFO or a device in its place is no manifest (and is neither read nor waited on).
+    let text = crate::files::read_head(&dir.join(MANIFEST), crate::files::Links::Refuse, 1 << 20)
+        .map(|b| String::from_utf8_lossy(&b).into_owned())
         .unwrap_or_default();
     let mut names: Vec<String> = Vec::new();
     for n in text.lines().filter(|n| !n.is_empty()) {
@@ -182,6 +165,10 @@ enum Ours {
     Folder(String),
     /// The checkpoint folder, verified to be one.
     Checkpoint,
+    /// A checkpoint folder that a kill left without its key: nothing in it but temporary files
+    /// of checkpoint names, or nothing (killed before the key was renamed into place, or at the
+    /// final rmdir of a completed run). It holds no result, so any run may remove it.
+    Remnant,
 }
 
 /// Whether `name` is one plain file or folder name, and what it names inside `dir`: the entry
@@ -206,9 +193,13 @@ fn confine(dir: &Path, entry: &str) -> std::result::Result<Option<Ours>, String>
         return Ok(Some(Ours::File(name.to_string())));
     }
     if is_dir && meta.is_dir() && name == CHECKPOINT_DIR {
-        return match is_checkpoint(&dir.join(name)) {
-            true => Ok(Some(Ours::Checkpoint)),
-            false => Err("not a gpusweep checkpoint (no key.json of one)".into()),
+        let cp = dir.join(name);
+        return if is_checkpoint(&cp) {
+            Ok(Some(Ours::Checkpoint))
+        } else if is_remnant(&cp) {
+            Ok(Some(Ours::Remnant))
+        } else {
+            Err("not a gpusweep checkpoint (no key.json of one)".into())
         };
     }
     if is_dir && meta.is_dir() && names::is_output_dir(name) {
@@ -223,16 +214,38 @@ fn confine(dir: &Path, entry: &str) -> std::result::Result<Option<Ours>, String>
 
 /// Whether `dir` is a checkpoint folder of this program: its key.json has the fields of one.
 pub fn is_checkpoint(dir: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("key.json")) else {
+    // A link in the checkpoint's place (to another folder) is not followed: its files would be
+    // cleaned or removed as if they were the run's.
+    if !std::fs::symlink_metadata(dir).is_ok_and(|m| m.is_dir()) {
+        return false;
+    }
+    let Ok(text) = crate::files::read_own(&dir.join("key.json"), names::MAX_KEY_BYTES) else {
         return false;
     };
-    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&text) else {
         return false;
     };
     matches!(v["kind"].as_str(), Some("sweep" | "map" | "basin"))
         && v["instances"].is_u64()
         && v["group"].is_u64()
         && v["key"].is_object()
+}
+
+/// Whether the checkpoint folder `dir` is what a kill leaves around its key: no key.json, and
+/// nothing but regular temporary files of checkpoint names (or nothing at all).
+fn is_remnant(dir: &Path) -> bool {
+    let Ok(listing) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    for e in listing {
+        let Ok(e) = e else { return false };
+        let name = e.file_name().to_string_lossy().into_owned();
+        let plain = e.file_type().is_ok_and(|t| t.is_file());
+        if !(plain && names::is_partial_of(&name, names::is_checkpoint_file)) {
+            return false;
+        }
+    }
+    true
 }
 
 /// The entries of `dir` a new run must replace: what its manifest lists (each confined to the
@@ -295,7 +308,9 @@ fn remove_entries(dir: &Path, ours: &[Ours], warnings: &mut Vec<String>) -> Resu
                 let p = dir.join(n);
                 std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
             }
-            Ours::Checkpoint => remove_checkpoint(&dir.join(CHECKPOINT_DIR), warnings)?,
+            Ours::Checkpoint | Ours::Remnant => {
+                remove_checkpoint(&dir.join(CHECKPOINT_DIR), warnings)?
+            }
             Ours::Folder(n) => {
                 let sub = dir.join(n);
                 let inner = other_runs_entries(&sub, warnings)?;
@@ -372,7 +387,7 @@ fn remove_stale_partials(dir: &Path) -> Result<()> {
 
 /// Takes the advisory lock of the output folder `dir` (flock on the folder itself, so that taking
 /// it creates nothing) for the rest of the process: a second run on the same folder (a `--force`
-/// or `--resume` beside a running job) is refused, naming the holder `claim` recorded.
+/// or `--resume` beside a running job) is refused, naming who holds it.
 fn lock(dir: &Path) -> Result<File> {
     let f = File::open(dir).map_err(|e| Error::io(dir, e))?;
     match f.try_lock() {
@@ -381,10 +396,14 @@ fn lock(dir: &Path) -> Result<File> {
             return Err(Error::arg(
                 "--out",
                 format!(
-                    "{} is in use by another gpusweep run{}: wait for it to end, or choose \
-                        another folder",
+                    "{} is in use by {}: wait for it to end, or choose another folder",
                     dir.display(),
-                    lock_holder(dir).map_or(String::new(), |p| format!(" (pid {p})"))
+                    lock_holder(dir).map_or_else(
+                        || "another process (a gpusweep run, or any process that holds a flock \
+                            on the folder)"
+                            .to_string(),
+                        |h| h.to_string()
+                    )
                 ),
             ));
         }
@@ -393,19 +412,157 @@ fn lock(dir: &Path) -> Result<File> {
     Ok(f)
 }
 
+/// The process holding a folder's flock, as /proc tells it.
+struct Holder {
+    pid: u32,
+    /// The holder's command name (`/proc/PID/comm`).
+    comm: Option<String>,
+    /// Whether the holder is gpusweep: the binary, or a process with the Python module's run
+    /// thread (`gpusweep-run`).
+    gpusweep: bool,
+    /// The holder's real user id, and its name from /etc/passwd where it is there.
+    user: Option<(u32, Option<String>)>,
+}
+
+impl std::fmt::Display for Holder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.gpusweep {
+            write!(f, "another gpusweep run (pid {}", self.pid)?;
+        } else {
+            let comm = self.comm.as_deref().unwrap_or("?");
+            write!(
+                f,
+                "pid {} (`{}`, not a gpusweep run, holds a lock on it",
+                self.pid,
+                comm.escape_debug()
+            )?;
+        }
+        match &self.user {
+            Some((_, Some(name))) => write!(f, ", user {name})"),
+            Some((uid, None)) => write!(f, ", uid {uid})"),
+            None => write!(f, ")"),
+        }
+    }
+}
+
 /// The process holding the flock on `dir`, from /proc/locks (Linux; None elsewhere or when the
 /// holder runs on another host of a shared file system).
-fn lock_holder(dir: &Path) -> Option<u32> {
+fn lock_holder(dir: &Path) -> Option<Holder> {
     use std::os::unix::fs::MetadataExt;
     let ino = std::fs::metadata(dir).ok()?.ino();
-    let locks = std::fs::read_to_string("/proc/locks").ok()?;
-    locks.lines().find_map(|l| {
+    let locks = read_bounded(Path::new("/proc/locks"), 1 << 22).ok()?;
+    let pid: u32 = String::from_utf8_lossy(&locks).lines().find_map(|l| {
         let f: Vec<&str> = l.split_whitespace().collect();
         // "1: FLOCK  ADVISORY  WRITE 1234 fd:01:5678 0 EOF"
         let at = f.iter().position(|w| *w == "FLOCK")?;
         let (pid, dev) = (f.get(at + 3)?, f.get(at + 4)?);
         (dev.rsplit(':').next()? == ino.to_string()).then(|| pid.parse().ok())?
+    })?;
+    let proc = PathBuf::from(format!("/proc/{pid}"));
+    let comm = std::fs::read_to_string(proc.join("comm"))
+        .ok()
+        .map(|c| c.trim_end().to_string());
+    let threads = std::fs::read_dir(proc.join("task")).into_iter().flatten();
+    let gpusweep = comm.as_deref() == Some("gpusweep")
+        || threads.flatten().any(|t| {
+            std::fs::read_to_string(t.path().join("comm"))
+                .is_ok_and(|c| c.trim_end() == "gpusweep-run")
+        });
+    let uid = std::fs::read_to_string(proc.join("status"))
+        .ok()
+        .and_then(|st| {
+            st.lines()
+                .find_map(|l| l.strip_prefix("Uid:"))?
+                .split_whitespace()
+                .next()?
+                .parse::<u32>()
+                .ok()
+        });
+    let user = uid.map(|u| (u, user_name(u)));
+    Some(Holder {
+        pid,
+        comm,
+        gpusweep,
+        user,
     })
+}
+
+/// The name /etc/passwd gives user id `uid`.
+fn user_name(uid: u32) -> Option<String> {
+    let passwd = read_bounded(Path::new("/etc/passwd"), 1 << 24).ok()?;
+    String::from_utf8_lossy(&passwd).lines().find_map(|l| {
+        let f: Vec<&str> = l.split(':').collect();
+        (f.get(2)?.parse::<u32>().ok()? == uid).then(|| f[0].to_string())
+    })
+}
+
+/// Reads at most `limit` bytes of `path`.
+fn read_bounded(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut v = Vec::new();
+    File::open(path)?.take(limit).read_to_end(&mut v)?;
+    Ok(v)
+}
+
+/// Locks every output subfolder among `ours` (and theirs, down the tree) that `--force` would
+/// clear: a run writing into one of them is met at its lock before anything is removed.
+fn lock_subfolders(dir: &Path, ours: &[Ours], held: &mut Vec<File>) -> Result<()> {
+    for o in ours {
+        if let Ours::Folder(n) = o {
+            let sub = dir.join(n);
+            held.push(lock(&sub)?);
+            let mut ignored = Vec::new();
+            let inner = other_runs_entries(&sub, &mut ignored)?;
+            lock_subfolders(&sub, &inner, held)?;
+        }
+    }
+    Ok(())
+}
+
+/// `p` made absolute with every link resolved, also where its last components do not exist
+/// yet (so that a folder to be created can be compared with existing ones).
+pub fn resolved(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let mut rest = Vec::new();
+    let mut base = abs.as_path();
+    loop {
+        if let Ok(c) = base.canonicalize() {
+            return rest.iter().rev().fold(c, |acc: PathBuf, n| acc.join(n));
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => return abs,
+        }
+    }
+}
+
+/// Refuses, force or not, a folder whose entries a new run would remove when one of them is or
+/// holds a file or folder that this command reads (`reads`: a merge's shard folders, a --config,
+/// an --ics file): a command never deletes its own input.
+fn refuse_removing_reads(dir: &Path, ours: &[Ours], reads: &[PathBuf]) -> Result<()> {
+    let reads: Vec<PathBuf> = reads.iter().map(|r| resolved(r)).collect();
+    for o in ours {
+        let name = match o {
+            Ours::File(n) | Ours::Folder(n) => n.as_str(),
+            Ours::Checkpoint | Ours::Remnant => CHECKPOINT_DIR,
+        };
+        let entry = resolved(&dir.join(name));
+        if let Some(r) = reads.iter().find(|r| r.starts_with(&entry)) {
+            return Err(Error::arg(
+                "--out",
+                format!(
+                    "{} holds {name}, which this command reads ({}): a run in this folder would \
+                        replace it; choose another folder",
+                    dir.display(),
+                    r.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Claims `dir` (locked by `lock`) for this run.
@@ -417,7 +574,7 @@ fn claim(dir: &Path, lock: File) -> Result<()> {
 
 fn print_warnings(warnings: &[String]) {
     for w in warnings {
-        eprintln!("gpusweep: warning: {w}");
+        crate::error::say!("gpusweep: warning: {w}");
     }
 }
 
@@ -440,13 +597,23 @@ pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Resu
 /// the temporary files a kill left are removed, nothing else (the final files are rewritten
 /// when the run completes).
 pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
-    if !is_checkpoint(&dir.join(CHECKPOINT_DIR)) {
+    let cp = dir.join(CHECKPOINT_DIR);
+    if !is_checkpoint(&cp) {
+        let remnant = std::fs::symlink_metadata(&cp).is_ok_and(|m| m.is_dir()) && is_remnant(&cp);
         return Err(Error::arg(
             "--resume",
             format!(
                 "{} holds no checkpoint to resume (it is made as a run goes and removed when it \
-                    completes)",
-                dir.display()
+                    completes){}",
+                dir.display(),
+                if remnant {
+                    format!(
+                        ": its {CHECKPOINT_DIR} is empty, left by a run killed before it computed \
+                            anything or after it completed; run the command without --resume"
+                    )
+                } else {
+                    String::new()
+                }
             ),
         ));
     }
@@ -464,6 +631,16 @@ pub fn prepare_dir_resume(dir: &Path) -> Result<()> {
 /// a named probe, created and then removed, stayed in the folder when a kill fell between the
 /// two (tests/safety.rs item6 found one).
 fn writable(dir: &Path) -> Result<()> {
+    if let Some(uid) = crate::files::foreign_link(dir) {
+        return Err(Error::arg(
+            "--out",
+            format!(
+                "{} is a symbolic link owned by another user (uid {uid}): gpusweep writes only \
+                    through links of your own; name the folder it points to, if you trust it",
+                dir.display()
+            ),
+        ));
+    }
     tempfile::tempfile_in(dir).map(drop).map_err(|e| {
         Error::arg(
             "--out",
@@ -477,8 +654,10 @@ fn writable(dir: &Path) -> Result<()> {
 /// with gpusweep's output names and no manifest) is refused, naming them, unless `force`: then
 /// exactly those are removed first, inside the folder and never through a link; the user's own
 /// files stay, and a manifest entry that names anything else is left alone with a warning. A
-/// subfolder of a folder this run claimed is listed in the parent's manifest.
-pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
+/// subfolder of a folder this run claimed is listed in the parent's manifest. Nothing that
+/// `reads` (the command's inputs) lies in is removed, force or not; a subfolder that another run
+/// holds is not cleared; a checkpoint remnant a kill left is cleared without asking.
+pub fn prepare_dir(dir: &Path, force: bool, reads: &[PathBuf]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| {
         Error::arg(
             "--out",
@@ -492,19 +671,22 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
     let held = lock(dir)?;
     let mut warnings = Vec::new();
     let old = other_runs_entries(dir, &mut warnings)?;
-    if !old.is_empty() && !force {
+    refuse_removing_reads(dir, &old, reads)?;
+    // A remnant holds no result: it is cleared without asking.
+    let results: Vec<&Ours> = old.iter().filter(|o| **o != Ours::Remnant).collect();
+    if !results.is_empty() && !force {
         print_warnings(&warnings);
-        let shown: Vec<String> = old
+        let shown: Vec<String> = results
             .iter()
             .take(4)
             .map(|o| match o {
                 Ours::File(n) => n.clone(),
                 Ours::Folder(n) => format!("{n}/"),
-                Ours::Checkpoint => format!("{CHECKPOINT_DIR}/"),
+                Ours::Checkpoint | Ours::Remnant => format!("{CHECKPOINT_DIR}/"),
             })
             .collect();
-        let more = if old.len() > 4 {
-            format!(" and {} more", old.len() - 4)
+        let more = if results.len() > 4 {
+            format!(" and {} more", results.len() - 4)
         } else {
             String::new()
         };
@@ -523,7 +705,10 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<()> {
             ),
         ));
     }
+    let mut sub_locks = Vec::new();
+    lock_subfolders(dir, &old, &mut sub_locks)?;
     remove_entries(dir, &old, &mut warnings)?;
+    drop(sub_locks);
     print_warnings(&warnings);
     let manifest = dir.join(MANIFEST);
     if manifest.exists() {
@@ -609,7 +794,7 @@ mod tests {
         }
         record_name(&dir, "basin-2400/").unwrap();
         std::fs::write(dir.join("notes.txt"), "mine").unwrap();
-        let e = prepare_dir(&dir, false).unwrap_err().to_string();
+        let e = prepare_dir(&dir, false, &[]).unwrap_err().to_string();
         assert!(
             e.contains("--out")
                 && e.contains(&dir.display().to_string())
@@ -628,7 +813,7 @@ mod tests {
             ],
             "a refusal touches nothing"
         );
-        prepare_dir(&dir, true).unwrap();
+        prepare_dir(&dir, true, &[]).unwrap();
         assert_eq!(
             names(&dir),
             ["notes.txt"],
@@ -637,8 +822,8 @@ mod tests {
         // The folder is this run's now: preparing it again, or a subfolder, is no refusal, and
         // the subfolder is listed for the next run.
         write_bytes(&dir, "run.json", b"{}").unwrap();
-        prepare_dir(&dir, false).unwrap();
-        prepare_dir(&dir.join("up"), false).unwrap();
+        prepare_dir(&dir, false, &[]).unwrap();
+        prepare_dir(&dir.join("up"), false, &[]).unwrap();
         assert_eq!(
             std::fs::read_to_string(dir.join(MANIFEST)).unwrap(),
             "run.json\nup/\n"

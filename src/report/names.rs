@@ -49,6 +49,10 @@ pub const PLOTS: &[&str] = &[
     "map_contact_loss",
 ];
 
+/// Largest key.json read: the key lists every initial condition, and an --ics file holds at
+/// most `MAX_ICS_FILE_BYTES` of them as text (JSON writes each number in about as many bytes).
+pub const MAX_KEY_BYTES: u64 = 4 << 30;
+
 /// The checkpoint folder inside a run's output folder (report::parts writes it).
 pub const CHECKPOINT_DIR: &str = ".gpusweep-parts";
 

@@ -14,6 +14,7 @@
 //! file, a part of another run or one that overlaps another is found and named.
 
 use super::atomic::{self, AtomicFile};
+use super::names::MAX_KEY_BYTES;
 use crate::error::{Error, Result};
 use crate::model::equations::{DIM, State};
 use serde::de::DeserializeOwned;
@@ -25,6 +26,15 @@ use std::path::{Path, PathBuf};
 /// The checkpoint folder inside a run's output folder.
 pub const DIR: &str = super::names::CHECKPOINT_DIR;
 const HEADER: &str = "key.json";
+
+/// Largest `.mp` read (a part's per-instance results; a chunk of 10⁶ analysed instances holds
+/// a few hundred MB).
+const MAX_PART_BYTES: u64 = 8 << 30;
+
+/// Reads the checkpoint's own file `path` (never through a link, never a FIFO or device).
+pub fn read_own(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
+    crate::files::read_own(path, limit)
+}
 
 /// One shard of a run: `index` of `count`, from 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -124,6 +134,16 @@ struct PartHead {
     seal: PartSeal,
 }
 
+/// The seal of a record kept beside the parts (a shard's shard.json): BLAKE3 of the run's
+/// `run_hash` and of the record's JSON, hex. A record edited by hand, or copied from another
+/// run's shard, no longer matches it.
+pub fn record_seal(h: &Header, record: &serde_json::Value) -> String {
+    let mut hasher = blake3::Hasher::new();
+    hasher.update(run_hash(h).as_bytes());
+    hasher.update(record.to_string().as_bytes());
+    hasher.finalize().to_hex().to_string()
+}
+
 /// The identity of a run's parts: BLAKE3 of its kind, key and size (what key.json says, less
 /// the shard and command, which differ between the shards of one run), hex.
 pub fn run_hash(h: &Header) -> String {
@@ -208,12 +228,14 @@ impl Checkpoint {
             if old.header.shard != header.shard
                 || old.header.kind != header.kind
                 || old.header.instances != header.instances
+                || old.header.group != header.group
             {
                 let shown = |h: &Header| {
                     format!(
-                        "{} of {} instances, shard {}",
+                        "{} of {} instances in units of {}, shard {}",
                         h.kind,
                         h.instances,
+                        h.group,
                         h.shard.map_or("none".into(), |s| s.label())
                     )
                 };
@@ -264,8 +286,8 @@ impl Checkpoint {
     /// Reads the checkpoint folder `dir` (a shard's, for merge): its header and complete parts.
     pub fn read(dir: &Path) -> Result<Checkpoint> {
         let path = dir.join(HEADER);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let header: Header = serde_json::from_str(&text).map_err(|e| {
+        let bytes = read_own(&path, MAX_KEY_BYTES).map_err(|e| Error::io(&path, e))?;
+        let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
             Error::arg(
                 path.display().to_string(),
                 format!("not a gpusweep checkpoint: {e}"),
@@ -374,8 +396,8 @@ impl Checkpoint {
     /// The `.mp` bytes of part `r` without their trailing hash, once that hash matches.
     fn sealed_bytes(&self, file: &str) -> std::result::Result<Vec<u8>, Damage> {
         let path = self.dir.join(file);
-        let mut bytes =
-            std::fs::read(&path).map_err(|e| Damage::Corrupt(format!("cannot be read: {e}")))?;
+        let mut bytes = read_own(&path, MAX_PART_BYTES)
+            .map_err(|e| Damage::Corrupt(format!("cannot be read: {e}")))?;
         if bytes.len() < HASH_LEN {
             return Err(Damage::Corrupt("truncated".into()));
         }
@@ -415,6 +437,7 @@ impl Checkpoint {
     pub fn verify(&self) -> Result<Vec<Bad>> {
         let run = run_hash(&self.header);
         let (n, group) = (self.header.instances, self.header.group.max(1));
+        let own = self.own_instances();
         let mut bad = Vec::new();
         let mut good: Vec<Range<u64>> = Vec::new();
         let mut mp = std::collections::BTreeSet::new();
@@ -452,6 +475,10 @@ impl Checkpoint {
                             units of {group})"
                     )))
                 }
+                Ok(()) if a < own.start || b > own.end => Some(Damage::Foreign(format!(
+                    "instances {a}..{b} are not this shard's ({}..{})",
+                    own.start, own.end
+                ))),
                 Ok(()) => good.iter().find(|g| g.start < b && a < g.end).map(|g| {
                     Damage::Foreign(format!(
                         "it overlaps part {}..{} (instances {}..{} twice)",
@@ -491,7 +518,7 @@ impl Checkpoint {
             )));
         }
         let path = self.dir.join(name(r, "samples"));
-        let f = std::fs::File::open(&path)
+        let f = crate::files::open_regular(&path, crate::files::Links::Refuse)
             .map_err(|e| Damage::Corrupt(format!("its .samples cannot be read: {e}")))?;
         let len = f.metadata().map(|m| m.len()).unwrap_or(0);
         if len != head.seal.samples_len {
@@ -514,6 +541,20 @@ impl Checkpoint {
 
     /// Verifies every part before a resumed run computes anything: a damaged part is removed
     /// (and so computed again), saying so; a foreign or overlapping part refuses the resume.
+    /// The instances this checkpoint computes: its shard's whole units, or the whole run.
+    pub fn own_instances(&self) -> Range<u64> {
+        let (n, group) = (self.header.instances, self.header.group.max(1));
+        match self.header.shard {
+            Some(s) => {
+                let units = n / group;
+                let r = s.units(units);
+                let end = if r.end == units { n } else { r.end * group };
+                r.start * group..end
+            }
+            None => 0..n,
+        }
+    }
+
     fn verify_for_resume(&self) -> Result<()> {
         let bad = self.verify()?;
         let foreign: Vec<String> = bad
@@ -534,7 +575,7 @@ impl Checkpoint {
         }
         for b in &bad {
             if b.file.ends_with(".mp") {
-                eprintln!(
+                crate::error::say!(
                     "gpusweep: part {} is damaged ({}): computing its instances again",
                     b.file,
                     b.describe().split_once(": ").map_or("", |x| x.1)
@@ -583,7 +624,8 @@ impl Checkpoint {
     /// Reads part `r`'s samples, instance by instance.
     pub fn samples(&self, r: &Range<u64>) -> Result<SamplesReader> {
         let path = self.dir.join(name(r, "samples"));
-        let f = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+        let f = crate::files::open_regular(&path, crate::files::Links::Refuse)
+            .map_err(|e| Error::io(&path, e))?;
         Ok(SamplesReader {
             path,
             reader: BufReader::with_capacity(1 << 20, f),
@@ -601,17 +643,17 @@ impl Checkpoint {
             .unwrap_or(0)
     }
 
-    /// Deletes the checkpoint (after the final files are in place).
+    /// Deletes the checkpoint (after the final files are in place). The manifest keeps listing
+    /// it: a name gpusweep wrote there, which --force finds gone. Rewriting the list was one
+    /// more step after the last file, and a kill before it left a finished folder that differed
+    /// from an uninterrupted run's.
     pub fn remove(self) -> Result<()> {
         let mut warnings = Vec::new();
         atomic::remove_checkpoint(&self.dir, &mut warnings)?;
         for w in warnings {
-            eprintln!("gpusweep: warning: {w}");
+            crate::error::say!("gpusweep: warning: {w}");
         }
-        match self.dir.parent() {
-            Some(out) => atomic::unrecord_subdir(out, DIR),
-            None => Ok(()),
-        }
+        Ok(())
     }
 }
 

@@ -17,6 +17,49 @@ pub fn html_escape(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// `s` with its control characters (a newline, an escape sequence) written as Rust escapes: text
+/// from a path, an argument or a driver reaches a page, a message or a terminal on one line and
+/// inert.
+pub fn visible(s: &str) -> String {
+    s.chars()
+        .map(|c| match c.is_control() {
+            true => c.escape_debug().to_string(),
+            false => c.to_string(),
+        })
+        .collect()
+}
+
+/// `s` as Markdown text that renders as itself: the characters that open emphasis, code, links,
+/// HTML or a table cell are backslash-escaped, `&` is an entity, control characters are shown.
+pub fn md_text(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in visible(s).chars() {
+        match c {
+            '&' => out += "&amp;",
+            '\\' | '`' | '*' | '_' | '[' | ']' | '<' | '>' | '|' | '~' | '#' | '!' => {
+                out.push('\\');
+                out.push(c);
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// `s` as one Markdown code span: fenced by one backtick more than its longest run of them
+/// (CommonMark), padded where it starts or ends with one, control characters shown.
+pub fn md_code(s: &str) -> String {
+    let s = visible(s);
+    let longest = s.split(|c| c != '`').map(str::len).max().unwrap_or(0);
+    let fence = "`".repeat(longest + 1);
+    let pad = if s.starts_with('`') || s.ends_with('`') {
+        " "
+    } else {
+        ""
+    };
+    format!("{fence}{pad}{s}{pad}{fence}")
+}
+
 impl Table {
     pub fn new(header: &[&str]) -> Table {
         Table {
@@ -32,7 +75,10 @@ impl Table {
 
     /// `| a | b |` rows under a `|---|---|` rule, each line ending in a newline.
     pub fn markdown(&self) -> String {
-        let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+        let line = |cells: &[String]| {
+            let cells: Vec<String> = cells.iter().map(|c| md_text(c)).collect();
+            format!("| {} |\n", cells.join(" | "))
+        };
         let mut s = line(&self.header);
         s += &format!("|{}\n", "---|".repeat(self.header.len()));
         for r in &self.rows {
@@ -149,7 +195,10 @@ mod tests {
     fn markdown_and_html_carry_the_same_cells() {
         let mut t = Table::new(&["a", "b<c"]);
         t.push(vec!["1".into(), "x & y".into()]);
-        assert_eq!(t.markdown(), "| a | b<c |\n|---|---|\n| 1 | x & y |\n");
+        assert_eq!(
+            t.markdown(),
+            "| a | b\\<c |\n|---|---|\n| 1 | x &amp; y |\n"
+        );
         assert_eq!(
             t.html(),
             "<table><tr><th>a</th><th>b&lt;c</th></tr>\n<tr><td>1</td><td>x &amp; \

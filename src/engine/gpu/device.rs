@@ -189,9 +189,10 @@ pub fn adapter_label(a: &wgpu::AdapterInfo) -> String {
 /// stay in memory, which the memory estimate counts even for a run that then chose the CPU.
 static PROBED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
 
-/// Whether this process has loaded GPU drivers.
-pub fn probed() -> bool {
-    PROBED.load(std::sync::atomic::Ordering::Relaxed) != 0
+/// Whether this process has loaded a Vulkan driver.
+pub fn probed_vulkan() -> bool {
+    wgpu::Backends::from_bits_truncate(PROBED.load(std::sync::atomic::Ordering::Relaxed))
+        .contains(wgpu::Backends::VULKAN)
 }
 
 /// Whether this process has loaded the GL drivers (EGL and a GL driver come on top of Vulkan's).
