@@ -757,7 +757,7 @@ def sweep(
     ic: the base initial state: 12 values (m, m/s) or a dict coordinate → value.
     config: a Config, a dict of overrides, or a TOML file's path.
     backend: 'auto', 'gpu' or 'cpu'. precision: 'f32' or 'f64' (default: f32 on a GPU, f64
-        on the CPU). method: 'rk4' (the CLI's default) or 'dop853'.
+        on the CPU). method: 'rk4' (the CLI's default) or 'adaptive' (the DOP853 reference).
     analysis: False writes only the samples and run.json (``--no-analysis``).
     out: the output folder (default: a temporary folder that lives as long as the result;
         ``report(path)`` copies its files). force, resume, shard, chunk: as on the CLI; after

@@ -197,8 +197,8 @@ def test_the_module_records_the_command_line_the_cli_would(tmp_path):
     r = gpusweep.sweep(**TINY, out=tmp_path / "py")
     argv = r.run["command"]
     assert "--method" not in argv, argv
-    r = gpusweep.sweep(**TINY, method="dop853", out=tmp_path / "py2")
-    assert r.run["command"][r.run["command"].index("--method") + 1] == "dop853"
+    r = gpusweep.sweep(**TINY, method="adaptive", out=tmp_path / "py2")
+    assert r.run["command"][r.run["command"].index("--method") + 1] == "adaptive"
 
 
 def test_report_removes_only_plain_names_inside_its_folder(tmp_path):
