@@ -54,6 +54,8 @@ table() {
     if [ "$status" != 0 ]; then
         echo "tests/run.sh: FAILED in stage: ${stage_names[-1]:-start-up} (exit status $status)"
     fi
+    # A failure beside the Python module's build ends with it, not with it still compiling.
+    [ -z "${pip_pid:-}" ] || wait "$pip_pid" 2>/dev/null || true
 }
 trap table EXIT
 
@@ -118,7 +120,11 @@ PY
 install_log=$logs/installs.log
 install_t0=$EPOCHREALTIME
 rm -f "$logs/installs.end"
+# At the lowest CPU and I/O priority: they have the build's minutes to finish in, and the build
+# is the suite's longest stage (apt's unpacking and triggers and pip took 175 s beside it).
 (
+    renice -n 19 -p "$BASHPID" >/dev/null 2>&1 || true
+    ionice -c 3 -p "$BASHPID" >/dev/null 2>&1 || true
     installs
     echo "$EPOCHREALTIME" >"$logs/installs.end"
 ) >"$install_log" 2>&1 &
@@ -163,7 +169,7 @@ begin "rustfmt"
 cargo fmt --check
 end
 begin "build and clippy: every target, once (release profile)"
-cargo test --release --locked --no-run --all-targets --timings
+cargo test --release --locked --no-run --all-targets --timings 2>&1 | tee "$logs/test-build.log"
 end
 # Where the build's time went: cargo's own report (target/cargo-timings/cargo-timing.html), its
 # slowest units here.
@@ -176,17 +182,54 @@ print("slowest units of the build (s):", ", ".join(
 PY
 wait_installs
 
+# The Python module (python/), installed with pip as docs/python.md says, in the background
+# beside the Rust tests: it compiles only its own crate (on the library just built), and cargo
+# holds the build folder's lock only while it compiles, so the test binaries below, run
+# directly and not through cargo, never wait for it.
+pip_t0=$EPOCHREALTIME
+(
+    rc=0
+    "$venv/bin/pip" install -v --disable-pip-version-check --find-links "$logs/wheels" "./python[test]" >"$logs/pip.log" 2>&1 || rc=$?
+    echo "$rc $EPOCHREALTIME" >"$logs/pip.end"
+) &
+pip_pid=$!
+
 # ---- tests ------------------------------------------------------------------------------------
-for t in "--lib" "--bins" "--test in_process" "--test end_to_end" "--test gpu" "--test library" "--doc"; do
-    begin "cargo test $t"
-    # shellcheck disable=SC2086
-    cargo test --release --locked $t
+# Each test binary as the build listed it ("Executable tests/gpu.rs (target/release/deps/…)").
+test_binary() {
+    sed -n "s|^ *Executable $1 (\(.*\))\$|\1|p" "$logs/test-build.log" | head -n 1
+}
+for t in "unittests src/lib.rs" "unittests src/main.rs" tests/in_process.rs tests/end_to_end.rs tests/gpu.rs tests/library.rs; do
+    exe=$(test_binary "$t")
+    [ -n "$exe" ] || { echo "tests/run.sh: the build listed no test binary for $t" >&2; exit 1; }
+    begin "tests: $t"
+    "$exe"
     end
 done
-begin "cargo test --test gpu, through GL (WGPU_BACKEND=gl)"
+begin "tests: tests/gpu.rs, through GL (WGPU_BACKEND=gl)"
 # naga's GLSL output on llvmpipe via EGL: f32 only, GL has no f64, and the f64 tests say so
 # and skip.
-WGPU_BACKEND=gl cargo test --release --locked --test gpu
+WGPU_BACKEND=gl "$(test_binary tests/gpu.rs)"
+end
+
+begin "waiting for the Python module's build"
+wait "$pip_pid" || true
+end
+read -r pip_rc pip_end <"$logs/pip.end"
+begin "Python module: pip install ./python (in the background beside the tests)"
+t0=$pip_t0
+end "$pip_end"
+if [ "$pip_rc" != 0 ]; then
+    tail -n 60 "$logs/pip.log"
+    exit "$pip_rc"
+fi
+grep -E '^ *(Compiling|Finished) ' "$logs/pip.log" || true
+if grep -q '^ *Compiling gpusweep v' "$logs/pip.log"; then
+    echo "tests/run.sh: the Python module's build compiled the library again" >&2
+    exit 1
+fi
+begin "cargo test --doc"
+cargo test --release --locked --doc
 end
 
 # The builds below reuse the one above: a crate compiled again means that a dependency resolves
@@ -199,19 +242,7 @@ if grep -q '^ *Compiling ' "$logs/build.log"; then
 fi
 end
 
-# The Python module (python/), installed with pip as docs/python.md says, then its pytest tests,
-# which compare it with target/release/gpusweep built above.
-begin "Python module: pip install ./python (compiles its own crate only)"
-if ! "$venv/bin/pip" install -v --disable-pip-version-check --find-links "$logs/wheels" "./python[test]" >"$logs/pip.log" 2>&1; then
-    tail -n 60 "$logs/pip.log"
-    exit 1
-fi
-grep -E '^ *(Compiling|Finished) ' "$logs/pip.log" || true
-if grep -q '^ *Compiling gpusweep v' "$logs/pip.log"; then
-    echo "tests/run.sh: the Python module's build compiled the library again" >&2
-    exit 1
-fi
-end
+# The Python module's tests compare it with target/release/gpusweep built above.
 begin "pytest python/tests"
 GPUSWEEP_BIN="$(realpath "$target")/release/gpusweep" "$venv/bin/python" -m pytest -q python/tests
 end
