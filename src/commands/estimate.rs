@@ -140,9 +140,23 @@ pub fn default_chunk(engine: &dyn Engine, instances: u64) -> u64 {
     }
 }
 
+/// The command an estimate is for: what it keeps and writes per instance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// Writes poincare.csv, draws the diagram and integrates the dense windows.
+    Sweep,
+    Map,
+    /// `windowed`: the points stop early on a known attractor and are read window by window
+    /// (basin_points), so no point's whole record is on the host at once.
+    Basin {
+        windowed: bool,
+    },
+}
+
 /// The estimate for `spec` on `engine`.
 pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
-    estimate_for(spec, engine, spec.instance_count(), !spec.map, false)
+    let kind = if spec.map { Kind::Map } else { Kind::Sweep };
+    estimate_for(spec, engine, spec.instance_count(), kind)
 }
 
 /// A map cell's kept returns for the attractor marks (analysis::attractors::MARK_POINTS pairs of
@@ -150,21 +164,14 @@ pub fn estimate(spec: &SweepSpec, engine: &dyn Engine) -> Estimate {
 const BASIN_MARK_BYTES: u64 = crate::analysis::attractors::MARK_POINTS as u64 * 2 * 9 + 64;
 
 /// The estimate for a basin of `points` initial conditions (no samples written: one basin.csv
-/// row and one summary each); `early`: the points stop on a known attractor, read window by
-/// window (basin_points), so no point's whole record is on the host at once.
+/// row and one summary each); `early`: the points stop on a known attractor (Kind::Basin).
 pub fn estimate_basin(spec: &SweepSpec, engine: &dyn Engine, points: u64, early: bool) -> Estimate {
-    estimate_for(spec, engine, points, false, early)
+    estimate_for(spec, engine, points, Kind::Basin { windowed: early })
 }
 
-/// `n` instances of `spec`'s schedule on `engine`; a sweep (`sweep_outputs`) also writes
-/// poincare.csv, draws the diagram and integrates the dense windows, a map or basin does not.
-fn estimate_for(
-    spec: &SweepSpec,
-    engine: &dyn Engine,
-    n: u64,
-    sweep_outputs: bool,
-    windowed: bool,
-) -> Estimate {
+/// `n` instances of `spec`'s schedule on `engine`, for the command `kind`.
+fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, kind: Kind) -> Estimate {
+    let sweep_outputs = kind == Kind::Sweep;
     let s = spec.engine.sched;
     let record = s.record_revs.max(1) as u64;
     let section_points = record.min(SECTION_SAMPLES as u64);
@@ -176,7 +183,7 @@ fn estimate_for(
     let batch = (engine.batch_size() as u64).min(chunk);
     // A result's samples are on the host twice while a batch is read (its own f64 states and
     // what is streamed into the part): 215 bytes a revolution measured, about 300 besides.
-    let per_result = if windowed {
+    let per_result = if kind == (Kind::Basin { windowed: true }) {
         0
     } else {
         record * HOST_RECORD + 300
@@ -220,38 +227,37 @@ fn estimate_for(
         + batch * per_result
         + chunk * (size_of::<Instance>() as u64 + 64);
     if analysed {
-        memory += if sweep_outputs {
-            0
-        } else if spec.map {
-            MAP_ANALYSIS_MEMORY
-        } else {
-            BASIN_ANALYSIS_MEMORY
-        } + if gpu { GPU_ANALYSIS_MEMORY } else { 0 };
-        if sweep_outputs {
-            // Each analysed instance's summary, sets and diagram points, and the dense windows
-            // of a group.
-            memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
-            let window = DENSE_REVS * s.steps_per_rev as u64 * 8;
-            let lyap = spec.lyapunov_revs.unwrap_or(0);
-            let in_tail = engine.follows_tail() && tail_plan(lyap, n <= DENSE_LIMIT).1;
-            // The dense windows are integrated and reduced before the plots and pages are
-            // made: the larger of the two counts (201 speeds with --lyapunov-revs 20, windows
-            // apart from the tail: 41.1 MB peak, of which 26 MB windows).
-            let windows = if in_tail {
-                // Each result of a chunk holds its tail (x_p once a revolution, a reduced
-                // spectrum of about 4·DENSE_REVS lines); each worker one block of windows.
-                memory += chunk * (lyap as u64 * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
-                rayon::current_num_threads() as u64 * 8 * window
-            } else if n <= DENSE_LIMIT {
-                n.min(DENSE_GROUP as u64) * window
-            } else {
-                0
-            };
-            memory += windows.max(SWEEP_ANALYSIS_MEMORY);
-        } else if spec.map {
-            memory += n * (size_of::<Summary>() as u64 + 4000 + BASIN_MARK_BYTES);
-        } else {
-            memory += n * BASIN_POINT_MEMORY;
+        if gpu {
+            memory += GPU_ANALYSIS_MEMORY;
+        }
+        match kind {
+            Kind::Sweep => {
+                // Each analysed instance's summary, sets and diagram points, and the dense windows
+                // of a group.
+                memory += n * (ANALYSED_INSTANCE + record * ANALYSED_RECORD);
+                let window = DENSE_REVS * s.steps_per_rev as u64 * 8;
+                let lyap = spec.lyapunov_revs.unwrap_or(0);
+                let in_tail = engine.follows_tail() && tail_plan(lyap, n <= DENSE_LIMIT).1;
+                // The dense windows are integrated and reduced before the plots and pages are
+                // made: the larger of the two counts (201 speeds with --lyapunov-revs 20, windows
+                // apart from the tail: 41.1 MB peak, of which 26 MB windows).
+                let windows = if in_tail {
+                    // Each result of a chunk holds its tail (x_p once a revolution, a reduced
+                    // spectrum of about 4·DENSE_REVS lines); each worker one block of windows.
+                    memory += chunk * (lyap as u64 * 8 + (4 * DENSE_REVS + 1) * 16 + 300);
+                    rayon::current_num_threads() as u64 * 8 * window
+                } else if n <= DENSE_LIMIT {
+                    n.min(DENSE_GROUP as u64) * window
+                } else {
+                    0
+                };
+                memory += windows.max(SWEEP_ANALYSIS_MEMORY);
+            }
+            Kind::Map => {
+                memory += MAP_ANALYSIS_MEMORY
+                    + n * (size_of::<Summary>() as u64 + 4000 + BASIN_MARK_BYTES);
+            }
+            Kind::Basin { .. } => memory += BASIN_ANALYSIS_MEMORY + n * BASIN_POINT_MEMORY,
         }
     }
     let row = if engine.precision() == Precision::F32 {
@@ -269,16 +275,18 @@ fn estimate_for(
     // the marks fill its plot) and a waterfall spectrum per picked speed.
     let mut output = RUN_FILES + samples;
     if analysed {
-        output += if sweep_outputs {
-            n * ANALYSED_ROWS
-                + PAGE_FILES
-                + (n * record * SVG_POINT).min(SVG_MOST)
-                + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED
-                + (MAX_SECTION_PANELS as u64).min(n) * section_points * SECTION_POINT
-        } else if spec.map {
-            MAP_FILES + n * MAP_CELL
-        } else {
-            BASIN_FILES + n * BASIN_POINT + (n * BASIN_PLOT_POINT).min(BASIN_PLOT_MOST)
+        output += match kind {
+            Kind::Sweep => {
+                n * ANALYSED_ROWS
+                    + PAGE_FILES
+                    + (n * record * SVG_POINT).min(SVG_MOST)
+                    + n.min(WATERFALL_SPEEDS as u64) * WATERFALL_SPEED
+                    + (MAX_SECTION_PANELS as u64).min(n) * section_points * SECTION_POINT
+            }
+            Kind::Map => MAP_FILES + n * MAP_CELL,
+            Kind::Basin { .. } => {
+                BASIN_FILES + n * BASIN_POINT + (n * BASIN_PLOT_POINT).min(BASIN_PLOT_MOST)
+            }
         };
     }
     // Parts: the samples as binary f64 with a 20-byte head per instance, and each instance's
@@ -295,14 +303,11 @@ fn estimate_for(
     };
     let checkpoint = part_samples
         + kept_sections
-        + if !analysed {
-            0
-        } else if sweep_outputs {
-            n * (SWEEP_PART_INSTANCE + record * SWEEP_PART_RECORD)
-        } else if spec.map {
-            n * SWEEP_PART_INSTANCE
-        } else {
-            n * BASIN_PART_POINT
+        + match (analysed, kind) {
+            (false, _) => 0,
+            (true, Kind::Sweep) => n * (SWEEP_PART_INSTANCE + record * SWEEP_PART_RECORD),
+            (true, Kind::Map) => n * SWEEP_PART_INSTANCE,
+            (true, Kind::Basin { .. }) => n * BASIN_PART_POINT,
         };
     // A tail holds the dense window; an engine without one integrates it after the first round.
     let in_tail = engine.follows_tail()

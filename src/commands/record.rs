@@ -171,7 +171,7 @@ pub fn finish_shard(
 pub fn read_shard_record(cp: &Checkpoint) -> Result<ShardRecord> {
     let path = cp.dir.join(SHARD_RECORD);
     // A shard record is a few kB: a larger one is no record of ours.
-    let text = crate::report::parts::read_own(&path, 1 << 24).map_err(|_| {
+    let text = crate::files::read_own(&path, 1 << 24).map_err(|_| {
         Error::arg(
             "merge",
             format!(

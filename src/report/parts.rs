@@ -31,11 +31,6 @@ const HEADER: &str = "key.json";
 /// a few hundred MB).
 const MAX_PART_BYTES: u64 = 8 << 30;
 
-/// Reads the checkpoint's own file `path` (never through a link, never a FIFO or device).
-pub fn read_own(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
-    crate::files::read_own(path, limit)
-}
-
 /// One shard of a run: `index` of `count`, from 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -286,7 +281,8 @@ impl Checkpoint {
     /// Reads the checkpoint folder `dir` (a shard's, for merge): its header and complete parts.
     pub fn read(dir: &Path) -> Result<Checkpoint> {
         let path = dir.join(HEADER);
-        let bytes = read_own(&path, MAX_KEY_BYTES).map_err(|e| Error::io(&path, e))?;
+        let bytes =
+            crate::files::read_own(&path, MAX_KEY_BYTES).map_err(|e| Error::io(&path, e))?;
         let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
             Error::arg(
                 path.display().to_string(),
@@ -396,7 +392,7 @@ impl Checkpoint {
     /// The `.mp` bytes of part `r` without their trailing hash, once that hash matches.
     fn sealed_bytes(&self, file: &str) -> std::result::Result<Vec<u8>, Damage> {
         let path = self.dir.join(file);
-        let mut bytes = read_own(&path, MAX_PART_BYTES)
+        let mut bytes = crate::files::read_own(&path, MAX_PART_BYTES)
             .map_err(|e| Damage::Corrupt(format!("cannot be read: {e}")))?;
         if bytes.len() < HASH_LEN {
             return Err(Damage::Corrupt("truncated".into()));
