@@ -967,6 +967,7 @@ fn a_log_without_a_terminal_gets_progress_lines() {
         "samples",
         "plotting",
         "pages",
+        "settling",
     ];
     assert!(
         lines
@@ -1014,7 +1015,8 @@ fn run_json_says_where_the_time_goes() {
             "checkpoint",
             "samples",
             "plots",
-            "pages"
+            "pages",
+            "settling"
         ]
     );
     let wall = |n: &str| {
@@ -1102,7 +1104,7 @@ fn each_command_shows_its_own_defaults() {
     let orbit = help(&["orbit"]);
     assert_eq!(
         (&orbit.0[..], &orbit.1[..], &orbit.2[..]),
-        ("500", "400", "200")
+        ("500", "200", "200")
     );
     let map = help(&["map"]);
     assert_eq!((&map.0[..], &map.1[..]), ("500", "200"));

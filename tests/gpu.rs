@@ -1349,3 +1349,23 @@ fn buffers_are_pooled_across_kernel_runs_without_leaking_one_run_into_the_next()
     );
     assert!(after.reused > mid.reused);
 }
+
+#[path = "settling_check.rs"]
+mod settling_check;
+
+#[test]
+fn on_the_gpu_a_record_that_has_not_settled_continues_and_one_that_cannot_is_flagged() {
+    // The rule of tests/settling.rs, with every record, continuation and Benettin round in the
+    // kernel (f64 where the adapter has it: the 2216 rad/s lock's λ1 is −0.0099 a revolution).
+    let Some(g) = gpu(false) else { return };
+    let precision = if g.has_f64 {
+        Precision::F64
+    } else {
+        Precision::F32
+    };
+    drop(g);
+    settling_check::check_two_slow_speeds(settling_check::default_engine(
+        gpusweep::engine::backend::BackendChoice::Gpu,
+        precision,
+    ));
+}

@@ -10,4 +10,6 @@ mod layers;
 mod paper_like;
 mod physics;
 mod reference_independent;
+mod settling;
+mod settling_check;
 mod spectrum;

@@ -485,6 +485,10 @@ fn gpu_fault_keeps_the_checkpoint_and_the_cpu_finishes_the_run() {
         "2000:2060:5",
         "--transient-revs",
         "60",
+        // No instance continues to settle: the injected fault counts the kernel runs of the
+        // chunks themselves.
+        "--max-transient-revs",
+        "60",
         "--record-revs",
         "20",
         "--lyapunov-revs",

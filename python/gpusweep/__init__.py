@@ -341,12 +341,13 @@ class _Call:
         text = ",".join(names) + "\n" + "".join(",".join(_number(v) for v in r) + "\n" for r in rows)
         self.opt("--ics", "file:" + self.file("ics.csv", text))
 
-    def schedule(self, steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs) -> None:
+    def schedule(self, steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs, max_transient_revs) -> None:
         self.opt("--steps-per-rev", steps_per_rev)
         self.opt("--transient-revs", transient_revs)
         self.opt("--record-revs", record_revs)
         self.opt("--lyapunov-revs", lyapunov_revs)
         self.opt("--lyapunov-max-revs", lyapunov_max_revs)
+        self.opt("--max-transient-revs", max_transient_revs)
 
     def engine(self, method, precision, rtol, atol, backend, dispatch_steps, devices, gpu_backend) -> None:
         self.opt("--method", method)
@@ -727,6 +728,7 @@ def sweep(
     record_revs: Optional[int] = None,
     lyapunov_revs: Optional[int] = None,
     lyapunov_max_revs: Optional[int] = None,
+    max_transient_revs: Optional[int] = None,
     rtol: Optional[float] = None,
     atol: Optional[float] = None,
     dispatch_steps: Optional[int] = None,
@@ -776,7 +778,7 @@ def sweep(
         c.opt("--param", _param(name, values))
     c.model(config, ic)
     c.ics(ics)
-    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs)
+    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs, max_transient_revs)
     c.engine(method, precision, rtol, atol, backend, dispatch_steps, devices, gpu_backend)
     c.opt("--diagram", diagram)
     c.opt("--continuation", continuation)
@@ -804,6 +806,7 @@ def orbit(
     record_revs: Optional[int] = None,
     lyapunov_revs: Optional[int] = None,
     lyapunov_max_revs: Optional[int] = None,
+    max_transient_revs: Optional[int] = None,
     dense_revs: Optional[int] = None,
     plot_revs: Optional[int] = None,
     linear_spectrum: bool = False,
@@ -819,7 +822,7 @@ def orbit(
     c = _Call("orbit")
     c.opt("--speed", speed, _number)
     c.model(config, ic)
-    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs)
+    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs, max_transient_revs)
     c.opt("--dense-revs", dense_revs)
     c.opt("--plot-revs", plot_revs)
     c.flag("--linear-spectrum", linear_spectrum)
@@ -845,6 +848,7 @@ def basin(
     record_revs: Optional[int] = None,
     lyapunov_revs: Optional[int] = None,
     lyapunov_max_revs: Optional[int] = None,
+    max_transient_revs: Optional[int] = None,
     rtol: Optional[float] = None,
     atol: Optional[float] = None,
     dispatch_steps: Optional[int] = None,
@@ -866,7 +870,7 @@ def basin(
     c.opt("--x", x, lambda a: _axis("x", a))
     c.opt("--y", y, lambda a: _axis("y", a))
     c.model(config, ic)
-    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs)
+    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs, max_transient_revs)
     c.engine(method, precision, rtol, atol, backend, dispatch_steps, devices, gpu_backend)
     c.flag("--full-length", full_length)
     c.opt("--shard", shard)
@@ -890,6 +894,7 @@ def map(
     record_revs: Optional[int] = None,
     lyapunov_revs: Optional[int] = None,
     lyapunov_max_revs: Optional[int] = None,
+    max_transient_revs: Optional[int] = None,
     rtol: Optional[float] = None,
     atol: Optional[float] = None,
     dispatch_steps: Optional[int] = None,
@@ -912,7 +917,7 @@ def map(
         c.opt("--param", _param(name, values))
     c.model(config, ic)
     c.ics(ics)
-    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs)
+    c.schedule(steps_per_rev, transient_revs, record_revs, lyapunov_revs, lyapunov_max_revs, max_transient_revs)
     c.engine(method, precision, rtol, atol, backend, dispatch_steps, devices, gpu_backend)
     c.opt("--format", format)
     c.opt("--shard", shard)

@@ -11,6 +11,7 @@ pub mod lyapunov;
 pub mod lyapunov_spectrum;
 pub mod recurrence;
 pub mod regimes;
+pub mod settle;
 pub mod spectrum;
 pub mod summary;
 pub mod torus;

@@ -7,6 +7,7 @@ use super::classify::{
 };
 use super::indicators::{pieces, zero_one_k};
 use super::lyapunov::{Benettin, LyapunovEstimate};
+use super::settle::Settling;
 use super::spectrum::{amplitude_spectrum, dominant_lines};
 use super::torus::ball_pass_rotation;
 use crate::engine::backend::Engine;
@@ -28,6 +29,10 @@ pub struct AnalysisSettings {
     pub d0: f64,
     /// Longest Benettin run an open verdict is extended to (revolutions).
     pub max_revs: u32,
+    /// Latest revolution a record may start at while its instance settles
+    /// (commands::settling); at most the schedule's transient means no instance continues.
+    #[serde(default)]
+    pub max_transient_revs: u64,
     #[serde(skip)]
     pub thresholds: Thresholds,
 }
@@ -41,6 +46,7 @@ impl AnalysisSettings {
             lyapunov_revs,
             d0,
             max_revs: MAX_LYAPUNOV_REVS,
+            max_transient_revs: MAX_TRANSIENT_REVS,
             thresholds: Thresholds::default(),
         }
     }
@@ -162,6 +168,10 @@ pub struct Summary {
     pub loads: Option<Loads>,
     /// Peak ball deflection over the record window, m (what `ModelRange` bounds).
     pub peak_deflection_m: f64,
+    /// How the record came to be judged (commands::settling); None where no settling ran (a
+    /// checkpoint written before it).
+    #[serde(default)]
+    pub settling: Option<Settling>,
 }
 
 impl Summary {
@@ -270,11 +280,17 @@ fn summarize(
         } else {
             f64::NAN
         },
+        settling: None,
     }
 }
 
 /// Most revolutions a Benettin run is extended to while its verdict stays open, by default.
 pub const MAX_LYAPUNOV_REVS: u32 = 3200;
+
+/// Latest revolution a record may start at while its instance settles, by default
+/// (--max-transient-revs): the default preset's slowest contraction near its flip (λ1 = −3.5
+/// 1/s at 2216 rad/s) needs about 1,300 revolutions, eight default transients are 4,000.
+pub const MAX_TRANSIENT_REVS: u64 = 4000;
 
 /// Most instances whose Benettin rounds run at once (their continued x_p, up to MAX_K01_SAMPLES
 /// values each, is on the host meanwhile).

@@ -166,6 +166,12 @@ struct ScheduleArgs {
     /// but not by 3 standard errors. Set it to --lyapunov-revs for no extension.
     #[arg(long, default_value_t = crate::analysis::summary::MAX_LYAPUNOV_REVS)]
     lyapunov_max_revs: u32,
+    /// Latest revolution a record may start at while its response settles: an instance whose
+    /// record has not settled (its halves differ, or λ1's contraction leaves more than 1 % of
+    /// its extent) continues from the record's end until it settles or would pass this; one
+    /// still unsettled is flagged. At most --transient-revs: no instance continues.
+    #[arg(long, default_value_t = crate::analysis::summary::MAX_TRANSIENT_REVS)]
+    max_transient_revs: u64,
 }
 
 /// A command's default run lengths: transient, recorded and Lyapunov revolutions.
@@ -173,7 +179,8 @@ struct RunLengths(u64, u32, u32);
 
 const SWEEP_LENGTHS: RunLengths = RunLengths(500, 200, 200);
 const BASIN_LENGTHS: RunLengths = RunLengths(300, 64, 100);
-const ORBIT_LENGTHS: RunLengths = RunLengths(500, 400, 200);
+/// An orbit records what a sweep does, so that its verdict is a sweep's at that speed.
+const ORBIT_LENGTHS: RunLengths = RunLengths(500, 200, 200);
 
 impl RunLengths {
     /// Shows these as the defaults of the run-length options of `cmd`.
@@ -192,7 +199,7 @@ impl RunLengths {
 
 impl Cli {
     /// The command line, each command's help showing its own run-length defaults (a basin's
-    /// 300 transient revolutions, an orbit's 400 recorded ones).
+    /// 300 transient and 64 recorded revolutions).
     pub fn command_with_defaults() -> clap::Command {
         use clap::CommandFactory;
         let cmd = SWEEP_LENGTHS.show(Cli::command());
@@ -311,6 +318,8 @@ struct Ensemble {
     engine: EngineSpec,
     /// Lyapunov revolutions: the first round, and the most a verdict may extend to.
     lyapunov: (u32, u32),
+    /// --max-transient-revs.
+    max_transient_revs: u64,
 }
 
 impl EnsembleArgs {
@@ -322,6 +331,7 @@ impl EnsembleArgs {
             ic,
             engine: self.engine.spec(sched)?,
             lyapunov: (lyapunov_revs, max_revs),
+            max_transient_revs: self.schedule.max_transient_revs,
         })
     }
 }
@@ -428,6 +438,7 @@ impl SweepArgs {
             ic,
             engine,
             lyapunov: (lyapunov_revs, lyapunov_max_revs),
+            max_transient_revs,
         } = self.ensemble.load(SWEEP_LENGTHS)?;
         let ics = match &self.ics {
             Some(spec) => parse_ics(spec, ic)?,
@@ -451,6 +462,7 @@ impl SweepArgs {
             quiet: self.quiet,
             lyapunov_revs: (!self.no_analysis).then_some(lyapunov_revs),
             lyapunov_max_revs,
+            max_transient_revs,
             diagram: coord_index(&self.diagram).expect("clap checked the name"),
             continuation: self.continuation.map(Into::into),
             basins: BasinRequest {
@@ -578,6 +590,7 @@ impl BasinArgs {
             ic: base,
             engine,
             lyapunov: (lyapunov_revs, lyapunov_max_revs),
+            max_transient_revs,
         } = self.ensemble.load(BASIN_LENGTHS)?;
         let (x, y) = (parse_axis("--x", &self.x)?, parse_axis("--y", &self.y)?);
         let mut sweep = SweepSpec::analysed(
@@ -590,6 +603,7 @@ impl BasinArgs {
             self.quiet,
         );
         sweep.reads = self.ensemble.model.reads(None);
+        sweep.max_transient_revs = max_transient_revs;
         self.run.apply(&mut sweep)?;
         let spec = BasinSpec {
             early_stop: !self.full_length,
@@ -642,6 +656,7 @@ impl MapArgs {
             ic,
             engine,
             lyapunov: (lyapunov_revs, lyapunov_max_revs),
+            max_transient_revs,
         } = self.ensemble.load(SWEEP_LENGTHS)?;
         let ics = match &self.ics {
             Some(spec) => parse_ics(spec, ic)?,
@@ -649,6 +664,7 @@ impl MapArgs {
         };
         let mut spec = SweepSpec {
             map: true,
+            max_transient_revs,
             format: self.format.into(),
             reads: self.ensemble.model.reads(self.ics.as_deref()),
             ..SweepSpec::analysed(
@@ -690,6 +706,7 @@ impl OrbitArgs {
             spectrum_db: !self.linear_spectrum,
             lyapunov_revs,
             lyapunov_max_revs,
+            max_transient_revs: self.schedule.max_transient_revs,
             lyapunov_spectrum: self.lyapunov_spectrum,
             spectrum_backend: self.spectrum_backend.into(),
             gpu_api: self.gpu_backend.into(),

@@ -220,6 +220,41 @@ fn assemble_parts(pass: &Pass, cps: &[&Checkpoint]) -> Result<Assembled> {
     Ok((g, files, backends.computed_by(), kept))
 }
 
+/// What settling did, for the report's first paragraph: how many instances continued past the
+/// transient and how many had not settled by --max-transient-revs (empty where none continued).
+fn settling_sentence(rows: &[Summary], transient: u64) -> String {
+    let continued = rows
+        .iter()
+        .filter(|r| r.settling.is_some_and(|s| s.transient_revs > transient))
+        .count();
+    let unsettled = rows
+        .iter()
+        .filter(|r| r.settling.is_some_and(|s| !s.settled()))
+        .count();
+    let longest = rows
+        .iter()
+        .filter_map(|r| r.settling.map(|s| s.transient_revs))
+        .max()
+        .unwrap_or(transient);
+    let mut c = String::new();
+    if continued > 0 {
+        c += &format!(
+            " {continued} of {} instances had not settled after {transient} revolutions and \
+                continued (up to {longest} before their records; transient_revs and settling in \
+                summary.csv).",
+            rows.len()
+        );
+    }
+    if unsettled > 0 {
+        c += &format!(
+            " {unsettled} of {} instances had still not settled by --max-transient-revs: their \
+                classes are flagged unsettled and open no regime or bifurcation.",
+            rows.len()
+        );
+    }
+    c
+}
+
 /// The run description at the head of regimes.md and index.html. The regime table follows the
 /// first initial condition of the first parameter cell, so the line says which those are.
 fn context_line(spec: &SweepSpec, info: &BackendInfo, precision: Precision) -> String {
@@ -374,6 +409,7 @@ fn finish_pass(
                 MODEL_RANGE.displacement_m * 1e3
             );
         }
+        c += &settling_sentence(&g.summaries, spec.engine.sched.transient_revs);
         let mut why: Vec<(&'static str, usize)> = Vec::new();
         for r in g
             .summaries

@@ -201,6 +201,7 @@ pub fn run_basin(cfg: &Config, spec: &BasinSpec) -> Result<BasinRecord> {
     let precision = engines[0].precision();
     let set = AnalysisSettings {
         max_revs: sw.lyapunov_max_revs,
+        max_transient_revs: sw.max_transient_revs,
         ..AnalysisSettings::for_precision(precision, sw.lyapunov_revs.unwrap_or(100))
     };
     let key = BasinKey {

@@ -21,17 +21,19 @@
 //! same chunks gives the same files as one run.
 
 use super::phases::{Phase, Phases};
+use super::settling::{Batch, Rule, settle};
 use crate::analysis::attractors::{GroupTol, Grouper, MARK_POINTS, Thinned, thinned};
 use crate::analysis::classify::Motion;
 use crate::analysis::coexistence::{COMPARED, grouper};
 use crate::analysis::recurrence::{Neighbourhood, lies_on, recurrent, recurs};
+use crate::analysis::settle::Settling;
 use crate::analysis::summary::{
     AnalysisSettings, Summary, lyapunov_chunk, lyapunov_inputs, scaled, summarize_chunk,
 };
 use crate::engine::backend::Engine;
 use crate::error::Result;
-use crate::integrate::ensemble::{Instance, Schedule};
-use crate::model::equations::{State, cage_phase_at_rev};
+use crate::integrate::ensemble::{Instance, Schedule, Tracking};
+use crate::model::equations::State;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -148,13 +150,18 @@ pub fn full_length(engine: &mut dyn Engine, insts: &[Instance], job: &Job) -> Re
     Ok(full_length_kept(engine, insts, job, false)?.0)
 }
 
-/// `full_length`, and with `keep` each point's recorded returns (empty for a failed one).
+/// A point's recorded returns and the revolution of the last one, from the point's start.
+type Record = (u64, Vec<State<f64>>);
+
+/// `full_length`, and with `keep` each point's recorded returns (empty for a failed one) with
+/// the revolution of its last one (later than the schedule's where the point continued to
+/// settle).
 fn full_length_kept(
     engine: &mut dyn Engine,
     insts: &[Instance],
     job: &Job,
     keep: bool,
-) -> Result<(BasinPart, Vec<Vec<State<f64>>>)> {
+) -> Result<(BasinPart, Vec<Record>)> {
     let (ph, set, progress) = (job.phases, job.set, job.progress);
     let next = job.sched.total_revs();
     let batch = engine.batch_size().max(1);
@@ -170,23 +177,48 @@ fn full_length_kept(
             inputs.extend(lyapunov_inputs(&insts[r.clone()], &results, set))
         });
     }
-    let l = ph.time(Phase::Lyapunov, || {
+    let mut l = ph.time(Phase::Lyapunov, || {
         lyapunov_chunk(engine, insts, &inputs, next, set, None, progress)
     })?;
     let mut part = BasinPart::default();
     let mut records = Vec::new();
     let (cx, cy) = job.coords;
+    let track = Tracking::default();
+    let rule = Rule {
+        sched: job.sched,
+        set,
+        track: &track,
+    };
     for r in batches {
-        let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+        let mut results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+        // A point settles as a sweep's instance does: those that have not continue.
+        let mut settled_insts = insts[r.clone()].to_vec();
+        let (settling, _) = ph.time(Phase::Settling, || {
+            settle(
+                engine,
+                &rule,
+                Batch {
+                    insts: &mut settled_insts,
+                    results: &mut results,
+                    est: &mut l.est[r.clone()],
+                    xp: &mut l.xp[r.clone()],
+                    dense: &mut l.dense[r.clone()],
+                },
+                progress,
+            )
+        })?;
         let _analysis = ph.enter(Phase::Analysis);
-        let batch_rows = summarize_chunk(
-            &insts[r.clone()],
+        let mut batch_rows = summarize_chunk(
+            &settled_insts,
             &results,
             &l.est[r.clone()],
             &l.xp[r.clone()],
             set,
         );
-        for ((inst, res), row) in insts[r].iter().zip(&results).zip(&batch_rows) {
+        for (row, s) in batch_rows.iter_mut().zip(&settling) {
+            row.settling = Some(*s);
+        }
+        for ((inst, res), row) in settled_insts.iter().zip(&results).zip(&batch_rows) {
             part.sets
                 .push((row.motion, thinned(&scaled(inst, &res.samples), COMPARED)));
             let last = &res.samples[res.samples.len().saturating_sub(MARK_POINTS)..];
@@ -194,7 +226,15 @@ fn full_length_kept(
                 .push(last.iter().map(|s| [s[cx], s[cy]]).collect());
         }
         if keep {
-            records.extend(results.into_iter().map(|r| r.samples));
+            // The revolution of each record's last sample, from the point's start.
+            let last_rev =
+                |s: &Settling| s.transient_revs + job.sched.record_revs.max(1) as u64 - 1;
+            records.extend(
+                results
+                    .into_iter()
+                    .zip(&settling)
+                    .map(|(r, s)| (last_rev(s), r.samples)),
+            );
         }
         part.rows.extend(batch_rows);
     }
@@ -220,18 +260,6 @@ type Onward = (usize, Vec<Vec<f64>>, State<f64>, u64);
 
 /// A point that ran at full length: its row, set and marks.
 type FullPoint = (Summary, (Motion, Thinned), Vec<[f64; 2]>);
-
-/// `inst` continued from `state` at the start of revolution `rev`: the forcing is at phase 0
-/// there, and the cage has turned by `rev` revolutions' worth (from the integer count, so that
-/// no time accumulates).
-fn continued(inst: &Instance, state: State<f64>, rev: u64) -> Instance {
-    let turned = cage_phase_at_rev(inst.params.cage_ratio, rev);
-    Instance {
-        state0: state,
-        cage_phase0: (inst.cage_phase0 + turned).rem_euclid(std::f64::consts::TAU),
-        ..inst.clone()
-    }
-}
 
 /// Scaled returns reduced to the compared components.
 fn reduced_recent(recent: &[State<f64>]) -> Vec<Vec<f64>> {
@@ -294,7 +322,7 @@ pub fn windowed(
     while !walkers.is_empty() {
         let ws: Vec<Instance> = walkers
             .iter()
-            .map(|w| continued(&insts[w.i], w.state, w.rev))
+            .map(|w| insts[w.i].continued(w.state, w.rev))
             .collect();
         let mut pending = ph.time(Phase::Integration, || window.integrate(&ws, &uncounted))?;
         let batch = window.batch_size().max(1);
@@ -396,7 +424,9 @@ pub fn windowed(
         // Each newly confirmed attractor: its point, its set so far, and where its trajectory
         // goes on from (the last recorded state, at the record's last revolution).
         let mut onward: Vec<Onward> = Vec::new();
-        for ((&(i, _), ((row, set), end)), record) in to_full.iter().zip(points).zip(&records) {
+        for ((&(i, _), ((row, set), end)), (last_rev, record)) in
+            to_full.iter().zip(points).zip(&records)
+        {
             // A full-length set that recurs is an attractor's: later points may stop on it,
             // unless a confirmed neighbourhood already holds it (or one confirmed with it).
             // At most MAX_SCOUTS at once: a later window confirms the rest.
@@ -409,7 +439,7 @@ pub fn windowed(
                 && !known.iter().any(|(_, n)| n.near(&own))
                 && !onward.iter().any(|(_, c, _, _)| lies_on(&own, c, tol))
             {
-                onward.push((i, own, *last, job.sched.total_revs()));
+                onward.push((i, own, *last, *last_rev));
             }
             full[i] = Some((row, set, end));
         }
@@ -421,7 +451,7 @@ pub fn windowed(
         for _ in 0..if onward.is_empty() { 0 } else { windows } {
             let ws: Vec<Instance> = onward
                 .iter()
-                .map(|&(i, _, s, rev)| continued(&insts[i], s, rev))
+                .map(|&(i, _, s, rev)| insts[i].continued(s, rev))
                 .collect();
             let mut pending = ph.time(Phase::Integration, || window.integrate(&ws, &uncounted))?;
             let results = ph.time(Phase::Integration, || pending.take(0..ws.len()))?;

@@ -230,6 +230,10 @@ fn estimate_for(spec: &SweepSpec, engine: &dyn Engine, n: u64, kind: Kind) -> Es
         if gpu {
             memory += GPU_ANALYSIS_MEMORY;
         }
+        // Settling continues a batch's unsettled instances beside the batch (at most all of it).
+        if spec.max_transient_revs >= s.transient_revs + s.total_revs() {
+            memory += batch * per_result;
+        }
         match kind {
             Kind::Sweep => {
                 // Each analysed instance's summary, sets and diagram points, and the dense windows

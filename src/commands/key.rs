@@ -76,6 +76,9 @@ impl RunKey {
             out,
             quiet,
         );
+        spec.max_transient_revs = self
+            .analysis
+            .map_or(spec.max_transient_revs, |a| a.max_transient_revs);
         spec.lyapunov_revs = self.analysis.map(|a| a.lyapunov_revs);
         spec.diagram = self.diagram;
         spec.map = self.map;

@@ -19,6 +19,7 @@ pub mod phases;
 pub mod progress;
 pub mod record;
 pub mod resume;
+pub mod settling;
 pub mod spec;
 pub mod stop;
 pub mod sweep;

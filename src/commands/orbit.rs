@@ -3,16 +3,18 @@
 //! amplitude spectrum, and its motion class with the largest Lyapunov exponent (CPU, f64 RK4); with
 //! --lyapunov-spectrum the leading exponents, on the CPU or in the GPU kernel.
 
+use super::settling::{Batch, Rule, settle};
 use crate::analysis::lyapunov_spectrum::{MAX_EXPONENTS, SpectrumEstimate, model_spectrum};
 use crate::analysis::spectrum::{amplitude_spectrum, dominant_lines};
 use crate::analysis::summary::scale;
-use crate::analysis::summary::{AnalysisSettings, Summary, analyze_chunk};
+use crate::analysis::summary::{self, AnalysisSettings, Summary};
 use crate::analysis::torus::ball_pass_phase;
+use crate::engine::backend::Engine;
 use crate::engine::cpu::CpuEngine;
 use crate::engine::gpu::device::{Gpu, GpuApi};
 use crate::engine::gpu::engine::GpuEngine;
 use crate::error::{Error, Result};
-use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule};
+use crate::integrate::ensemble::{Instance, InstanceResult, Precision, Schedule, Tracking};
 use crate::integrate::fixed;
 use crate::integrate::loads::Loads;
 use crate::model::config::Config;
@@ -49,6 +51,8 @@ pub struct OrbitSpec {
     pub lyapunov_revs: u32,
     /// Longest the Lyapunov run is extended to while its verdict is open.
     pub lyapunov_max_revs: u32,
+    /// Latest revolution the record may start at while the response settles (as a sweep's).
+    pub max_transient_revs: u64,
     /// Leading Lyapunov exponents from the variational equations (0: none; 1..=12), over
     /// `lyapunov_max_revs` revolutions.
     pub lyapunov_spectrum: usize,
@@ -112,6 +116,8 @@ pub struct OrbitRecord {
     pub omega_rad_s: f64,
     pub motion: String,
     pub period: u32,
+    /// Separated pieces of the Poincaré set (summary.csv's `pieces`).
+    pub pieces: u32,
     /// The tests that decided the class (summary.csv's decided_by).
     pub decided_by: String,
     pub psi_cover: u32,
@@ -127,6 +133,11 @@ pub struct OrbitRecord {
     /// Strongest lines of the dense x_p spectrum: (frequency / (ω/2π), amplitude m).
     pub spectrum_lines: Vec<(f64, f64)>,
     pub ball_pass_per_rev: f64,
+    /// Revolutions before the record's first sample (the schedule's transient, or more where
+    /// the response took longer to settle), and the settling evidence (summary.csv's columns).
+    pub transient_revs: u64,
+    pub settled: bool,
+    pub settling: String,
     /// Bearing loads over the record window (the Poincaré samples' revolutions).
     pub loads: Option<Loads>,
     pub schedule: Schedule,
@@ -135,9 +146,17 @@ pub struct OrbitRecord {
     pub files: Vec<PathBuf>,
 }
 
-/// Integrates the instance and classifies it (λ1 on the same f64 RK4 engine).
-fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(InstanceResult, Summary)> {
-    let res = fixed::run_scalar::<f64>(inst, spec.sched);
+/// Integrates the instance, settles it and classifies it as a sweep on the CPU would (the same
+/// f64 RK4, settling rule and tests): the instance as settled (continued from its last record
+/// where it had not), its record and its summary.
+fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(Instance, InstanceResult, Summary)> {
+    let mut inst = inst.clone();
+    let mut engine = CpuEngine::rk4_f64(spec.sched, "orbit");
+    let progress = AtomicU64::new(0);
+    let mut res = engine
+        .integrate(std::slice::from_ref(&inst), &progress)?
+        .take(0..1)?
+        .remove(0);
     if !res.status.is_ok() {
         return Err(Error::arg(
             "--speed",
@@ -147,22 +166,62 @@ fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(InstanceResult, Summa
             ),
         ));
     }
-    let mut engine = CpuEngine::rk4_f64(spec.sched, "orbit");
     let set = AnalysisSettings {
         max_revs: spec.lyapunov_max_revs,
+        max_transient_revs: spec.max_transient_revs,
         ..AnalysisSettings::for_precision(Precision::F64, spec.lyapunov_revs)
     };
-    let (insts, results) = (std::slice::from_ref(inst), std::slice::from_ref(&res));
-    let summary = analyze_chunk(
+    let inputs = summary::lyapunov_inputs(
+        std::slice::from_ref(&inst),
+        std::slice::from_ref(&res),
+        &set,
+    );
+    let mut l = summary::lyapunov_chunk(
         &mut engine,
-        insts,
-        results,
+        std::slice::from_ref(&inst),
+        &inputs,
         spec.sched.total_revs(),
         &set,
-        &AtomicU64::new(0),
-    )?
+        None,
+        &progress,
+    )?;
+    let track = Tracking::default();
+    let rule = Rule {
+        sched: spec.sched,
+        set: &set,
+        track: &track,
+    };
+    let (settling, _) = settle(
+        &mut engine,
+        &rule,
+        Batch {
+            insts: std::slice::from_mut(&mut inst),
+            results: std::slice::from_mut(&mut res),
+            est: &mut l.est,
+            xp: &mut l.xp,
+            dense: &mut l.dense,
+        },
+        &progress,
+    )?;
+    if !res.status.is_ok() {
+        return Err(Error::arg(
+            "--speed",
+            format!(
+                "the instance at {} rad/s failed while it settled: {:?}",
+                spec.omega, res.status
+            ),
+        ));
+    }
+    let mut summary = summary::summarize_chunk(
+        std::slice::from_ref(&inst),
+        std::slice::from_ref(&res),
+        &l.est,
+        &l.xp,
+        &set,
+    )
     .remove(0);
-    Ok((res, summary))
+    summary.settling = settling.first().copied();
+    Ok((inst, res, summary))
 }
 
 /// Runs one instance on the CPU (f64 RK4) and writes its data and plots into `spec.out`.
@@ -180,9 +239,8 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
     }
     estimate.check(&spec.out)?;
     atomic::prepare_dir(&spec.out, spec.force, &spec.reads)?;
-    let inst = Instance::new(cfg, spec.omega, 0, spec.ic);
     let sched = spec.sched;
-    let (res, summary) = integrate(spec, &inst)?;
+    let (inst, res, summary) = integrate(spec, &Instance::new(cfg, spec.omega, 0, spec.ic))?;
     let (n, total) = (sched.steps_per_rev as u64, sched.total_revs());
     let period = std::f64::consts::TAU / spec.omega;
     let dense = fixed::dense(
@@ -269,6 +327,7 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         omega_rad_s: spec.omega,
         motion: summary.motion.label(),
         period: summary.motion.period(),
+        pieces: summary.pieces,
         decided_by: summary.decided_by.label().into(),
         psi_cover: summary.psi_cover,
         psi_roughness: summary
@@ -283,6 +342,14 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         lyapunov_spectrum_1_s: spectrum.map(|s| s.0),
         spectrum_lines: lines,
         ball_pass_per_rev: vc,
+        transient_revs: summary
+            .settling
+            .map_or(sched.transient_revs, |s| s.transient_revs),
+        settled: summary.settling.is_none_or(|s| s.settled()),
+        settling: summary
+            .settling
+            .map_or("-", |s| s.evidence.verdict.label())
+            .into(),
         loads: res.loads,
         schedule: sched,
         dense_revs: spec.dense_revs,

@@ -5,10 +5,12 @@
 
 use super::phases::{Phase, Phases};
 use super::record::Failure;
+use super::settling::{self, Batch, Rule};
 use super::spec::{Cell, Direction, SweepSpec};
 use crate::analysis::classify::Motion;
 use crate::analysis::coexistence::{AttractorRow, identify_attractors};
 use crate::analysis::lyapunov::LyapunovEstimate;
+use crate::analysis::settle::Settling;
 use crate::analysis::summary::{
     self, AnalysisSettings, DENSE_LIMIT, DENSE_REVS, Line, Summary, WATERFALL_SPEEDS,
 };
@@ -77,6 +79,7 @@ impl<'a> Pass<'a> {
             format,
             analysis: spec.lyapunov_revs.map(|l| AnalysisSettings {
                 max_revs: spec.lyapunov_max_revs,
+                max_transient_revs: spec.max_transient_revs,
                 ..AnalysisSettings::for_precision(precision, l)
             }),
             cells,
@@ -131,41 +134,28 @@ impl<'a> Pass<'a> {
             .step_by(batch)
             .map(|a| a..(a + batch).min(insts.len()))
             .collect();
-        // First read: samples written, failures counted, what λ1 needs kept; the batch is dropped.
+        // With analysis, the first read keeps only what λ1 needs; the samples are written in the
+        // second, once each instance has settled (commands::settling may replace its record).
         let mut inputs = Vec::new();
         let mut kept = Vec::new();
         for r in &batches {
             let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
-            for (inst, res) in insts[r.clone()].iter().zip(&results) {
-                d.stats += res.stats;
-                if !res.status.is_ok() {
-                    d.failures.push(Failure {
-                        omega_rad_s: inst.omega,
-                        ic: inst.ic,
-                        status: res.status,
-                    });
-                }
-                if !self.spec.map {
-                    ph.time(Phase::Checkpoint, || {
-                        samples.write(inst.omega, inst.ic, inst.cell, &res.samples)
-                    })?;
-                    d.samples += res.samples.len() as u64;
-                }
-            }
             if let Some(set) = &self.analysis {
                 ph.time(Phase::Lyapunov, || {
                     inputs.extend(summary::lyapunov_inputs(&insts[r.clone()], &results, set))
                 });
+                continue;
             }
+            self.write(&insts[r.clone()], &results, &mut d, &mut samples)?;
             if self.direction.is_some() {
                 kept.extend(results);
             }
         }
         // λ1 for the whole chunk at once (on a GPU, rounds in the kernel), then a second read
-        // of each batch for the classes.
+        // of each batch: settled, written and classified.
         if let Some(set) = &self.analysis {
             // An engine that ran no tail may keep the dense window from the first round.
-            let l = ph.time(Phase::Lyapunov, || {
+            let mut l = ph.time(Phase::Lyapunov, || {
                 summary::lyapunov_chunk(
                     engine,
                     &insts,
@@ -176,23 +166,46 @@ impl<'a> Pass<'a> {
                     progress,
                 )
             })?;
+            let rule = Rule {
+                sched,
+                set,
+                track: &track,
+            };
             let mut picks = Vec::new();
             for r in &batches {
-                let results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+                let mut results = ph.time(Phase::Integration, || pending.take(r.clone()))?;
+                let (settling, replaced) = ph.time(Phase::Settling, || {
+                    settling::settle(
+                        engine,
+                        &rule,
+                        Batch {
+                            insts: &mut insts[r.clone()],
+                            results: &mut results,
+                            est: &mut l.est[r.clone()],
+                            xp: &mut l.xp[r.clone()],
+                            dense: &mut l.dense[r.clone()],
+                        },
+                        progress,
+                    )
+                })?;
+                d.stats += replaced;
+                self.write(&insts[r.clone()], &results, &mut d, &mut samples)?;
                 ph.time(Phase::Analysis, || {
                     self.analyze(
                         engine,
                         set,
                         &insts[r.clone()],
                         &results,
-                        &l.est[r.clone()],
-                        &l.xp[r.clone()],
-                        &l.dense[r.clone()],
+                        (&l.est[r.clone()], &l.xp[r.clone()], &l.dense[r.clone()]),
+                        &settling,
                         range.start + r.start as u64,
                         &mut d,
                         &mut picks,
                     )
                 })?;
+                if self.direction.is_some() {
+                    kept.extend(results);
+                }
             }
             if !self.spec.map {
                 d.waterfall = ph.time(Phase::Dense, || {
@@ -210,6 +223,33 @@ impl<'a> Pass<'a> {
             *carried = Some((insts, kept));
         }
         Ok((d, samples))
+    }
+
+    /// Counts `results`' steps and failures into `d` and writes their samples to the part.
+    fn write(
+        &self,
+        insts: &[Instance],
+        results: &[InstanceResult],
+        d: &mut PartData,
+        samples: &mut SamplesWriter,
+    ) -> Result<()> {
+        for (inst, res) in insts.iter().zip(results) {
+            d.stats += res.stats;
+            if !res.status.is_ok() {
+                d.failures.push(Failure {
+                    omega_rad_s: inst.omega,
+                    ic: inst.ic,
+                    status: res.status,
+                });
+            }
+            if !self.spec.map {
+                self.phases.time(Phase::Checkpoint, || {
+                    samples.write(inst.omega, inst.ic, inst.cell, &res.samples)
+                })?;
+                d.samples += res.samples.len() as u64;
+            }
+        }
+        Ok(())
     }
 
     /// The tail each run goes on with past its record (`Tracking`): λ1's first round of
@@ -253,16 +293,16 @@ impl<'a> Pass<'a> {
         let revs = self.spec.engine.sched.total_revs();
         for ((inst, pi), pr) in insts.iter_mut().zip(&prev.0).zip(&prev.1) {
             if let (true, Some(last)) = (pr.status.is_ok(), pr.samples.last()) {
-                inst.state0 = *last;
                 // The instance's own cage ratio: --param R_i or R_o changes it per cell.
-                let turned = eq::cage_phase_at_rev(pi.params.cage_ratio, revs);
-                inst.cage_phase0 = (pi.cage_phase0 + turned).rem_euclid(std::f64::consts::TAU);
+                let c = pi.continued(*last, revs);
+                (inst.state0, inst.cage_phase0) = (c.state0, c.cage_phase0);
             }
         }
     }
 
     /// Analyses the batch `insts` (the `start`-th instance of the pass first), given the λ1 of
-    /// each, its continued x_p and the dense window its first Benettin round kept, into `g`.
+    /// each, its continued x_p and the dense window its first Benettin round kept, and how each
+    /// settled, into `g`.
     #[allow(
         clippy::too_many_arguments,
         reason = "one chunk's inputs (instances, results, λ1, continued x_p, kept dense windows) and the two accumulators it adds to"
@@ -273,15 +313,17 @@ impl<'a> Pass<'a> {
         set: &AnalysisSettings,
         insts: &[Instance],
         results: &[InstanceResult],
-        lyap: &[Option<LyapunovEstimate>],
-        more: &[Vec<f64>],
-        kept: &[Option<DenseSpectrum>],
+        (lyap, more, kept): Lyap,
+        settling: &[Settling],
         start: u64,
         g: &mut PartData,
         picks: &mut Vec<summary::Pick>,
     ) -> Result<()> {
         let sched = self.spec.engine.sched;
         let mut rows = summary::summarize_chunk(insts, results, lyap, more, set);
+        for (row, s) in rows.iter_mut().zip(settling) {
+            row.settling = Some(*s);
+        }
         if self.n <= DENSE_LIMIT && !self.spec.map {
             self.phases.time(Phase::Dense, || {
                 summary::add_dense_lines(
@@ -344,6 +386,14 @@ impl<'a> Pass<'a> {
         Ok(())
     }
 }
+
+/// λ1 of each instance of a batch, its continued x_p and the dense window its first Benettin
+/// round kept.
+type Lyap<'l> = (
+    &'l [Option<LyapunovEstimate>],
+    &'l [Vec<f64>],
+    &'l [Option<DenseSpectrum>],
+);
 
 /// The diagram's points of one instance: its last 1/`thin` samples, consecutive so that every
 /// piece of a k-piece set keeps its samples (a stride that k divides would leave one piece),

@@ -27,9 +27,12 @@ pub enum Phase {
     Plots,
     /// regimes.md, index.html and run.json.
     Pages,
+    /// Instances that had not settled continued (commands::settling): their further records
+    /// and Benettin rounds.
+    Settling,
 }
 
-pub const PHASES: [Phase; 8] = [
+pub const PHASES: [Phase; 9] = [
     Phase::Integration,
     Phase::Lyapunov,
     Phase::Dense,
@@ -38,6 +41,7 @@ pub const PHASES: [Phase; 8] = [
     Phase::Samples,
     Phase::Plots,
     Phase::Pages,
+    Phase::Settling,
 ];
 
 impl Phase {
@@ -52,6 +56,7 @@ impl Phase {
             Phase::Samples => "samples",
             Phase::Plots => "plots",
             Phase::Pages => "pages",
+            Phase::Settling => "settling",
         }
     }
 
@@ -67,6 +72,7 @@ impl Phase {
             Phase::Samples => "samples",
             Phase::Plots => "plotting",
             Phase::Pages => "pages",
+            Phase::Settling => "settling",
         }
     }
 

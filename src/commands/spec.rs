@@ -150,6 +150,9 @@ pub struct SweepSpec {
     pub lyapunov_revs: Option<u32>,
     /// Longest a Benettin run is extended to while its verdict is open (revolutions).
     pub lyapunov_max_revs: u32,
+    /// Latest revolution a record may start at while its instance settles
+    /// (commands::settling).
+    pub max_transient_revs: u64,
     /// State index (a displacement, 0..6) on the bifurcation diagram's vertical axis.
     pub diagram: usize,
     /// Follow the speeds up and/or down, each speed starting from the last one's final state.
@@ -193,6 +196,7 @@ impl SweepSpec {
             quiet,
             lyapunov_revs: Some(lyap.0),
             lyapunov_max_revs: lyap.1,
+            max_transient_revs: crate::analysis::summary::MAX_TRANSIENT_REVS,
             diagram: 2,
             continuation: None,
             basins: BasinRequest::default(),

@@ -37,6 +37,18 @@ impl Instance {
             cage_phase0: 0.0,
         }
     }
+
+    /// This instance continued from `state` at the start of its revolution `rev`: the forcing
+    /// is at phase 0 there, and the cage has turned by `rev` revolutions' worth (from the
+    /// integer count, so that no time accumulates).
+    pub fn continued(&self, state: State<f64>, rev: u64) -> Instance {
+        let turned = crate::model::equations::cage_phase_at_rev(self.params.cage_ratio, rev);
+        Instance {
+            state0: state,
+            cage_phase0: (self.cage_phase0 + turned).rem_euclid(std::f64::consts::TAU),
+            ..self.clone()
+        }
+    }
 }
 
 /// The scale that makes a state dimensionless: the clearance for displacements, γω for

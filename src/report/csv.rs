@@ -18,7 +18,8 @@ pub const SUMMARY_HEADER: &str = "omega_rad_s,ic,motion,period,pieces,lyapunov_1
     y_p_min_m,y_p_max_m,y_p_mean_m,x_R_min_m,x_R_max_m,x_R_mean_m,y_R_min_m,y_R_max_m,y_R_mean_m,\
     f1_hz,a1_m,f2_hz,a2_m,strobe_f1_per_rev,strobe_a1_m,strobe_f2_per_rev,strobe_a2_m,attractor,\
     peak_force_R_N,peak_force_L_N,peak_ball_load_R_N,peak_ball_load_L_N,mean_loaded_balls_R,\
-    mean_loaded_balls_L,contact_loss_R,contact_loss_L,peak_deflection_m";
+    mean_loaded_balls_L,contact_loss_R,contact_loss_L,peak_deflection_m,transient_revs,settled,\
+    settling,settle_drift_m,settle_decay_revs";
 
 /// The varied model parameters' columns, placed after `ic` (after ω in attractors.csv): their
 /// names with SI units and each parameter cell's values. Empty without --param, so the files
@@ -115,7 +116,27 @@ fn summary_line(r: &Summary, cols: &ParamColumns) -> String {
         line += &format!(",{},{}", num(*fr), num(*a));
     }
     line += &format!(",{}", r.attractor);
-    line + &load_fields(r.loads.as_ref()) + &format!(",{}", num(r.peak_deflection_m))
+    line += &load_fields(r.loads.as_ref());
+    line += &format!(",{}", num(r.peak_deflection_m));
+    line + &settle_fields(r)
+}
+
+/// The settling columns of summary.csv (analysis::settle): revolutions before the record,
+/// whether it settled, the reason where not, the halves' largest difference (m) and the
+/// revolutions λ1's contraction needs; empty where no settling ran.
+fn settle_fields(r: &Summary) -> String {
+    let Some(s) = &r.settling else {
+        return ",".repeat(5);
+    };
+    let e = &s.evidence;
+    format!(
+        ",{},{},{},{},{}",
+        s.transient_revs,
+        s.settled(),
+        e.verdict.label(),
+        num(s.drift_m),
+        num(e.decay_revs)
+    )
 }
 
 /// The bearing-load columns of summary.csv (empty fields without loads): peak resultant force
@@ -231,15 +252,16 @@ fn regime_line(r: &Regime) -> String {
         r.xp_extent_max_m,
     );
     format!(
-        "{a},{b},{m},{k},{n},{lo:e},{hi:e},{},{}",
+        "{a},{b},{m},{k},{n},{lo:e},{hi:e},{},{},{}",
         num(r.lyapunov_min_1_s),
-        num(r.lyapunov_max_1_s)
+        num(r.lyapunov_max_1_s),
+        r.unsettled
     )
 }
 
 pub fn write_regimes(dir: &Path, regimes: &[Regime]) -> Result<PathBuf> {
     let header = "start_rad_s,end_rad_s,motion,period,speeds,x_p_extent_min_m,x_p_extent_max_m,\
-        lyapunov_min_1_s,lyapunov_max_1_s";
+        lyapunov_min_1_s,lyapunov_max_1_s,unsettled_speeds";
     write_csv(dir, "regimes.csv", header, regimes.iter().map(regime_line))
 }
 

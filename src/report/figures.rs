@@ -847,6 +847,7 @@ mod tests {
             motion: motion.into(),
             period: 0,
             speeds,
+            unsettled: 0,
             xp_extent_min_m: 0.0,
             xp_extent_max_m: 0.0,
             lyapunov_min_1_s: 0.0,

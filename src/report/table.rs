@@ -123,7 +123,10 @@ pub fn regime_table(regimes: &[Regime], extent_header: &str) -> Table {
             } else {
                 "–".to_string()
             },
-            r.speeds.to_string(),
+            match r.unsettled {
+                0 => r.speeds.to_string(),
+                u => format!("{} ({u} unsettled)", r.speeds),
+            },
             format!(
                 "{:.4}–{:.4}",
                 r.xp_extent_min_m * 1e6,
