@@ -35,12 +35,12 @@ fn an_orbit_agrees_with_the_sweep_it_drills_into_at_twenty_speeds() {
     );
     let sweep = run_sweep(&cfg, &spec, vec!["gpusweep".into()]).unwrap();
     assert_eq!(sweep.summaries.len(), 20);
-    let mut differ = Vec::new();
-    for (i, row) in sweep.summaries.iter().enumerate() {
-        let orbit = run_orbit(
+    // The orbits on two threads (each is independent, about a second of CPU).
+    let orbit_of = |i: usize, omega: f64| {
+        run_orbit(
             &cfg,
             &OrbitSpec {
-                omega: row.omega,
+                omega,
                 ic: [0.0; DIM],
                 sched: engine.sched,
                 dense_revs: 1,
@@ -58,7 +58,18 @@ fn an_orbit_agrees_with_the_sweep_it_drills_into_at_twenty_speeds() {
                 quiet: true,
             },
         )
-        .unwrap();
+        .unwrap()
+    };
+    let rows = &sweep.summaries;
+    let orbits: Vec<_> = std::thread::scope(|s| {
+        let halves: Vec<_> = [0..10, 10..20]
+            .into_iter()
+            .map(|r| s.spawn(|| r.map(|i| orbit_of(i, rows[i].omega)).collect::<Vec<_>>()))
+            .collect();
+        halves.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    let mut differ = Vec::new();
+    for (row, orbit) in rows.iter().zip(orbits) {
         let s = row.settling.unwrap();
         let a = (
             row.motion.label(),
