@@ -694,7 +694,7 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     assert_eq!(
         lines.next().unwrap(),
         "omega_rad_s,gamma_m,motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,\
-            peak_force_N,peak_ball_load_N,contact_loss,attractors"
+            peak_force_N,peak_ball_load_N,contact_loss,transient_revs,settled,attractors"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 3 * 2, "{csv}");
@@ -707,7 +707,7 @@ fn map_writes_its_table_plots_and_report_over_speed_and_over_two_parameters() {
     );
     for r in &rows {
         let f: Vec<&str> = r.split(',').collect();
-        let n: usize = f[11].parse().unwrap();
+        let n: usize = f[13].parse().unwrap();
         assert!((1..=2).contains(&n), "attractors of {r}");
         // Unbalance loads every bearing: a positive peak ball load, below the peak resultant
         // (the resultant sums every loaded ball's share) and a loss fraction in [0, 1].

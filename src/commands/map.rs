@@ -89,6 +89,10 @@ fn cells(spec: &SweepSpec, out: &SweepOutcome, nx: usize, ny: usize) -> Vec<MapC
             peak_force_n: larger(|b| b.peak_force_n),
             peak_ball_n: larger(|b| b.peak_ball_n),
             contact_loss: larger(|b| b.contact_loss),
+            transient_revs: r
+                .settling
+                .map_or(spec.engine.sched.transient_revs, |s| s.transient_revs),
+            settled: r.settling.is_none_or(|s| s.settled()),
         }
     };
     let speed_map = spec.speeds.count > 1;

@@ -43,6 +43,10 @@ pub struct MapCell {
     pub peak_force_n: f64,
     pub peak_ball_n: f64,
     pub contact_loss: f64,
+    /// Revolutions before the record, and whether it had settled (analysis::settle; true where
+    /// no settling ran).
+    pub transient_revs: u64,
+    pub settled: bool,
 }
 
 /// A map: cells row-major (y slowest), `cells[j * nx + i]` at (x.values[i], y.values[j]).
@@ -112,7 +116,7 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap, format: Format) -> Result<PathBu
         header += &format!(",{c}");
     }
     header += ",motion,period,pieces,lyapunov_1_s,lyapunov_std_err_1_s,x_p_extent_m,peak_force_N,\
-        peak_ball_load_N,contact_loss";
+        peak_ball_load_N,contact_loss,transient_revs,settled";
     if with_ics {
         header += ",attractors";
     }
@@ -129,10 +133,12 @@ pub fn write_map_csv(dir: &Path, m: &RegimeMap, format: Format) -> Result<PathBu
             c.xp_extent
         );
         line += &format!(
-            ",{},{},{}",
+            ",{},{},{},{},{}",
             num(c.peak_force_n),
             num(c.peak_ball_n),
-            num(c.contact_loss)
+            num(c.contact_loss),
+            c.transient_revs,
+            c.settled
         );
         if let Some(a) = c.attractors {
             line += &format!(",{a}");
