@@ -197,13 +197,7 @@ fn full_length_kept(
             settle(
                 engine,
                 &rule,
-                Batch {
-                    insts: &mut settled_insts,
-                    results: &mut results,
-                    est: &mut l.est[r.clone()],
-                    xp: &mut l.xp[r.clone()],
-                    dense: &mut l.dense[r.clone()],
-                },
+                Batch::of(&mut settled_insts, &mut results, &mut l, r.clone()),
                 progress,
             )
         })?;

@@ -157,15 +157,6 @@ fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(Instance, InstanceRes
         .integrate(std::slice::from_ref(&inst), &progress)?
         .take(0..1)?
         .remove(0);
-    if !res.status.is_ok() {
-        return Err(Error::arg(
-            "--speed",
-            format!(
-                "the instance at {} rad/s failed: {:?}",
-                spec.omega, res.status
-            ),
-        ));
-    }
     let set = AnalysisSettings {
         max_revs: spec.lyapunov_max_revs,
         max_transient_revs: spec.max_transient_revs,
@@ -194,20 +185,20 @@ fn integrate(spec: &OrbitSpec, inst: &Instance) -> Result<(Instance, InstanceRes
     let (settling, _) = settle(
         &mut engine,
         &rule,
-        Batch {
-            insts: std::slice::from_mut(&mut inst),
-            results: std::slice::from_mut(&mut res),
-            est: &mut l.est,
-            xp: &mut l.xp,
-            dense: &mut l.dense,
-        },
+        Batch::of(
+            std::slice::from_mut(&mut inst),
+            std::slice::from_mut(&mut res),
+            &mut l,
+            0..1,
+        ),
         &progress,
     )?;
+    // A record that failed is never continued: this is its status, or that of the last round.
     if !res.status.is_ok() {
         return Err(Error::arg(
             "--speed",
             format!(
-                "the instance at {} rad/s failed while it settled: {:?}",
+                "the instance at {} rad/s failed: {:?}",
                 spec.omega, res.status
             ),
         ));

@@ -178,13 +178,7 @@ impl<'a> Pass<'a> {
                     settling::settle(
                         engine,
                         &rule,
-                        Batch {
-                            insts: &mut insts[r.clone()],
-                            results: &mut results,
-                            est: &mut l.est[r.clone()],
-                            xp: &mut l.xp[r.clone()],
-                            dense: &mut l.dense[r.clone()],
-                        },
+                        Batch::of(&mut insts[r.clone()], &mut results, &mut l, r.clone()),
                         progress,
                     )
                 })?;

@@ -26,6 +26,25 @@ pub struct Batch<'a> {
     pub dense: &'a mut [Option<DenseSpectrum>],
 }
 
+impl<'a> Batch<'a> {
+    /// Instances `r` of a chunk: their instances and results (the batch's own) and their rows
+    /// of the chunk's λ1.
+    pub fn of(
+        insts: &'a mut [Instance],
+        results: &'a mut [InstanceResult],
+        l: &'a mut summary::Lyapunovs,
+        r: std::ops::Range<usize>,
+    ) -> Batch<'a> {
+        Batch {
+            insts,
+            results,
+            est: &mut l.est[r.clone()],
+            xp: &mut l.xp[r.clone()],
+            dense: &mut l.dense[r],
+        }
+    }
+}
+
 /// The rule's inputs besides the batch.
 pub struct Rule<'a> {
     pub sched: Schedule,
