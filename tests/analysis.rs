@@ -4,7 +4,7 @@
 //! and a two-frequency signal.
 
 use gpusweep::analysis::classify::{
-    DecidedBy, Evidence, Motion, Psi, Thresholds, classify, detect_period,
+    DecidedBy, Evidence, Motion, Psi, Thresholds, classify, detect_period, forcing_repeat,
 };
 use gpusweep::analysis::lyapunov::{LyapunovEstimate, benettin};
 use gpusweep::integrate::rk4::{RK4_C, rk4_step};
@@ -202,6 +202,42 @@ fn ueda_oscillator_exponent_agrees_with_the_variational_estimate() {
     );
     assert!((tangent - 0.1035).abs() < 0.005, "variational {tangent}");
     assert_eq!(one_frequency(&s, l), Motion::Chaotic);
+}
+
+#[test]
+fn a_curve_covering_psi_twice_is_a_doubled_torus_of_one_piece_not_a_period_2() {
+    // x = F(θ) with θ advancing by (ρ + 1)/2 a sample: a response at half the ball-pass
+    // frequency, its two sheets swapped at every sample. One closed curve in the map: a doubled
+    // torus with one piece, which the double section draws in one colour.
+    let rho = (5f64.sqrt() - 1.0) / 2.0;
+    let s: Vec<[f64; 2]> = (0..400)
+        .map(|n| {
+            let half = TAU * (rho + 1.0) * n as f64 / 2.0;
+            [half.cos(), (2.0 * half).sin() + 0.2 * half.sin()]
+        })
+        .collect();
+    let x: Vec<f64> = s.iter().map(|v| v[0]).collect();
+    let ev = Evidence {
+        lyap: Some(LyapunovEstimate {
+            per_rev: -0.3,
+            std_err: 1e-3,
+            revs: 400,
+        }),
+        k01: f64::NAN,
+        psi: Some(Psi {
+            rotation: rho,
+            observable: &x,
+        }),
+    };
+    let v = classify(&s, &ev, &th());
+    assert_eq!(
+        (v.motion, v.decided_by, v.psi_cover),
+        (Motion::Doubled(1), DecidedBy::CurveLyapunov, 2)
+    );
+    assert_eq!(v.motion.label(), "doubled-torus-1");
+    assert_eq!(v.motion.pieces(&s), 1);
+    // Every other sample runs over both sheets: the order of visits finds one piece.
+    assert_eq!(gpusweep::analysis::indicators::order_of_visits(&s), 1);
 }
 
 #[test]
@@ -458,7 +494,7 @@ fn oscillator_forced_on_a_torus_is_locked_period_3() {
     // curves visited in turn (small enough, with this second amplitude, not to overlap). Each is
     // a function of the second forcing's phase ψ (it advances by frac(√2) a sample): the response
     // is locked to the forcing torus, period-3 in the rotor's terms, and both exponents are −0.1.
-    use gpusweep::analysis::indicators::{pieces, zero_one_k};
+    use gpusweep::analysis::indicators::zero_one_k;
     let h = TAU / STEPS as f64;
     let f = |t: f64, v: &[f64; 2]| {
         [
@@ -499,7 +535,11 @@ fn oscillator_forced_on_a_torus_is_locked_period_3() {
         (v.motion, v.decided_by, v.psi_cover),
         (Motion::Periodic(3), DecidedBy::CurveLyapunov, 1)
     );
-    assert_eq!(pieces(&samples, v.motion), 3);
+    assert_eq!(v.motion.pieces(&samples), 3);
+    // A locked class has the pieces of its k whatever the samples; chaos has none.
+    assert_eq!(Motion::Periodic(7).pieces(&samples), 7);
+    assert_eq!(Motion::Doubled(2).pieces(&samples), 2);
+    assert_eq!(Motion::Chaotic.pieces(&samples), 0);
     // Read without the second forcing's phase, the three curves are a torus with λ1 < 0: a
     // contradiction the class says, not a guess.
     let blind = classify(&samples, &Evidence { psi: None, ..ev }, &th());
@@ -507,6 +547,73 @@ fn oscillator_forced_on_a_torus_is_locked_period_3() {
         (blind.motion, blind.decided_by),
         (Motion::Undetermined, DecidedBy::NegativeNoCurve)
     );
+}
+
+#[test]
+fn a_contracting_set_that_repeats_with_the_forcing_is_locked_with_the_pieces_of_its_map() {
+    // The 6306's rotation 11/130: ψ returns after 130 revolutions and the forcing is periodic.
+    // Five pieces visited in turn, each varying over ψ faster than 26 samples resolve (a 37th
+    // harmonic): no ψ-curve at any k, yet with λ1 < 0 and an exact repeat after 130 samples the
+    // set is a periodic orbit of the forcing, and its map shows five pieces.
+    use gpusweep::analysis::indicators::order_of_visits;
+    let r = 11.0 / 130.0;
+    let set = |n: usize, drift: f64| -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|i| {
+                let psi = TAU * r * i as f64;
+                // The pieces' centres on a circle, stepped 2/5 of a turn a revolution.
+                let c = TAU * 0.4 * (i % 5) as f64;
+                let w = 0.4 * (37.0 * psi).cos() + drift * i as f64;
+                [5.0 * c.cos() + w, 5.0 * c.sin() + 0.4 * (23.0 * psi).sin()]
+            })
+            .collect()
+    };
+    let damped = LyapunovEstimate {
+        per_rev: -0.05,
+        std_err: 0.002,
+        revs: 400,
+    };
+    let verdict = |s: &[[f64; 2]], rotation: f64| {
+        let x: Vec<f64> = s.iter().map(|v| v[0]).collect();
+        let ev = Evidence {
+            lyap: Some(damped),
+            k01: f64::NAN,
+            psi: Some(Psi {
+                rotation,
+                observable: &x,
+            }),
+        };
+        classify(s, &ev, &th())
+    };
+    let s = set(400, 0.0);
+    assert_eq!(order_of_visits(&s), 5);
+    let v = verdict(&s, r);
+    assert_eq!(
+        (v.motion, v.decided_by),
+        (Motion::Periodic(5), DecidedBy::ForcingRepeat),
+        "{v:?}"
+    );
+    // Still drifting (by 0.13 over 130 samples, 1.3 % of the set): no repeat, no class.
+    let v = verdict(&set(400, 1e-3), r);
+    assert_eq!(v.decided_by, DecidedBy::NegativeNoCurve, "{v:?}");
+    // With an irrational rotation ψ never returns: the same samples are no repeat of the
+    // forcing. (The test asks the rule itself: what the ψ-curve test makes of these samples with
+    // the golden mean is beside the point, since two unrelated rotations, 2/5 for the pieces and
+    // the golden mean for ψ, alias into a rough curve at some k.)
+    let x: Vec<f64> = s.iter().map(|v| v[0]).collect();
+    let repeats = |rotation| {
+        let psi = Psi {
+            rotation,
+            observable: &x,
+        };
+        forcing_repeat(&psi, &th())
+    };
+    assert!(repeats(r));
+    assert!(!repeats((5f64.sqrt() - 1.0) / 2.0));
+    assert!(!repeats(r + 1e-6));
+    // Fewer samples than two forcing periods cannot show the repeat.
+    let v = verdict(&set(250, 0.0), r);
+    assert_eq!(v.decided_by, DecidedBy::NegativeNoCurve, "{v:?}");
 }
 
 #[test]
@@ -655,7 +762,7 @@ fn a_response_still_settling_is_classified_by_what_it_settles_to() {
         .collect();
     let whole: Vec<[f64; 1]> = x.iter().map(|&v| [v]).collect();
     let w = locking(&whole, rho);
-    assert_ne!(w.lock.map(|l| l.period()), Some(1), "{w:?}");
+    assert_ne!(w.lock.map(|l| (l.k, l.cover)), Some((1, 1)), "{w:?}");
     let s: Vec<[f64; 2]> = x.iter().map(|&v| [v, 0.0]).collect();
     let ev = Evidence {
         lyap: Some(LyapunovEstimate {

@@ -37,7 +37,7 @@ def test_the_documented_example_runs_and_draws_its_figures(tmp_path, capsys):
     assert len(r.samples) == 401 * 200
     assert set(r.summary["motion"]) <= {"period-1", "period-2", "period-3", "period-4",
                                         "period-5", "period-6", "period-7", "period-8",
-                                        "quasi-periodic", "chaotic", "undetermined",
+                                        "doubled-torus-1", "doubled-torus-2", "quasi-periodic", "chaotic", "undetermined",
                                         "outside-model-range"}
     assert b.labels.shape == (40, 40) and b.labels.max() + 1 == len(b.attractors)
     printed = capsys.readouterr().out

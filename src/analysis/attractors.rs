@@ -89,7 +89,8 @@ pub(crate) fn directed(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
 
 fn class_rank(m: &Motion) -> (u32, u32) {
     match m {
-        Motion::Periodic(k) => (0, *k),
+        Motion::Periodic(k) => (0, 2 * *k),
+        Motion::Doubled(k) => (0, 2 * *k + 1),
         Motion::QuasiPeriodic => (1, 0),
         Motion::Chaotic => (2, 0),
         Motion::Undetermined => (3, 0),

@@ -18,18 +18,28 @@
 //!   "near zero" where |λ1| ≤ chaos_per_rev; "open" in between. A locked response has λ1 < 0,
 //!   a 3-torus λ1 = 0 (its own phase neither grows nor shrinks), chaos λ1 > 0.
 //! - 0–1 test (analysis::indicators): K > 0.5 says chaos.
+//! - forcing repeat: where ψ returns after L revolutions (a rational N_b ρ_c), a response with
+//!   λ1 < 0 that repeats after L is a periodic orbit of the forcing: locked, k the pieces its
+//!   map visits in turn (analysis::indicators::order_of_visits), though no ψ-curve resolves it.
 //!
-//! The classes: period-k (locked: a repeat, or a ψ-curve with λ1 not significantly above 0);
-//! quasi-periodic (a 3-torus: no ψ-curve, λ1 near zero, K regular); chaotic (no ψ-curve, λ1 > 0
+//! The classes: period-k (locked: a repeat, or k ψ-curves each covering ψ once, with λ1 not
+//! significantly above 0); doubled-torus-k (locked: k ψ-curves each covering ψ twice, the map's
+//! k pieces after a torus doubling); quasi-periodic (a 3-torus: no ψ-curve, λ1 near zero, K regular); chaotic (no ψ-curve, λ1 > 0
 //! with K chaotic, or K chaotic while λ1 is open); undetermined (every other combination).
 
+use super::indicators::order_of_visits;
 use super::lyapunov::LyapunovEstimate;
-use super::torus::{Locking, locking};
+use super::torus::{Lock, Locking, locking};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Motion {
-    /// Locked to the forcing torus with k subsequences (the paper's period-k).
+    /// Locked to the forcing torus: k closed curves (or points) over ψ, visited in turn (the
+    /// paper's period-k).
     Periodic(u32),
+    /// Locked to the forcing torus: k closed curves visited in turn, each covering ψ twice (a
+    /// response at half the ball-pass frequency, born in a torus doubling). The map shows k
+    /// pieces, not 2k: every other sample runs over both sheets of a curve.
+    Doubled(u32),
     /// A 3-torus: a frequency of the response's own beside ω and N_b ω_c.
     QuasiPeriodic,
     Chaotic,
@@ -46,6 +56,7 @@ impl Motion {
     pub fn label(&self) -> String {
         match self {
             Motion::Periodic(k) => format!("period-{k}"),
+            Motion::Doubled(k) => format!("doubled-torus-{k}"),
             Motion::QuasiPeriodic => "quasi-periodic".into(),
             Motion::Chaotic => "chaotic".into(),
             Motion::Undetermined => "undetermined".into(),
@@ -53,11 +64,25 @@ impl Motion {
             Motion::OutOfRange => "outside-model-range".into(),
         }
     }
+    /// k of a locked class (the pieces its map shows), 0 otherwise.
     pub fn period(&self) -> u32 {
-        if let Motion::Periodic(k) = self {
-            *k
-        } else {
-            0
+        match self {
+            Motion::Periodic(k) | Motion::Doubled(k) => *k,
+            _ => 0,
+        }
+    }
+    /// Locked to the forcing torus (period-k or a doubled torus).
+    pub fn locked(&self) -> bool {
+        self.period() > 0
+    }
+    /// Separated pieces of a Poincaré set (scaled samples, in visiting order) of this class: k
+    /// for a locked class, the number of bands or curves visited in turn for a quasi-periodic or
+    /// undetermined set, 0 for chaotic or failed.
+    pub fn pieces<const D: usize>(self, samples: &[[f64; D]]) -> u32 {
+        match self {
+            Motion::Periodic(k) | Motion::Doubled(k) => k,
+            Motion::QuasiPeriodic | Motion::Undetermined => order_of_visits(samples),
+            Motion::Chaotic | Motion::Failed | Motion::OutOfRange => 0,
         }
     }
 }
@@ -150,6 +175,10 @@ pub enum DecidedBy {
     CurveLyapunov,
     /// k ψ-curves; λ1 not computed, or not resolved from zero (and not positive).
     Curve,
+    /// λ1 < 0 and the observable repeats after the forcing's own period (the revolutions after
+    /// which ψ repeats: 130 on the 6306), though no ψ-curve is resolved: a periodic orbit of the
+    /// forcing, k the pieces its map visits in turn.
+    ForcingRepeat,
     /// λ1 and the 0–1 test agree.
     LyapunovZeroOne,
     /// λ1 alone (K undefined: too few samples).
@@ -178,6 +207,7 @@ impl DecidedBy {
             DecidedBy::Repeat => "repeat",
             DecidedBy::CurveLyapunov => "psi-curve+lyapunov",
             DecidedBy::Curve => "psi-curve",
+            DecidedBy::ForcingRepeat => "forcing-repeat+lyapunov",
             DecidedBy::LyapunovZeroOne => "lyapunov+0-1",
             DecidedBy::Lyapunov => "lyapunov",
             DecidedBy::ZeroOne => "0-1",
@@ -239,10 +269,55 @@ fn settled_locking(observable: &[f64], rotation: f64) -> Locking {
     let late = locking(&seq[seq.len() / 2..], rotation);
     match (whole.lock, late.lock) {
         (None, Some(_)) => late,
-        (Some(w), Some(l)) if l.period() < w.period() => late,
+        (Some(w), Some(l)) if l.order() < w.order() => late,
         _ => whole,
     }
 }
+
+/// The class of a lock, as the map shows it: k curves covering ψ once are period-k; k curves
+/// covering it twice are a doubled torus of k pieces. A curve covering ψ twice is one closed
+/// curve in the map, and its hidden phase, advancing by (frac(k N_b ρ_c) + p)/2 a sample, takes
+/// every other sample over both of its sheets within 1/frac(k N_b ρ_c) samples (12 on the
+/// 6306): the order of visits counts k pieces, never 2k. (Paper-like, 1735 rad/s: one curve
+/// covering ψ twice at roughness 0.02, which the reading k·cover/gcd(p, cover) called period-2
+/// and a double section coloured n mod 2 showed with both colours on both sheets.)
+fn locked_class(lock: Lock) -> Motion {
+    if lock.cover == 1 {
+        Motion::Periodic(lock.k)
+    } else {
+        Motion::Doubled(lock.k)
+    }
+}
+
+/// Whether the observable repeats after the forcing's own period: the fewest revolutions L
+/// after which ψ returns (frac(L N_b ρ_c) = 0; 130 with the 6306's races as printed, none for
+/// an irrational ratio), with max_n |x_{n+L} − x_n| within the repeat test's tolerance over
+/// every pair the observable holds (at least L of them). The forcing itself is then periodic,
+/// and a response with λ1 < 0 that repeats with it is one of its periodic orbits, however
+/// finely it varies over the L distinct ψ: the ψ-curve test needs it smooth at 1/L of a cycle
+/// (1/26 for each of five subsequences), and γ = 20 μm at 2270–2310 rad/s (λ1 −7 to −31 1/s,
+/// repeating to 1e-9 of the clearance) varies faster than that.
+pub fn forcing_repeat(psi: &Psi, th: &Thresholds) -> bool {
+    let x = psi.observable;
+    let Some(l) = (1..=x.len() / 2).find(|&l| {
+        let f = (l as f64 * psi.rotation).rem_euclid(1.0);
+        f.min(1.0 - f) < FORCING_PHASE * l as f64
+    }) else {
+        return false;
+    };
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let tol = (th.rel_tol * (hi - lo)).max(th.abs_tol);
+    x.windows(l + 1).all(|w| (w[l] - w[0]).abs() <= tol)
+}
+
+/// How far from a whole cycle L·frac(N_b ρ_c) may lie, per revolution of L, for ψ to count as
+/// returned: far above the rounding of an f64 rotation (1e-16 a revolution), far below any
+/// irrational ratio's near-returns within a record (frac(L·0.618…) ≥ 1e-4 for L ≤ 2000).
+const FORCING_PHASE: f64 = 1e-9;
 
 /// Classifies one instance from its scaled `samples` and `ev` (see the module's docs for the
 /// rules).
@@ -264,17 +339,14 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
     let roughness = locking.map_or(f64::NAN, |l| l.best_roughness);
     let k_chaos = ev.k01.is_finite().then_some(ev.k01 > K01_CHAOS);
     if let Some(lock) = locking.and_then(|l| l.lock) {
+        let locked = locked_class(lock);
         // λ1 of a locked response is negative, but near a bifurcation its size is below what a
         // finite run resolves: only a λ1 significantly above zero (by 3 standard errors)
         // contradicts the lock.
         let (motion, by) = match (ev.lyap, sign) {
-            (None, _) => (Motion::Periodic(lock.period()), DecidedBy::Curve),
-            (Some(_), Some(Sign::Negative)) => {
-                (Motion::Periodic(lock.period()), DecidedBy::CurveLyapunov)
-            }
-            (Some(l), _) if l.per_rev <= 3.0 * l.std_err => {
-                (Motion::Periodic(lock.period()), DecidedBy::Curve)
-            }
+            (None, _) => (locked, DecidedBy::Curve),
+            (Some(_), Some(Sign::Negative)) => (locked, DecidedBy::CurveLyapunov),
+            (Some(l), _) if l.per_rev <= 3.0 * l.std_err => (locked, DecidedBy::Curve),
             _ => (Motion::Undetermined, DecidedBy::CurveVsLyapunov),
         };
         return Verdict {
@@ -295,6 +367,9 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
         (Some(Sign::NearZero), Some(false)) => (M::QuasiPeriodic, B::LyapunovZeroOne),
         (Some(Sign::NearZero), None) => (M::QuasiPeriodic, B::Lyapunov),
         (Some(Sign::Positive | Sign::NearZero), Some(_)) => (M::Undetermined, B::LyapunovVsZeroOne),
+        (Some(Sign::Negative), _) if ev.psi.is_some_and(|p| forcing_repeat(&p, th)) => {
+            (M::Periodic(order_of_visits(samples)), B::ForcingRepeat)
+        }
         (Some(Sign::Negative), _) => (M::Undetermined, B::NegativeNoCurve),
         (Some(Sign::Open) | None, Some(true)) => (M::Chaotic, B::ZeroOne),
         (Some(Sign::Open), _) => (M::Undetermined, B::Open),

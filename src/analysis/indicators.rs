@@ -13,8 +13,6 @@
 //! smallest count up to MAX_PIECES whose k subsequences each span a small part of the set: the
 //! order of visits, which holds where the curves lie too close for a gap between them to show.
 
-use super::classify::Motion;
-
 /// Values of c over (π/5, 4π/5) the median is taken over.
 const C_VALUES: usize = 100;
 
@@ -131,17 +129,6 @@ const ORDER_RATIO: f64 = 0.5;
 /// 0.15.
 const DRIFT_RATIO: f64 = 0.25;
 
-/// Separated pieces of a Poincaré set (scaled samples, in visiting order) of class `motion`: k
-/// for period-k, the number of bands or curves visited in turn for a quasi-periodic or
-/// undetermined set, 0 for chaotic or failed.
-pub fn pieces<const D: usize>(samples: &[[f64; D]], motion: Motion) -> u32 {
-    match motion {
-        Motion::Periodic(k) => k,
-        Motion::QuasiPeriodic | Motion::Undetermined => torus_pieces(samples),
-        Motion::Chaotic | Motion::Failed | Motion::OutOfRange => 0,
-    }
-}
-
 /// The largest extent (max − min) over the components of `set`.
 fn extent<'a, const D: usize>(set: impl Iterator<Item = &'a [f64; D]>) -> f64 {
     let (lo, hi) = set.fold(
@@ -162,7 +149,7 @@ fn extent<'a, const D: usize>(set: impl Iterator<Item = &'a [f64; D]>) -> f64 {
 /// puts each subsequence on one curve, however close the curves lie; a multiple of k does so
 /// too, so the smallest is taken; a single curve, or curves visited in no fixed order, leave
 /// every subsequence spread over the set.
-fn torus_pieces<const D: usize>(samples: &[[f64; D]]) -> u32 {
+pub fn order_of_visits<const D: usize>(samples: &[[f64; D]]) -> u32 {
     let top = MAX_PIECES.min(samples.len() / 8);
     let whole = extent(samples.iter());
     if top < 2 || !whole.is_finite() || whole <= 0.0 {
@@ -252,7 +239,7 @@ mod tests {
     }
 
     #[test]
-    fn pieces_of_periodic_chaotic_and_banded_tori() {
+    fn pieces_of_banded_tori_are_the_curves_visited_in_turn() {
         let rho = (5f64.sqrt() - 1.0) / 2.0;
         // Three small circles around three centres, visited in turn: a 3-piece torus.
         let centres = [[0.0, 0.0], [5.0, 1.0], [2.0, 4.0]];
@@ -262,11 +249,9 @@ mod tests {
                 [c[0] + 0.5 * a.cos(), c[1] + 0.5 * a.sin()]
             })
             .collect();
-        assert_eq!(pieces(&three, Motion::QuasiPeriodic), 3);
+        assert_eq!(order_of_visits(&three), 3);
         let one: Vec<[f64; 2]> = three.iter().step_by(3).copied().collect();
-        assert_eq!(pieces(&one, Motion::QuasiPeriodic), 1);
-        assert_eq!(pieces(&three, Motion::Periodic(7)), 7);
-        assert_eq!(pieces(&three, Motion::Chaotic), 0);
+        assert_eq!(order_of_visits(&one), 1);
         // The same three circles visited in an aperiodic order are not a torus visited in turn.
         let mut count = [0usize; 3];
         let shuffled: Vec<[f64; 2]> = (0..300)
@@ -277,7 +262,7 @@ mod tests {
                 [centres[c][0] + 0.5 * a.cos(), centres[c][1] + 0.5 * a.sin()]
             })
             .collect();
-        assert_eq!(pieces(&shuffled, Motion::QuasiPeriodic), 1);
+        assert_eq!(order_of_visits(&shuffled), 1);
         // Seven curves visited in turn, each as wide as the gaps between them (what the gap
         // test missed at 1770 rad/s), are seven pieces; one circle whose rotation is near 1/7
         // is one (each subsequence sweeps an arc once).
@@ -287,13 +272,13 @@ mod tests {
                 [4.0 * c.cos() + 1.5 * a.cos(), 4.0 * c.sin() + 1.5 * a.sin()]
             })
             .collect();
-        assert_eq!(pieces(&seven, Motion::QuasiPeriodic), 7);
+        assert_eq!(order_of_visits(&seven), 7);
         let near: Vec<[f64; 2]> = (0..200)
             .map(|n| {
                 let a = TAU * (1.0 / 7.0 + 0.0007) * n as f64;
                 [a.cos(), a.sin()]
             })
             .collect();
-        assert_eq!(pieces(&near, Motion::QuasiPeriodic), 1);
+        assert_eq!(order_of_visits(&near), 1);
     }
 }

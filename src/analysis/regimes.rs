@@ -95,17 +95,23 @@ const JUMP_FACTOR: f64 = 10.0;
 fn kind(a: &Motion, b: &Motion, jump: bool) -> String {
     use Motion::*;
     let s = match (a, b) {
+        (Periodic(k), Doubled(m)) if k == m => "torus doubling (a curve to one covering ψ twice)",
+        (Doubled(k), Periodic(m)) if k == m => "torus halving (a doubled curve to one over ψ)",
         (Periodic(k), Periodic(m)) if *m == 2 * *k => "period doubling on the torus (k to 2k)",
         (Periodic(k), Periodic(m)) if *k == 2 * *m => "period halving on the torus (2k to k)",
-        (Periodic(k), Periodic(m)) if k == m => "same class",
-        (Periodic(_), Periodic(_)) => "locked to locked (k changes)",
-        (Periodic(_), QuasiPeriodic) => "torus birth (Neimark-Sacker): locked to 3-torus",
-        (QuasiPeriodic, Periodic(_)) => "locking (Neimark-Sacker, reversed): 3-torus to locked",
+        (Periodic(k), Periodic(m)) | (Doubled(k), Doubled(m)) if k == m => "same class",
+        (Periodic(_) | Doubled(_), Periodic(_) | Doubled(_)) => "locked to locked (k changes)",
+        (Periodic(_) | Doubled(_), QuasiPeriodic) => {
+            "torus birth (Neimark-Sacker): locked to 3-torus"
+        }
+        (QuasiPeriodic, Periodic(_) | Doubled(_)) => {
+            "locking (Neimark-Sacker, reversed): 3-torus to locked"
+        }
         (OutOfRange, _) | (_, OutOfRange) => "edge of the model's range",
         (Failed, _) | (_, Failed) => "failure boundary",
         (Undetermined, _) | (_, Undetermined) => "class unresolved on one side",
-        (Periodic(_) | QuasiPeriodic, Chaotic) => "regular to chaotic",
-        (Chaotic, Periodic(_) | QuasiPeriodic) => "chaotic to regular",
+        (Periodic(_) | Doubled(_) | QuasiPeriodic, Chaotic) => "regular to chaotic",
+        (Chaotic, Periodic(_) | Doubled(_) | QuasiPeriodic) => "chaotic to regular",
         (QuasiPeriodic, QuasiPeriodic) | (Chaotic, Chaotic) => "same class",
     };
     if jump && s == "same class" {

@@ -108,7 +108,7 @@ pub fn halves(samples: &[State<f64>], rho: Option<f64>, th: &Thresholds) -> Opti
                 .map(|s| [s[crate::model::equations::XP]])
                 .collect();
             rho.and_then(|r| locking(&xp, r).lock)
-                .map_or(0, |l| l.period())
+                .map_or(0, |l| l.order())
         })
     };
     Some(Halves {

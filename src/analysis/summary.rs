@@ -5,7 +5,7 @@ use super::classify::{
     DecidedBy, Evidence, K01_CHAOS, Motion, Psi, Sign, Thresholds, Verdict, classify,
     detect_period, lyapunov_sign,
 };
-use super::indicators::{pieces, zero_one_k};
+use super::indicators::zero_one_k;
 use super::lyapunov::{Benettin, LyapunovEstimate};
 use super::settle::Settling;
 use super::spectrum::{amplitude_spectrum, dominant_lines};
@@ -268,7 +268,7 @@ fn summarize(
         lyapunov: lyap,
         k01,
         indicators_agree,
-        pieces: pieces(&sc, motion),
+        pieces: motion.pieces(&sc),
         extents: [XP, YP, 0, 1].map(|c| Extent::of(&r.samples, c)),
         lines,
         lines_hz: [(f64::NAN, f64::NAN); 2],

@@ -60,18 +60,10 @@ pub struct Lock {
 }
 
 impl Lock {
-    /// The period the stroboscopic map shows: the number of pieces visited in turn. A curve
-    /// covering ψ twice whose sheets swap at every sample (branch 1) looks like two curves
-    /// visited alternately, a period-2 in the paper's reading; one traversed slowly (branch 0)
-    /// like one curve. So k·cover/gcd(branch, cover).
-    pub fn period(&self) -> u32 {
-        let g = gcd(self.branch, self.cover);
-        self.k * self.cover / g
+    /// Orders locks by what the map shows: fewer curves first, then fewer covers of ψ.
+    pub fn order(&self) -> u32 {
+        self.k * self.cover
     }
-}
-
-fn gcd(a: u32, b: u32) -> u32 {
-    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 /// What the curve test found: the lock (smallest k, then smallest cover) if any, and the
@@ -125,9 +117,12 @@ pub fn locking<const D: usize>(samples: &[[f64; D]], rho: f64) -> Locking {
 ///
 /// Samples at the same θ (a rational rotation repeats its phases: the 6306's N_b ρ_c is 401/130,
 /// so ψ repeats after 130 revolutions) count once in the interpolation, by their first
-/// occurrence; every later one adds its distance from that first one to the misses and the
-/// mean neighbour difference to the differences: nil for a locked response, which repeats
-/// exactly, and the band's own width for a 3-torus.
+/// occurrence, and the later ones score apart: their mean distance from that first one over the
+/// mean neighbour difference, nil for a locked response (which repeats exactly) and the band's
+/// own width for a 3-torus. The roughness is the larger of the two scores. Pooled into one
+/// ratio, exact repeats would dilute the misses of the first 130 samples as the record grows: on
+/// γ = 20 μm at 2280 rad/s (a settled period-5, λ1 −11 1/s) the pooled k = 1 score fell from
+/// 0.93 over 200 samples to 0.09 over 2000 and passed five jagged curves off as one.
 pub fn roughness<const D: usize>(sub: &[&[f64; D]], theta: f64) -> f64 {
     let mut order: Vec<(f64, usize)> = (0..sub.len())
         .map(|i| ((i as f64 * theta).rem_euclid(1.0), i))
@@ -160,12 +155,16 @@ pub fn roughness<const D: usize>(sub: &[&[f64; D]], theta: f64) -> f64 {
         miss += distance(x, &guess);
         diff += distance(xa, xb);
     }
-    let mean_diff = diff / n as f64;
-    for &(r, i) in &repeats {
-        miss += distance(sub[r], sub[i]);
-        diff += mean_diff;
+    let along = if diff > 0.0 { miss / diff } else { 0.0 };
+    if repeats.is_empty() || diff <= 0.0 {
+        return along;
     }
-    if diff > 0.0 { miss / diff } else { 0.0 }
+    let mean_diff = diff / n as f64;
+    let apart: f64 = repeats
+        .iter()
+        .map(|&(r, i)| distance(sub[r], sub[i]))
+        .sum::<f64>();
+    along.max(apart / (repeats.len() as f64 * mean_diff))
 }
 
 /// Phases closer than this (cycles) are the same phase: far below the 1/N spacing of any
@@ -237,10 +236,37 @@ mod tests {
             })
             .collect();
         let l = locking(&two, r).lock.expect("locked");
-        assert_eq!(l.period(), 2, "{l:?}");
+        assert_eq!((l.k, l.cover), (2, 1), "{l:?}");
         // The wrong rotation number sees a band: the test reads ψ, not the shape alone.
         let wrong = locking(&torus(400, GOLD, 0.0, false), 0.2 * 2f64.sqrt());
         assert_eq!(wrong.lock, None, "{wrong:?}");
+    }
+
+    #[test]
+    fn exact_repeats_do_not_smooth_five_jagged_curves_into_one() {
+        // Five curves over ψ visited in turn on the 6306's rotation 11/130: 5 divides 130, so
+        // the set repeats exactly after 130 samples and, over the 130 distinct ψ, is a jagged
+        // function of ψ alone. However long the record, it locks at k = 5, never at 1 (the
+        // pooled score of the repeats fell as 1/N and passed it as one curve beyond ~1500).
+        let r = 11.0 / 130.0;
+        let five = |n: usize| -> Vec<[f64; 1]> {
+            (0..n)
+                .map(|i| {
+                    let psi = TAU * r * i as f64;
+                    [psi.cos() + 0.3 * (2.0 * psi).sin() + 0.8 * (TAU * i as f64 / 5.0).cos()]
+                })
+                .collect()
+        };
+        for n in [200, 400, 1000, 2000] {
+            let l = locking(&five(n), r).lock.expect("locked");
+            assert_eq!((l.k, l.cover), (5, 1), "{n} samples: {l:?}");
+        }
+        // The repeats' own score: a settled curve repeats exactly (0), a drifting one does not.
+        let drift: Vec<[f64; 1]> = (0..2000)
+            .map(|i| [(TAU * r * i as f64).cos() + 1e-3 * i as f64])
+            .collect();
+        let refs: Vec<&[f64; 1]> = drift.iter().collect();
+        assert!(roughness(&refs, r) > ROUGHNESS, "{}", roughness(&refs, r));
     }
 
     #[test]
@@ -253,11 +279,14 @@ mod tests {
             })
             .collect();
         let l = locking(&s, GOLD);
-        assert_eq!(l.lock.map(|l| (l.k, l.cover)), Some((1, 2)), "{l:?}");
         // Its hidden phase advances by ρ/2 a sample: one curve, traversed slowly.
-        assert_eq!(l.lock.map(|l| l.period()), Some(1));
-        // With the sheets swapped at every sample (the phase advancing by (ρ + 1)/2) the map
-        // shows two curves visited alternately: period-2.
+        assert_eq!(
+            l.lock.map(|l| (l.k, l.cover, l.branch)),
+            Some((1, 2, 0)),
+            "{l:?}"
+        );
+        // With the sheets swapped at every sample (the phase advancing by (ρ + 1)/2) it is
+        // still one closed curve: every other sample lies on both sheets in turn.
         let swapped: Vec<[f64; 2]> = (0..400)
             .map(|i| {
                 let half = TAU * (GOLD + 1.0) * i as f64 / 2.0;
@@ -265,7 +294,7 @@ mod tests {
             })
             .collect();
         let l = locking(&swapped, GOLD).lock.expect("locked");
-        assert_eq!((l.k, l.cover, l.branch, l.period()), (1, 2, 1, 2));
+        assert_eq!((l.k, l.cover, l.branch), (1, 2, 1));
     }
 
     #[test]

@@ -289,7 +289,7 @@ pub fn run_orbit(cfg: &Config, spec: &OrbitSpec) -> Result<OrbitRecord> {
         ball_pass: vc,
         contacts: &contacts,
         psi,
-        period: summary.motion.period(),
+        pieces: summary.pieces,
     };
     files.extend(write_orbit_plots(&spec.out, &plots)?);
     let (l, le) = summary.lyapunov_per_second();

@@ -457,7 +457,7 @@ fn section_of(inst: &Instance, r: &Summary, samples: &[State<f64>], first_rev: u
     SectionData {
         omega: r.omega,
         motion: r.motion.label(),
-        period: r.motion.period(),
+        pieces: r.pieces,
         points: samples
             .iter()
             .enumerate()

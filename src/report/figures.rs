@@ -487,13 +487,14 @@ pub struct OrbitPlots<'a> {
     pub contacts: &'a [[Contact<f64>; 2]],
     /// Ball-pass phase ψ of each sample, rad (analysis::torus::ball_pass_phase).
     pub psi: Vec<f64>,
-    /// The class's period k (0 unless locked): the double section colours samples n mod k.
-    pub period: u32,
+    /// The pieces the map visits in turn (analysis::classify::Motion::pieces): the double section
+    /// colours samples n mod that many.
+    pub pieces: u32,
 }
 
 /// The double section: each stroboscopic sample's x_p against its ball-pass phase ψ. A response
-/// locked to the forcing torus draws k curves over ψ (one colour per subsequence n mod k), a
-/// 3-torus a band, chaos a cloud.
+/// locked to the forcing torus draws k curves over ψ (one colour per piece n mod k; a doubled
+/// torus's one curve covering ψ twice in one colour), a 3-torus a band, chaos a cloud.
 fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
     let points: Vec<(f64, f64)> = p
         .samples
@@ -505,7 +506,7 @@ fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
         &title,
         PSI_AXIS,
         "x_p (μm)",
-        &section_series(&points, p.period),
+        &section_series(&points, p.pieces),
         (900, 600),
         Style::Points(2),
         &[],
@@ -515,10 +516,10 @@ fn double_section(p: &OrbitPlots, title: String) -> Result<String> {
 const PSI_AXIS: &str = "ball-pass phase ψ / 2π";
 
 /// A double section's points (ψ/2π, x_p in μm), in sample order, as one series per
-/// subsequence n mod k (k the period, 0 or 1 for one series; more than the palette's colours
+/// subsequence n mod k (k the pieces, 0 or 1 for one series; more than the palette's colours
 /// are drawn in one).
-fn section_series(points: &[(f64, f64)], period: u32) -> Vec<Series> {
-    let k = (period as usize).clamp(1, CATEGORICAL.len());
+fn section_series(points: &[(f64, f64)], pieces: u32) -> Vec<Series> {
+    let k = (pieces as usize).clamp(1, CATEGORICAL.len());
     (0..k)
         .map(|j| Series {
             label: if k > 1 {
@@ -544,7 +545,9 @@ fn section_series(points: &[(f64, f64)], period: u32) -> Vec<Series> {
 pub struct SectionData {
     pub omega: f64,
     pub motion: String,
-    pub period: u32,
+    /// The pieces the map visits in turn (an older checkpoint calls the field period).
+    #[serde(alias = "period")]
+    pub pieces: u32,
     pub points: Vec<(f32, f32)>,
 }
 
@@ -593,7 +596,7 @@ pub fn write_double_sections(
                 .collect();
             Panel {
                 title: format!("ω = {} rad/s, {}", s.omega, s.motion),
-                series: section_series(&points, s.period),
+                series: section_series(&points, s.pieces),
             }
         })
         .collect();
@@ -859,7 +862,7 @@ mod tests {
         SectionData {
             omega,
             motion: motion.into(),
-            period: 1,
+            pieces: 1,
             points: vec![(0.5, 1.0)],
         }
     }

@@ -1,5 +1,5 @@
 //! The colours of the motion classes in every figure and the order legends list them in: one
-//! colour per period k (k = 1 … 12 told apart), quasi-periodic sets by their pieces in warm
+//! colour per period k (k = 1 … 12 told apart), doubled tori in olives, quasi-periodic sets by their pieces in warm
 //! tones, chaos in red, the unclassified in greys, attractors by id.
 
 use plotters::style::RGBColor;
@@ -34,6 +34,14 @@ const PERIODIC: [RGBColor; 12] = [
     RGBColor(188, 128, 189), // 12 mauve
 ];
 
+/// Doubled tori (k curves each covering ψ twice), by k = 1, 2, …: olives, apart from the
+/// periods' blues and greens and the tori's golds.
+const DOUBLED: [RGBColor; 3] = [
+    RGBColor(128, 128, 0),
+    RGBColor(85, 107, 47),
+    RGBColor(189, 183, 107),
+];
+
 /// Quasi-periodic sets (a 3-torus), by pieces 1, 2, …: golds and browns.
 const TORI: [RGBColor; 6] = [
     RGBColor(230, 159, 0),
@@ -54,6 +62,7 @@ pub const OUTSIDE: RGBColor = RGBColor(0, 0, 0);
 enum Class {
     Attractor(usize),
     Periodic(u32),
+    Doubled(u32),
     Torus(u32),
     Chaotic,
     Undetermined,
@@ -72,6 +81,12 @@ fn parse(label: &str) -> Class {
     }
     if let Some(k) = label.strip_prefix("period-").and_then(|k| k.parse().ok()) {
         return Class::Periodic(k);
+    }
+    if let Some(k) = label
+        .strip_prefix("doubled-torus-")
+        .and_then(|k| k.parse().ok())
+    {
+        return Class::Doubled(k);
     }
     if let Some(rest) = label.strip_prefix("quasi-periodic") {
         let pieces = rest
@@ -96,6 +111,7 @@ pub fn class_color(label: &str) -> RGBColor {
     match parse(label) {
         Class::Attractor(id) => CATEGORICAL[id % CATEGORICAL.len()],
         Class::Periodic(k) => PERIODIC[(k.max(1) as usize - 1) % PERIODIC.len()],
+        Class::Doubled(k) => DOUBLED[(k.max(1) as usize - 1) % DOUBLED.len()],
         Class::Torus(p) => TORI[(p.max(1) as usize - 1) % TORI.len()],
         Class::Chaotic => CHAOTIC,
         Class::Undetermined => UNDETERMINED,
@@ -106,7 +122,7 @@ pub fn class_color(label: &str) -> RGBColor {
 }
 
 /// Sorts class labels as legends list them: attractors by id, then period-1, period-2, … by
-/// k, quasi-periodic by pieces, chaotic, undetermined, outside the model's range, failed.
+/// k, doubled tori by k, quasi-periodic by pieces, chaotic, undetermined, outside the model's range, failed.
 pub fn sort_classes<T>(items: &mut [T], label: impl Fn(&T) -> &str) {
     items.sort_by(|a, b| {
         let (la, lb) = (label(a), label(b));
@@ -128,6 +144,7 @@ mod tests {
         let mut labels: Vec<String> = (1..=12).map(|k| format!("period-{k}")).collect();
         labels.push("quasi-periodic".into());
         labels.extend((2..=6).map(|p| format!("quasi-periodic, {p} pieces")));
+        labels.extend((1..=3).map(|k| format!("doubled-torus-{k}")));
         for l in [
             "chaotic",
             "undetermined",
@@ -156,6 +173,7 @@ mod tests {
             "chaotic",
             "quasi-periodic, 3 pieces",
             "period-2",
+            "doubled-torus-1",
             "quasi-periodic",
             "diverged/failed",
             "period-1",
@@ -168,6 +186,7 @@ mod tests {
                 "period-1",
                 "period-2",
                 "period-12",
+                "doubled-torus-1",
                 "quasi-periodic",
                 "quasi-periodic, 3 pieces",
                 "chaotic",
