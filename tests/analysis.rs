@@ -783,3 +783,24 @@ fn a_response_still_settling_is_classified_by_what_it_settles_to() {
         "{v:?}"
     );
 }
+
+#[test]
+fn a_small_exponent_with_a_large_error_is_open_not_near_zero() {
+    use gpusweep::analysis::classify::{Sign, lyapunov_sign};
+    let th = Thresholds::default();
+    let at = |per_rev, std_err| {
+        lyapunov_sign(
+            &LyapunovEstimate {
+                per_rev,
+                std_err,
+                revs: 200,
+            },
+            &th,
+        )
+    };
+    // 0.77 ± 5.12 1/s at 1795 rad/s (paper-like, 200 revolutions) is 0.0027 ± 0.018 a rev.
+    assert_eq!(at(0.0027, 0.018), Sign::Open);
+    assert_eq!(at(0.0027, 0.002), Sign::NearZero);
+    assert_eq!(at(-0.05, 0.005), Sign::Negative);
+    assert_eq!(at(0.05, 0.005), Sign::Positive);
+}

@@ -15,7 +15,7 @@
 //!   must be resolved (ratio ≤ 1.1) unless λ1 < 0 confirms the lock (then ≤ 1.5).
 //! - λ1 (Benettin): its sign is significant where |λ1| > max(chaos_per_rev, 3·std_err) per
 //!   forcing period (an e-fold every 100 periods at least, and by three standard errors);
-//!   "near zero" where |λ1| ≤ chaos_per_rev; "open" in between. A locked response has λ1 < 0,
+//!   "near zero" where |λ1| and its standard error are both ≤ chaos_per_rev; "open" otherwise. A locked response has λ1 < 0,
 //!   a 3-torus λ1 = 0 (its own phase neither grows nor shrinks), chaos λ1 > 0.
 //! - 0–1 test (analysis::indicators): K > 0.5 says chaos.
 //! - forcing repeat: where ψ returns after L revolutions (a rational N_b ρ_c), a response with
@@ -139,14 +139,17 @@ pub enum Sign {
     Negative,
     NearZero,
     Positive,
-    /// Beyond chaos_per_rev in size but not by three standard errors.
+    /// Not resolved: beyond chaos_per_rev in size but not by three standard errors, or within
+    /// it but with a standard error beyond it.
     Open,
 }
 
 /// The sign of λ1 that `l` shows.
 pub fn lyapunov_sign(l: &LyapunovEstimate, th: &Thresholds) -> Sign {
     let size = l.per_rev.abs();
-    if size <= th.chaos_per_rev {
+    // Near zero only where the estimate is resolved that finely: 0.77 ± 5.12 1/s over 200
+    // revolutions (configs/paper-like.toml at 1795 rad/s) could as well be −5 or +5 1/s.
+    if size <= th.chaos_per_rev && l.std_err <= th.chaos_per_rev {
         Sign::NearZero
     } else if size <= 3.0 * l.std_err {
         Sign::Open

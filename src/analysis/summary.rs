@@ -744,14 +744,14 @@ mod tests {
     #[test]
     fn the_runs_tail_gives_the_analysis_what_integrating_after_the_record_gave_bit_for_bit() {
         // Default preset, short runs: some speeds leave λ1 open after the first round (extended
-        // from the tail's ends), 2400 rad/s does not.
+        // from the tail's ends), 2450 rad/s does not.
         let cfg = Config::preset();
         let sched = Schedule {
             steps_per_rev: 256,
             transient_revs: 200,
             record_revs: 40,
         };
-        let insts: Vec<Instance> = [1955.0, 2200.0, 2205.0, 2400.0]
+        let insts: Vec<Instance> = [1955.0, 2200.0, 2205.0, 2450.0]
             .iter()
             .map(|&w| Instance::new(&cfg, w, 0, [0.0; DIM]))
             .collect();

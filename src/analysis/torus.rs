@@ -66,7 +66,7 @@ impl Lock {
     }
 }
 
-/// What the curve test found: the lock (smallest k, then smallest cover) if any, and the
+/// What the curve test found: the lock (fewest ψ-loops k·cover, then fewest curves) if any, and the
 /// smallest worst-subsequence roughness over every (k, cover, branch) tried (NaN when none
 /// could be tried), which says how close to a curve the set came.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,15 +79,24 @@ pub struct Locking {
 /// advances by `rho` cycles a revolution.
 pub fn locking<const D: usize>(samples: &[[f64; D]], rho: f64) -> Locking {
     let mut best = f64::NAN;
-    for k in 1..=MAX_LOCK_K.min(samples.len() / MIN_PER_CURVE) {
+    let top = MAX_LOCK_K.min(samples.len() / MIN_PER_CURVE);
+    // Fewest ψ-loops first (k·cover: the period of the response in ψ), then fewest curves: the
+    // simplest lock the samples bear out. Taken by k alone, 7 curves over ψ twice (14 loops)
+    // came before 9 curves once on configs/paper-like.toml at 1825–1830 rad/s (λ1 −12 to −21 1/s;
+    // 0.11 against 0.09 over 400 samples, 0.16 against 0.06 over 2000).
+    let mut candidates: Vec<(usize, u32)> = (1..=top)
+        .flat_map(|k| (1..=MAX_COVER).map(move |m| (k, m)))
+        .collect();
+    candidates.sort_by_key(|&(k, m)| (k as u32 * m, k));
+    for (k, m) in candidates {
         let step = (k as f64 * rho).rem_euclid(1.0);
-        for m in 1..=MAX_COVER {
+        {
             for p in 0..m {
                 let theta = (step + p as f64) / m as f64;
                 let worst = (0..k)
                     .map(|j| {
                         let sub: Vec<&[f64; D]> = samples[j..].iter().step_by(k).collect();
-                        roughness(&sub, theta)
+                        roughness(&sub, theta).max(held_out_roughness(&sub, theta))
                     })
                     .fold(f64::NEG_INFINITY, f64::max);
                 best = best.min(worst);
@@ -167,6 +176,50 @@ pub fn roughness<const D: usize>(sub: &[&[f64; D]], theta: f64) -> f64 {
     along.max(apart / (repeats.len() as f64 * mean_diff))
 }
 
+/// The roughness of the second half of `sub` against the curve its first half draws: each
+/// later sample predicted by linear interpolation between its two neighbours along θ among the
+/// earlier ones, Σ|miss| / Σ|difference of those neighbours| (NaN for fewer than 3 earlier
+/// samples).
+///
+/// Along a curve the later samples fall on the earlier ones' curve, however far apart in time
+/// they are; a slowly varying response can instead put neighbours along θ that are also close in
+/// time (35 revolutions apart for k = 7 over ψ twice at N_b ρ_c = 401/130) and so look smooth
+/// within one stretch of the record, while the later stretch, revolutions away, lies elsewhere.
+/// On the long references (configs/paper-like.toml at 1795 rad/s, γ = 20 μm at 1985 and 2495
+/// rad/s, λ1 within its error of 0) such a k = 7 over ψ twice scored 0.11 over 400 samples and
+/// 0.16 over 1000, and a k = 9 over ψ twice 0.09 and 0.14: a curve only gets smoother as the
+/// record grows.
+pub fn held_out_roughness<const D: usize>(sub: &[&[f64; D]], theta: f64) -> f64 {
+    let half = sub.len() / 2;
+    let phase = |i: usize| (i as f64 * theta).rem_euclid(1.0);
+    let mut earlier: Vec<(f64, usize)> = (0..half).map(|i| (phase(i), i)).collect();
+    earlier.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    earlier.dedup_by(|b, a| b.0 - a.0 < SAME_PHASE);
+    let n = earlier.len();
+    if n < 3 {
+        return f64::NAN;
+    }
+    let (mut miss, mut diff) = (0.0, 0.0);
+    for (i, x) in sub.iter().enumerate().skip(half) {
+        let t = phase(i);
+        // The last earlier phase at or below t (cyclically) and the next one above it.
+        let above = earlier.partition_point(|e| e.0 <= t + SAME_PHASE * 0.5);
+        let (a, b) = (earlier[(above + n - 1) % n], earlier[above % n]);
+        let ta = if a.0 > t + SAME_PHASE { a.0 - 1.0 } else { a.0 };
+        let tb = if b.0 < ta + SAME_PHASE {
+            b.0 + 1.0
+        } else {
+            b.0
+        };
+        let w = ((t - ta) / (tb - ta)).clamp(0.0, 1.0);
+        let (xa, xb) = (sub[a.1], sub[b.1]);
+        let guess: [f64; D] = std::array::from_fn(|c| xa[c] + w * (xb[c] - xa[c]));
+        miss += distance(x, &guess);
+        diff += distance(xa, xb);
+    }
+    if diff > 0.0 { miss / diff } else { 0.0 }
+}
+
 /// Phases closer than this (cycles) are the same phase: far below the 1/N spacing of any
 /// record, far above the rounding of frac(i·θ) for i up to 10⁷ (~1e-9).
 const SAME_PHASE: f64 = 1e-7;
@@ -240,6 +293,25 @@ mod tests {
         // The wrong rotation number sees a band: the test reads ψ, not the shape alone.
         let wrong = locking(&torus(400, GOLD, 0.0, false), 0.2 * 2f64.sqrt());
         assert_eq!(wrong.lock, None, "{wrong:?}");
+    }
+
+    #[test]
+    fn a_curve_is_one_the_later_samples_fall_on_too() {
+        let curve = |theta: f64| [(TAU * theta).cos() + 0.3 * (2.0 * TAU * theta).sin()];
+        let on: Vec<[f64; 1]> = (0..400).map(|i| curve((i as f64 * GOLD).fract())).collect();
+        let refs: Vec<&[f64; 1]> = on.iter().collect();
+        assert!(held_out_roughness(&refs, GOLD) < 0.02);
+        // The second half lies on another curve (the response moved between the halves): each
+        // half alone is as smooth as the first, the later samples miss the earlier curve.
+        let moved: Vec<[f64; 1]> = on
+            .iter()
+            .enumerate()
+            .map(|(i, x)| [x[0] + if i >= 200 { 0.4 } else { 0.0 }])
+            .collect();
+        let refs: Vec<&[f64; 1]> = moved.iter().collect();
+        assert!(roughness(&refs[..200], GOLD) < 0.02);
+        let h = held_out_roughness(&refs, GOLD);
+        assert!(h > 0.5, "{h}");
     }
 
     #[test]
