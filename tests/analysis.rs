@@ -804,3 +804,54 @@ fn a_small_exponent_with_a_large_error_is_open_not_near_zero() {
     assert_eq!(at(-0.05, 0.005), Sign::Negative);
     assert_eq!(at(0.05, 0.005), Sign::Positive);
 }
+
+#[test]
+fn a_lock_of_many_loops_needs_a_negative_exponent_to_count() {
+    // Three curves over ψ visited in turn (three ψ-loops): period-3 with λ1 < 0; with λ1 near
+    // zero the same lock alone is not enough (a 3-torus passes at some candidate now and then),
+    // and the set is read by λ1 and K: quasi-periodic. One curve (one loop) stays locked alone.
+    use gpusweep::analysis::classify::LONE_LOOPS;
+    let rho = (5f64.sqrt() - 1.0) / 2.0;
+    let curves = |k: usize| -> Vec<[f64; 2]> {
+        (0..600)
+            .map(|n| {
+                let (psi, c) = (TAU * rho * n as f64, TAU * (n % k) as f64 / k as f64);
+                [
+                    3.0 * c.cos() + psi.cos(),
+                    3.0 * c.sin() + 0.5 * (2.0 * psi).sin(),
+                ]
+            })
+            .collect()
+    };
+    let verdict = |s: &[[f64; 2]], per_rev: f64| {
+        let x: Vec<f64> = s.iter().map(|v| v[0]).collect();
+        let ev = Evidence {
+            lyap: Some(LyapunovEstimate {
+                per_rev,
+                std_err: 1e-3,
+                revs: 1600,
+            }),
+            k01: 0.02,
+            psi: Some(Psi {
+                rotation: rho,
+                observable: &x,
+            }),
+        };
+        let v = classify(s, &ev, &th());
+        (v.motion, v.decided_by)
+    };
+    const { assert!(LONE_LOOPS < 3) };
+    let three = curves(3);
+    assert_eq!(
+        verdict(&three, -0.05),
+        (Motion::Periodic(3), DecidedBy::CurveLyapunov)
+    );
+    assert_eq!(
+        verdict(&three, 0.002),
+        (Motion::QuasiPeriodic, DecidedBy::LyapunovZeroOne)
+    );
+    assert_eq!(
+        verdict(&curves(1), 0.002),
+        (Motion::Periodic(1), DecidedBy::Curve)
+    );
+}

@@ -11,12 +11,14 @@
 //!   period-2 orbit 50 μm across from a closed curve 50 nm across. A repeat means the
 //!   ball-passage content is below that resolution: period-k outright.
 //! - ψ-curve (analysis::torus): k subsequences, each a smooth closed curve over the ball-pass
-//!   phase (covering it up to twice): the response is locked to the forcing torus. The curve
-//!   must be resolved (ratio ≤ 1.1) unless λ1 < 0 confirms the lock (then ≤ 1.5).
+//!   phase (covering it up to twice), on the earlier samples and the later ones alike: the
+//!   response is locked to the forcing torus. A lock that no λ1 < 0 confirms counts only up to
+//!   LONE_LOOPS ψ-loops (k·cover).
 //! - λ1 (Benettin): its sign is significant where |λ1| > max(chaos_per_rev, 3·std_err) per
 //!   forcing period (an e-fold every 100 periods at least, and by three standard errors);
-//!   "near zero" where |λ1| and its standard error are both ≤ chaos_per_rev; "open" otherwise. A locked response has λ1 < 0,
-//!   a 3-torus λ1 = 0 (its own phase neither grows nor shrinks), chaos λ1 > 0.
+//!   "near zero" where |λ1| and its standard error are both ≤ chaos_per_rev; "open" otherwise.
+//!   A locked response has λ1 < 0, a 3-torus λ1 = 0 (its own phase neither grows nor shrinks),
+//!   chaos λ1 > 0.
 //! - 0–1 test (analysis::indicators): K > 0.5 says chaos.
 //! - forcing repeat: where ψ returns after L revolutions (a rational N_b ρ_c), a response with
 //!   λ1 < 0 that repeats after L is a periodic orbit of the forcing: locked, k the pieces its
@@ -292,6 +294,15 @@ fn locked_class(lock: Lock) -> Motion {
     }
 }
 
+/// Most ψ-loops (k·cover) a lock may have without a negative λ1 to confirm it. Candidates
+/// multiply with the loops (k up to 16, each over ψ once or twice, two branches), and with λ1
+/// near zero a band of a 3-torus passes at one of them now and then: on the long references
+/// (docs/classification.md) every lone lock that the long records bear out has 1 or 2 loops
+/// (period-1, period-2, doubled-torus-1; roughness 0.02–0.11), and every one of 6 to 32 loops
+/// (doubled-torus-3, -7, -9, -16; 0.10–0.15, λ1 within ±0.01 a revolution) is a 3-torus over
+/// 2000 samples. Without the lock such a set is read by λ1 and the 0–1 test.
+pub const LONE_LOOPS: u32 = 2;
+
 /// Whether the observable repeats after the forcing's own period: the fewest revolutions L
 /// after which ψ returns (frac(L N_b ρ_c) = 0; 130 with the 6306's races as printed, none for
 /// an irrational ratio), with max_n |x_{n+L} − x_n| within the repeat test's tolerance over
@@ -341,11 +352,15 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
     let locking = ev.psi.map(|p| settled_locking(p.observable, p.rotation));
     let roughness = locking.map_or(f64::NAN, |l| l.best_roughness);
     let k_chaos = ev.k01.is_finite().then_some(ev.k01 > K01_CHAOS);
-    if let Some(lock) = locking.and_then(|l| l.lock) {
+    // λ1 of a locked response is negative, but near a bifurcation its size is below what a
+    // finite run resolves: only a λ1 significantly above zero (by 3 standard errors) contradicts
+    // the lock. A lone lock (no λ1 < 0 to confirm it) counts only up to LONE_LOOPS ψ-loops.
+    let confirmed = sign == Some(Sign::Negative);
+    let lock = locking
+        .and_then(|l| l.lock)
+        .filter(|lock| confirmed || lock.order() <= LONE_LOOPS);
+    if let Some(lock) = lock {
         let locked = locked_class(lock);
-        // λ1 of a locked response is negative, but near a bifurcation its size is below what a
-        // finite run resolves: only a λ1 significantly above zero (by 3 standard errors)
-        // contradicts the lock.
         let (motion, by) = match (ev.lyap, sign) {
             (None, _) => (locked, DecidedBy::Curve),
             (Some(_), Some(Sign::Negative)) => (locked, DecidedBy::CurveLyapunov),
