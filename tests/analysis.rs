@@ -855,3 +855,52 @@ fn a_lock_of_many_loops_needs_a_negative_exponent_to_count() {
         (Motion::Periodic(1), DecidedBy::Curve)
     );
 }
+
+#[test]
+fn a_positive_exponent_beyond_doubt_decides_chaos_against_a_regular_k() {
+    // A set that neither repeats nor lies on a curve (a logistic-map cloud); λ1 positive and K
+    // regular, as on paper-like at 1977.5–2268 rad/s. λ1 decides only at 5 standard errors over
+    // at least 1600 revolutions; short of either the class stays undetermined.
+    use gpusweep::analysis::classify::{LYAPUNOV_DECIDES, LYAPUNOV_DECIDES_REVS};
+    let mut x = 0.3f64;
+    let s: Vec<[f64; 2]> = (0..400)
+        .map(|_| {
+            x = 3.9 * x * (1.0 - x);
+            [x, 0.5 * x * x]
+        })
+        .collect();
+    let verdict = |per_rev: f64, std_err: f64, revs: u32| {
+        let ev = Evidence {
+            lyap: Some(LyapunovEstimate {
+                per_rev,
+                std_err,
+                revs,
+            }),
+            k01: 0.12,
+            psi: None,
+        };
+        let v = classify(&s, &ev, &th());
+        (v.motion, v.decided_by)
+    };
+    let full = LYAPUNOV_DECIDES_REVS;
+    let over = (Motion::Chaotic, DecidedBy::LyapunovOverZeroOne);
+    let vs = (Motion::Undetermined, DecidedBy::LyapunovVsZeroOne);
+    assert_eq!(verdict(0.02, 0.0025, 2 * full), over);
+    assert_eq!(verdict(0.02, 0.0199 / LYAPUNOV_DECIDES, full), over);
+    assert_eq!(verdict(0.02, 0.0025, full / 2), vs);
+    assert_eq!(verdict(0.02, 0.005, 2 * full), vs);
+    // K chaotic as well: both agree, as before.
+    let ev = Evidence {
+        lyap: Some(LyapunovEstimate {
+            per_rev: 0.02,
+            std_err: 0.005,
+            revs: 200,
+        }),
+        k01: 0.9,
+        psi: None,
+    };
+    assert_eq!(
+        classify(&s, &ev, &th()).decided_by,
+        DecidedBy::LyapunovZeroOne
+    );
+}

@@ -26,8 +26,10 @@
 //!
 //! The classes: period-k (locked: a repeat, or k ψ-curves each covering ψ once, with λ1 not
 //! significantly above 0); doubled-torus-k (locked: k ψ-curves each covering ψ twice, the map's
-//! k pieces after a torus doubling); quasi-periodic (a 3-torus: no ψ-curve, λ1 near zero, K regular); chaotic (no ψ-curve, λ1 > 0
-//! with K chaotic, or K chaotic while λ1 is open); undetermined (every other combination).
+//! k pieces after a torus doubling); quasi-periodic (a 3-torus: no ψ-curve, λ1 near zero, K
+//! regular); chaotic (no ψ-curve, λ1 > 0 with K chaotic, K chaotic while λ1 is open, or λ1
+//! positive by LYAPUNOV_DECIDES standard errors over LYAPUNOV_DECIDES_REVS revolutions whatever
+//! K says); undetermined (every other combination).
 
 use super::indicators::order_of_visits;
 use super::lyapunov::LyapunovEstimate;
@@ -192,6 +194,9 @@ pub enum DecidedBy {
     ZeroOne,
     /// Undetermined: ψ-curves, but λ1 is above zero by more than 3 standard errors.
     CurveVsLyapunov,
+    /// Chaotic: λ1 positive by LYAPUNOV_DECIDES standard errors over at least
+    /// LYAPUNOV_DECIDES_REVS revolutions, while K stays regular (weak chaos under strong lines).
+    LyapunovOverZeroOne,
     /// Undetermined: λ1 and the 0–1 test disagree.
     LyapunovVsZeroOne,
     /// Undetermined: λ1 < 0 but no ψ-curve resolved: locked at a higher order than the test
@@ -217,6 +222,7 @@ impl DecidedBy {
             DecidedBy::Lyapunov => "lyapunov",
             DecidedBy::ZeroOne => "0-1",
             DecidedBy::CurveVsLyapunov => "psi-curve-vs-lyapunov",
+            DecidedBy::LyapunovOverZeroOne => "lyapunov-over-0-1",
             DecidedBy::LyapunovVsZeroOne => "lyapunov-vs-0-1",
             DecidedBy::NegativeNoCurve => "lyapunov-negative-no-curve",
             DecidedBy::Open => "lyapunov-open",
@@ -303,6 +309,24 @@ fn locked_class(lock: Lock) -> Motion {
 /// 2000 samples. Without the lock such a set is read by λ1 and the 0–1 test.
 pub const LONE_LOOPS: u32 = 2;
 
+/// Standard errors by which a positive λ1 decides chaos against a regular K.
+pub const LYAPUNOV_DECIDES: f64 = 5.0;
+/// Fewest revolutions of that λ1 (the default schedule doubles an unconfirmed positive λ1 up to
+/// 3200).
+pub const LYAPUNOV_DECIDES_REVS: u32 = 1600;
+
+/// Whether λ1 is positive beyond doubt, whatever K says. The 0–1 test is weak on weak chaos
+/// under strong spectral lines: on configs/paper-like.toml (1977.5, 2233.5 and 2268 rad/s, λ1
+/// +7.2, +9.0 and +7.2 1/s at 8–10 standard errors over 3200 revolutions) the 20 strongest lines
+/// of x_p hold 98–99 % of its power over 2000 samples, as on a 3-torus (the chaotic sets with K
+/// near 1 hold 51–87 %), and K stays at 0.04–0.15; the leading exponents from the variational
+/// equations (`orbit --lyapunov-spectrum 2`) are +7.1, +9.0 and +7.1 1/s with the second at
+/// −24, −2.8 and −5.9 1/s: a positive exponent the tangent dynamics confirm independently, and
+/// no zero one, which a 3-torus would need.
+fn lyapunov_decides(l: LyapunovEstimate) -> bool {
+    l.revs >= LYAPUNOV_DECIDES_REVS && l.per_rev >= LYAPUNOV_DECIDES * l.std_err
+}
+
 /// Whether the observable repeats after the forcing's own period: the fewest revolutions L
 /// after which ψ returns (frac(L N_b ρ_c) = 0; 130 with the 6306's races as printed, none for
 /// an irrational ratio), with max_n |x_{n+L} − x_n| within the repeat test's tolerance over
@@ -384,6 +408,9 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
         (Some(Sign::Positive), None) => (M::Chaotic, B::Lyapunov),
         (Some(Sign::NearZero), Some(false)) => (M::QuasiPeriodic, B::LyapunovZeroOne),
         (Some(Sign::NearZero), None) => (M::QuasiPeriodic, B::Lyapunov),
+        (Some(Sign::Positive), Some(false)) if ev.lyap.is_some_and(lyapunov_decides) => {
+            (M::Chaotic, B::LyapunovOverZeroOne)
+        }
         (Some(Sign::Positive | Sign::NearZero), Some(_)) => (M::Undetermined, B::LyapunovVsZeroOne),
         (Some(Sign::Negative), _) if ev.psi.is_some_and(|p| forcing_repeat(&p, th)) => {
             (M::Periodic(order_of_visits(samples)), B::ForcingRepeat)
