@@ -611,6 +611,25 @@ fn a_contracting_set_that_repeats_with_the_forcing_is_locked_with_the_pieces_of_
     assert!(repeats(r));
     assert!(!repeats((5f64.sqrt() - 1.0) / 2.0));
     assert!(!repeats(r + 1e-6));
+    // A periodic orbit that closes only after three forcing periods (390 revolutions): a repeat
+    // once the observable holds two of them, none over fewer samples or after one period alone.
+    let slow = |n: usize| -> Vec<f64> {
+        set(n, 0.0)
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v[0] + 0.3 * (TAU * i as f64 / 390.0).cos())
+            .collect()
+    };
+    let three = |n: usize| {
+        let x = slow(n);
+        let psi = Psi {
+            rotation: r,
+            observable: &x,
+        };
+        forcing_repeat(&psi, &th())
+    };
+    assert!(three(800));
+    assert!(!three(700));
     // Fewer samples than two forcing periods cannot show the repeat.
     let v = verdict(&set(250, 0.0), r);
     assert_eq!(v.decided_by, DecidedBy::NegativeNoCurve, "{v:?}");

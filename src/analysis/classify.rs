@@ -21,8 +21,9 @@
 //!   chaos λ1 > 0.
 //! - 0–1 test (analysis::indicators): K > 0.5 says chaos.
 //! - forcing repeat: where ψ returns after L revolutions (a rational N_b ρ_c), a response with
-//!   λ1 < 0 that repeats after L is a periodic orbit of the forcing: locked, k the pieces its
-//!   map visits in turn (analysis::indicators::order_of_visits), though no ψ-curve resolves it.
+//!   λ1 < 0 that repeats after m·L (m = 1, 2, …) is a periodic orbit of the forcing:
+//!   locked, k the pieces its map visits in turn (analysis::indicators::order_of_visits),
+//!   though no ψ-curve resolves it.
 //!
 //! The classes: period-k (locked: a repeat, or k ψ-curves each covering ψ once, with λ1 not
 //! significantly above 0); doubled-torus-k (locked: k ψ-curves each covering ψ twice, the map's
@@ -182,9 +183,9 @@ pub enum DecidedBy {
     CurveLyapunov,
     /// k ψ-curves; λ1 not computed, or not resolved from zero (and not positive).
     Curve,
-    /// λ1 < 0 and the observable repeats after the forcing's own period (the revolutions after
-    /// which ψ repeats: 130 on the 6306), though no ψ-curve is resolved: a periodic orbit of the
-    /// forcing, k the pieces its map visits in turn.
+    /// λ1 < 0 and the observable repeats after a multiple of the forcing's period (the
+    /// revolutions after which ψ repeats: 130 on the 6306), though no ψ-curve is resolved: a
+    /// periodic orbit of the forcing, k the pieces its map visits in turn.
     ForcingRepeat,
     /// λ1 and the 0–1 test agree.
     LyapunovZeroOne,
@@ -334,7 +335,10 @@ fn lyapunov_decides(l: LyapunovEstimate) -> bool {
 /// and a response with λ1 < 0 that repeats with it is one of its periodic orbits, however
 /// finely it varies over the L distinct ψ: the ψ-curve test needs it smooth at 1/L of a cycle
 /// (1/26 for each of five subsequences), and γ = 20 μm at 2270–2310 rad/s (λ1 −7 to −31 1/s,
-/// repeating to 1e-9 of the clearance) varies faster than that.
+/// repeating to 1e-9 of the clearance) varies faster than that. A periodic orbit of the forcing
+/// may also close only after m forcing periods, a subharmonic of the forcing's own period: m·L
+/// is tried for every m with 2·m·L samples (γ = 40 μm, e = 0.05 mm at 2050 rad/s, λ1 −28 1/s,
+/// repeats after 910 = 7·130 revolutions to 6e-13 of its extent and after no fewer).
 pub fn forcing_repeat(psi: &Psi, th: &Thresholds) -> bool {
     let x = psi.observable;
     let Some(l) = (1..=x.len() / 2).find(|&l| {
@@ -349,7 +353,9 @@ pub fn forcing_repeat(psi: &Psi, th: &Thresholds) -> bool {
             (a.min(v), b.max(v))
         });
     let tol = (th.rel_tol * (hi - lo)).max(th.abs_tol);
-    x.windows(l + 1).all(|w| (w[l] - w[0]).abs() <= tol)
+    (l..=x.len() / 2)
+        .step_by(l)
+        .any(|ml| x.windows(ml + 1).all(|w| (w[ml] - w[0]).abs() <= tol))
 }
 
 /// How far from a whole cycle L·frac(N_b ρ_c) may lie, per revolution of L, for ψ to count as
@@ -404,6 +410,9 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
     }
     use {DecidedBy as B, Motion as M};
     let (motion, by) = match (sign, k_chaos) {
+        (Some(Sign::Negative), _) if ev.psi.is_some_and(|p| forcing_repeat(&p, th)) => {
+            (M::Periodic(order_of_visits(samples)), B::ForcingRepeat)
+        }
         (Some(Sign::Positive), Some(true)) => (M::Chaotic, B::LyapunovZeroOne),
         (Some(Sign::Positive), None) => (M::Chaotic, B::Lyapunov),
         (Some(Sign::NearZero), Some(false)) => (M::QuasiPeriodic, B::LyapunovZeroOne),
@@ -412,9 +421,6 @@ pub fn classify<const D: usize>(samples: &[[f64; D]], ev: &Evidence, th: &Thresh
             (M::Chaotic, B::LyapunovOverZeroOne)
         }
         (Some(Sign::Positive | Sign::NearZero), Some(_)) => (M::Undetermined, B::LyapunovVsZeroOne),
-        (Some(Sign::Negative), _) if ev.psi.is_some_and(|p| forcing_repeat(&p, th)) => {
-            (M::Periodic(order_of_visits(samples)), B::ForcingRepeat)
-        }
         (Some(Sign::Negative), _) => (M::Undetermined, B::NegativeNoCurve),
         (Some(Sign::Open) | None, Some(true)) => (M::Chaotic, B::ZeroOne),
         (Some(Sign::Open), _) => (M::Undetermined, B::Open),
