@@ -116,6 +116,17 @@ pub fn detect_period<const D: usize>(samples: &[[f64; D]], th: &Thresholds) -> O
     if samples.len() < 2 {
         return None;
     }
+    let tol = repeat_tolerance(samples, th);
+    // Every k up to max_period needs at least as many shifted pairs as k itself.
+    let kmax = (th.max_period as usize).min(samples.len() / 2);
+    (1..=kmax.max(1))
+        .find(|&k| repeats_after(samples, k, tol))
+        .map(|k| k as u32)
+}
+
+/// The repeat test's tolerance on `samples`: rel_tol of their largest extent over the
+/// components, at least abs_tol.
+fn repeat_tolerance<const D: usize>(samples: &[[f64; D]], th: &Thresholds) -> f64 {
     let extent = (0..D)
         .map(|c| {
             let (lo, hi) = samples
@@ -126,16 +137,14 @@ pub fn detect_period<const D: usize>(samples: &[[f64; D]], th: &Thresholds) -> O
             hi - lo
         })
         .fold(0.0, f64::max);
-    let tol = (th.rel_tol * extent).max(th.abs_tol);
-    // Every k up to max_period needs at least as many shifted pairs as k itself.
-    let kmax = (th.max_period as usize).min(samples.len() / 2);
-    (1..=kmax.max(1))
-        .find(|&k| {
-            samples
-                .windows(k + 1)
-                .all(|w| (0..D).all(|c| (w[k][c] - w[0][c]).abs() <= tol))
-        })
-        .map(|k| k as u32)
+    (th.rel_tol * extent).max(th.abs_tol)
+}
+
+/// Whether every sample lies within `tol` of the one `lag` before it, in every component.
+fn repeats_after<const D: usize>(samples: &[[f64; D]], lag: usize, tol: f64) -> bool {
+    samples
+        .windows(lag + 1)
+        .all(|w| (0..D).all(|c| (w[lag][c] - w[0][c]).abs() <= tol))
 }
 
 /// What λ1 says, against the thresholds (see the module's docs).
@@ -340,22 +349,17 @@ fn lyapunov_decides(l: LyapunovEstimate) -> bool {
 /// is tried for every m with 2·m·L samples (γ = 40 μm, e = 0.05 mm at 2050 rad/s, λ1 −28 1/s,
 /// repeats after 910 = 7·130 revolutions to 6e-13 of its extent and after no fewer).
 pub fn forcing_repeat(psi: &Psi, th: &Thresholds) -> bool {
-    let x = psi.observable;
+    let x: Vec<[f64; 1]> = psi.observable.iter().map(|&v| [v]).collect();
     let Some(l) = (1..=x.len() / 2).find(|&l| {
         let f = (l as f64 * psi.rotation).rem_euclid(1.0);
         f.min(1.0 - f) < FORCING_PHASE * l as f64
     }) else {
         return false;
     };
-    let (lo, hi) = x
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let tol = (th.rel_tol * (hi - lo)).max(th.abs_tol);
+    let tol = repeat_tolerance(&x, th);
     (l..=x.len() / 2)
         .step_by(l)
-        .any(|ml| x.windows(ml + 1).all(|w| (w[ml] - w[0]).abs() <= tol))
+        .any(|ml| repeats_after(&x, ml, tol))
 }
 
 /// How far from a whole cycle L·frac(N_b ρ_c) may lie, per revolution of L, for ψ to count as
